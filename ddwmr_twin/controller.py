@@ -1,0 +1,320 @@
+"""The paper's cascaded tracking controller (§3), sampled at a fixed rate.
+
+- **Outer loop** (§3.1): feedback linearisation of the flat outputs X, Y with the dynamic
+  extension ν (a controller state integrated from ν̇), reference feed-forward Ẍ_ref, Ÿ_ref
+  and gains K_FL of eq. (15) by pole placement, per axis, on the double integrators of eq. (9).
+- **Inner loop** (§3.2): state feedback with integral action on the augmented system of
+  eq. (21), gains [K1 K2] by pole placement (or LQR) on the *nominal* linear model, tracking
+  [ν_ref, ω_ref]; u = -K1 ∫e dt - K2 x (eq. 23), with voltage saturation and anti-windup.
+
+**Start from rest (F singular at ν = 0).** F⁻¹ of eq. (8) divides the normal component of the
+commanded acceleration by ν. The controller (i) divides by max(ν, ν_min) instead of ν,
+(ii) bounds the commanded yaw rate to ±ω_max (a rate the motors can follow), (iii) keeps ν ≥ 0
+unless reversing is allowed and, when the commanded acceleration points behind a robot at
+rest, turns it on the spot toward it, and (iv) bounds ν̇ and ν to the robot's acceleration and
+speed limits. Near rest this makes the robot turn toward the commanded acceleration while it
+starts to roll, instead of the spin a bare clamp on ν gives; once |ν| ≥ ν_min and |ω| < ω_max
+the law is exactly eq. (8) and (16). See docs/controller.md.
+
+The controller never sees the plant: it reads a :class:`~ddwmr_twin.plant.Reading`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from ddwmr_twin.errors import ParameterError
+from ddwmr_twin.linear_model import state_matrices
+from ddwmr_twin.params import RobotParams
+from ddwmr_twin.plant import Reading
+from ddwmr_twin.references import Reference
+
+__all__ = ["ControllerConfig", "OuterLoop", "InnerLoop", "CascadedController", "DESIGNS"]
+
+DESIGNS = ("place", "lqr")
+
+
+def _poles(name: str, values: tuple[float, ...], count: tuple[int, ...]) -> tuple[float, ...]:
+    if not isinstance(values, (tuple, list)) or len(values) not in count:
+        raise ParameterError(
+            f"{name} must be a list of {' or '.join(map(str, count))} real poles [rad/s], "
+            f"got {values!r}")
+    out = []
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                or v >= 0:
+            raise ParameterError(f"{name} must be finite and negative (stable) [rad/s], got {v!r}")
+        out.append(float(v))
+    return tuple(out)
+
+
+def _positive(name: str, value: float, *, high: float = math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or not 0.0 < value <= high:
+        raise ParameterError(f"{name} must be a number in (0, {high:g}], got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerConfig:
+    """Settings of the cascaded controller.
+
+    Attributes:
+        rate_hz: control rate [Hz]; the voltage is held between updates.
+        outer_poles: closed-loop poles of the outer loop [rad/s]: 2 (the same for X and Y) or
+            4 (X pair, then Y pair); real and negative.
+        inner_poles: the 6 closed-loop poles of the augmented inner loop, eq. (21) [rad/s].
+        inner_design: ``"place"`` (pole placement, the paper) or ``"lqr"``.
+        lqr_q: diagonal state weights of the LQR design, 6 values for [e_ν, e_ω, i_R, ω_R,
+            i_L, ω_L] (integrated-error and motor-state units).
+        lqr_r: input weight of the LQR design (same for both voltages) [1/V²].
+        nu_min_m_s: speed below which 1/ν is regularised [m/s].
+        omega_max_rad_s: bound on the commanded yaw rate [rad/s].
+        accel_max_m_s2: bound on the commanded forward acceleration ν̇ [m/s²].
+        speed_max_m_s: bound on the commanded forward speed ν [m/s].
+        allow_reverse: let the outer loop command ν < 0 (drive backwards).
+        velocity_feedback: speed used for Ẋ = ν cos θ, Ẏ = ν sin θ in the outer loop:
+            ``"measured"`` (from the wheel speeds, so the outer loop sees the robot's real
+            motion while the inner loop lags) or ``"command"`` (the dynamic-extension state).
+    """
+
+    rate_hz: float = 500.0
+    outer_poles: tuple[float, ...] = (-3.0, -3.5)
+    inner_poles: tuple[float, ...] = (-25.0, -26.0, -40.0, -42.0, -60.0, -62.0)
+    inner_design: str = "place"
+    lqr_q: tuple[float, ...] = (4.0e4, 1.0e4, 0.0, 1.0e-3, 0.0, 1.0e-3)
+    lqr_r: float = 1.0e-2
+    nu_min_m_s: float = 0.05
+    omega_max_rad_s: float = 3.0
+    accel_max_m_s2: float = 3.0
+    speed_max_m_s: float = 1.0
+    allow_reverse: bool = False
+    velocity_feedback: str = "measured"
+
+    def __post_init__(self) -> None:
+        _positive("controller.rate_hz", self.rate_hz, high=1e5)
+        object.__setattr__(self, "outer_poles",
+                           _poles("controller.outer_poles", self.outer_poles, (2, 4)))
+        object.__setattr__(self, "inner_poles",
+                           _poles("controller.inner_poles", self.inner_poles, (6,)))
+        if self.inner_design not in DESIGNS:
+            raise ParameterError(f"controller.inner_design {self.inner_design!r} is unknown; "
+                                 f"accepted: {', '.join(DESIGNS)}")
+        if not isinstance(self.lqr_q, (tuple, list)) or len(self.lqr_q) != 6 or any(
+                isinstance(q, bool) or not isinstance(q, (int, float)) or not math.isfinite(q)
+                or q < 0 for q in self.lqr_q):
+            raise ParameterError(
+                f"controller.lqr_q must be 6 finite non-negative weights, got {self.lqr_q!r}")
+        object.__setattr__(self, "lqr_q", tuple(float(q) for q in self.lqr_q))
+        _positive("controller.lqr_r", self.lqr_r, high=1e12)
+        _positive("controller.nu_min_m_s", self.nu_min_m_s, high=10.0)
+        _positive("controller.omega_max_rad_s", self.omega_max_rad_s, high=1e3)
+        _positive("controller.accel_max_m_s2", self.accel_max_m_s2, high=1e3)
+        _positive("controller.speed_max_m_s", self.speed_max_m_s, high=100.0)
+        if self.velocity_feedback not in ("measured", "command"):
+            raise ParameterError(f"controller.velocity_feedback {self.velocity_feedback!r} is "
+                                 "unknown; accepted: measured, command")
+        if not isinstance(self.allow_reverse, bool):
+            raise ParameterError(
+                f"controller.allow_reverse must be true or false, got {self.allow_reverse!r}")
+
+    @property
+    def period_s(self) -> float:
+        """Control period T_s = 1 / rate_hz [s]."""
+        return 1.0 / self.rate_hz
+
+
+def _place(a: np.ndarray, b: np.ndarray, poles: tuple[float, ...]) -> np.ndarray:
+    """control.place; its occasional 'Convergence was not reached' warning is replaced by a
+    check of the closed-loop eigenvalues (the poles are then placed exactly all the same)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*Convergence was not reached.*")
+        k = np.asarray(control.place(a, b, list(poles)), dtype=float)
+    got = np.sort_complex(np.linalg.eigvals(a - b @ k))
+    want = np.sort_complex(np.asarray(poles, dtype=complex))
+    if not np.allclose(got, want, rtol=1e-6, atol=1e-6 * max(1.0, np.abs(want).max())):
+        raise ParameterError(f"pole placement failed: asked {want.real.tolist()}, "
+                             f"got {np.round(got, 6).tolist()}")
+    return k
+
+
+class OuterLoop:
+    """Feedback linearisation on X, Y (eq. 8, 14–16) with the dynamic extension ν.
+
+    Attributes:
+        k_fl: gain matrix K_FL of eq. (15), shape (2, 4), on z = [X, Ẋ, Y, Ẏ].
+    """
+
+    A_FL = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0],
+                     [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]])
+    B_FL = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+
+    def __init__(self, config: ControllerConfig, reference: Reference) -> None:
+        self.config = config
+        self.reference = reference
+        poles = config.outer_poles
+        px, py = (poles, poles) if len(poles) == 2 else (poles[:2], poles[2:])
+        a2 = np.array([[0.0, 1.0], [0.0, 0.0]])
+        b2 = np.array([[0.0], [1.0]])
+        kx = _place(a2, b2, px).ravel()
+        ky = _place(a2, b2, py).ravel()
+        self.k_fl = np.array([[kx[0], kx[1], 0.0, 0.0], [0.0, 0.0, ky[0], ky[1]]])
+        self._kx1, self._kx2, self._ky1, self._ky2 = (float(kx[0]), float(kx[1]),
+                                                      float(ky[0]), float(ky[1]))
+        self._ts = config.period_s
+        self._measured = config.velocity_feedback == "measured"
+        self.nu = 0.0
+
+    def reset(self, nu_m_s: float = 0.0) -> None:
+        """Set the dynamic-extension state ν [m/s]."""
+        self.nu = float(nu_m_s)
+
+    def update(self, t: float, x: float, y: float, theta: float,
+               nu_measured: float) -> tuple[float, float]:
+        """One sample: returns (ν_ref [m/s], ω_ref [rad/s]) and integrates ν.
+
+        Args:
+            t: time [s]. x, y: measured position [m]. theta: measured heading [rad].
+            nu_measured: forward speed from the wheel speeds [m/s].
+        """
+        cfg = self.config
+        rx, ry, rdx, rdy, rddx, rddy = self.reference.sample(t)
+        nu = self.nu
+        vfb = nu_measured if self._measured else nu
+        c, s = math.cos(theta), math.sin(theta)
+        ux = self._kx1 * (rx - x) + self._kx2 * (rdx - vfb * c) + rddx
+        uy = self._ky1 * (ry - y) + self._ky2 * (rdy - vfb * s) + rddy
+        a_along = c * ux + s * uy              # ν̇ of eq. (8)
+        a_normal = -s * ux + c * uy            # ν·ω of eq. (8)
+        wmax = cfg.omega_max_rad_s
+        if not cfg.allow_reverse and nu <= 0.0 and a_along < 0.0:
+            # Acceleration commanded behind a robot at rest: turn on the spot toward it.
+            omega = wmax if a_normal >= 0.0 else -wmax
+        else:
+            nmin = cfg.nu_min_m_s
+            den = nu if abs(nu) >= nmin else (nmin if (nu >= 0.0) else -nmin)
+            omega = a_normal / den
+            omega = wmax if omega > wmax else (-wmax if omega < -wmax else omega)
+        amax = cfg.accel_max_m_s2
+        nu_dot = amax if a_along > amax else (-amax if a_along < -amax else a_along)
+        vmax = cfg.speed_max_m_s
+        vmin = -vmax if cfg.allow_reverse else 0.0
+        nxt = nu + nu_dot * self._ts
+        self.nu = vmax if nxt > vmax else (vmin if nxt < vmin else nxt)
+        return nu, omega
+
+
+class InnerLoop:
+    """State feedback with integral action (eq. 21–23) on the nominal linear model.
+
+    Attributes:
+        k1: gain on the integrated tracking error, shape (2, 2).
+        k2: gain on the motor state x = [i_R, ω_R, i_L, ω_L], shape (2, 4).
+        augmented: (A_a, B_a) of eq. (21).
+    """
+
+    def __init__(self, config: ControllerConfig, nominal: RobotParams) -> None:
+        self.config = config
+        a, b, c = state_matrices(nominal)
+        aa = np.zeros((6, 6))
+        aa[:2, 2:] = -c
+        aa[2:, 2:] = a
+        ba = np.zeros((6, 2))
+        ba[2:] = b
+        self.augmented = (aa, ba)
+        if config.inner_design == "place":
+            k = _place(aa, ba, config.inner_poles)
+        else:
+            k, _, _ = control.lqr(aa, ba, np.diag(config.lqr_q), config.lqr_r * np.eye(2))
+            k = np.asarray(k, dtype=float)
+        self.k1 = k[:, :2].copy()
+        self.k2 = k[:, 2:].copy()
+        self._k1inv = np.linalg.inv(self.k1)
+        self._c = c
+        self._ratio = (nominal.right.gear_ratio, nominal.left.gear_ratio)
+        self._umax = float(nominal.supply_voltage_v)
+        self._ts = config.period_s
+        self._k1 = tuple(tuple(float(v) for v in row) for row in self.k1)
+        self._k2 = tuple(tuple(float(v) for v in row) for row in self.k2)
+        self._k1i = tuple(tuple(float(v) for v in row) for row in self._k1inv)
+        self._cm = (float(c[0, 1]), float(c[0, 3]), float(c[1, 1]), float(c[1, 3]))
+        self.xi = [0.0, 0.0]
+        self.saturated = False
+
+    def reset(self) -> None:
+        """Zero the integrator state."""
+        self.xi = [0.0, 0.0]
+        self.saturated = False
+
+    def measured_speed(self, reading: Reading) -> float:
+        """Forward speed ν = C[0]·x from the measured wheel speeds [m/s]."""
+        c_nr, c_nl, _, _ = self._cm
+        return (c_nr * reading.wheel_speed_right_rad_s * self._ratio[0]
+                + c_nl * reading.wheel_speed_left_rad_s * self._ratio[1])
+
+    def update(self, nu_ref: float, omega_ref: float, reading: Reading) -> tuple[float, float]:
+        """One sample: terminal voltages (u_R, u_L) [V], within ± the nominal supply."""
+        ir, il = reading.current_right_a, reading.current_left_a
+        wr = reading.wheel_speed_right_rad_s * self._ratio[0]
+        wl = reading.wheel_speed_left_rad_s * self._ratio[1]
+        c_nr, c_nl, c_wr, c_wl = self._cm
+        e_nu = nu_ref - (c_nr * wr + c_nl * wl)
+        e_om = omega_ref - (c_wr * wr + c_wl * wl)
+        (a11, a12), (a21, a22) = self._k1
+        k2a, k2b = self._k2
+        xi0, xi1 = self.xi
+        ux2 = k2a[0] * ir + k2a[1] * wr + k2a[2] * il + k2a[3] * wl
+        uy2 = k2b[0] * ir + k2b[1] * wr + k2b[2] * il + k2b[3] * wl
+        u_r = -(a11 * xi0 + a12 * xi1) - ux2
+        u_l = -(a21 * xi0 + a22 * xi1) - uy2
+        lim = self._umax
+        if -lim <= u_r <= lim and -lim <= u_l <= lim:
+            self.saturated = False
+            ts = self._ts
+            self.xi = [xi0 + ts * e_nu, xi1 + ts * e_om]
+            return u_r, u_l
+        # Anti-windup: hold the integrator where it reproduces the saturated voltage.
+        self.saturated = True
+        u_r = -lim if u_r < -lim else (lim if u_r > lim else u_r)
+        u_l = -lim if u_l < -lim else (lim if u_l > lim else u_l)
+        (b11, b12), (b21, b22) = self._k1i
+        vr, vl = -(u_r + ux2), -(u_l + uy2)
+        self.xi = [b11 * vr + b12 * vl, b21 * vr + b22 * vl]
+        return u_r, u_l
+
+
+class CascadedController:
+    """Outer loop → inner loop, one update per control period.
+
+    Args:
+        nominal: the parameters the controller is designed for (never the plant's sample).
+        reference: the X, Y reference.
+        config: controller settings.
+    """
+
+    def __init__(self, nominal: RobotParams, reference: Reference,
+                 config: ControllerConfig | None = None) -> None:
+        self.config = config or ControllerConfig()
+        self.outer = OuterLoop(self.config, reference)
+        self.inner = InnerLoop(self.config, nominal)
+        self.nu_ref = 0.0
+        self.omega_ref = 0.0
+
+    def reset(self) -> None:
+        """Robot at rest: ν = 0, integrators zero."""
+        self.outer.reset(0.0)
+        self.inner.reset()
+        self.nu_ref = 0.0
+        self.omega_ref = 0.0
+
+    def update(self, t: float, reading: Reading) -> tuple[float, float]:
+        """Voltages (u_R, u_L) [V] for the period starting at ``t`` [s]."""
+        nu_ref, omega_ref = self.outer.update(t, reading.x_m, reading.y_m, reading.theta_rad,
+                                              self.inner.measured_speed(reading))
+        self.nu_ref, self.omega_ref = nu_ref, omega_ref
+        return self.inner.update(nu_ref, omega_ref, reading)

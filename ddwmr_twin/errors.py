@@ -1,0 +1,40 @@
+"""Exceptions of ddwmr-twin: one base class, specific subclasses.
+
+Every message is one line that names the culprit and, where it applies, the accepted values.
+"""
+
+from __future__ import annotations
+
+
+class TwinError(Exception):
+    """Base class of every error raised on purpose by ddwmr-twin."""
+
+
+class ParameterError(TwinError, ValueError):
+    """A physical parameter is missing, not finite or outside its accepted range."""
+
+
+class ScenarioError(TwinError, ValueError):
+    """A scenario (file, dictionary or CLI option) is malformed or names something unknown."""
+
+
+class ModelError(TwinError):
+    """The MuJoCo model lacks a named element the twin relies on, or does not compile."""
+
+
+class SimulationError(TwinError, RuntimeError):
+    """The simulation diverged: a non-finite or runaway state.
+
+    Attributes:
+        time_s: simulated time at which the divergence was detected [s].
+        state: name of the offending state (e.g. ``"wheel speed right"``).
+    """
+
+    def __init__(self, message: str, *, time_s: float, state: str) -> None:
+        super().__init__(message)
+        self.time_s = time_s
+        self.state = state
+
+
+class OutputError(TwinError, OSError):
+    """An output path (JSON, recording, plots) cannot be written."""
