@@ -31,7 +31,7 @@ class AnalyticPlant:
 
     name = "analytic"
 
-    def __init__(self, params: RobotParams, *, max_substep_s: float = 1e-3) -> None:
+    def __init__(self, params: RobotParams, *, max_substep_s: float = 2e-3) -> None:
         if params.current_limit_a is not None:
             raise ParameterError("the analytic plant is linear and has no current limit; "
                                  "unset current_limit_a or use plant 'mujoco'")

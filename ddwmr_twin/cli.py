@@ -14,8 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any, NoReturn
 
-from ddwmr_twin.errors import OutputError, ParameterError, ScenarioError, SimulationError, \
-    TwinError
+from ddwmr_twin.errors import OutputError, ParameterError, ScenarioError, SimulationError, TwinError
 
 __all__ = ["main", "build_parser"]
 

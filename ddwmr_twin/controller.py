@@ -84,15 +84,15 @@ class ControllerConfig:
     """
 
     rate_hz: float = 500.0
-    outer_poles: tuple[float, ...] = (-3.0, -3.5)
-    inner_poles: tuple[float, ...] = (-25.0, -26.0, -40.0, -42.0, -60.0, -62.0)
+    outer_poles: tuple[float, ...] = (-5.0, -6.0)
+    inner_poles: tuple[float, ...] = (-50.0, -52.0, -80.0, -84.0, -120.0, -124.0)
     inner_design: str = "place"
     lqr_q: tuple[float, ...] = (4.0e4, 1.0e4, 0.0, 1.0e-3, 0.0, 1.0e-3)
     lqr_r: float = 1.0e-2
     nu_min_m_s: float = 0.05
-    omega_max_rad_s: float = 3.0
-    accel_max_m_s2: float = 3.0
-    speed_max_m_s: float = 1.0
+    omega_max_rad_s: float = 4.0
+    accel_max_m_s2: float = 5.0
+    speed_max_m_s: float = 1.2
     allow_reverse: bool = False
     velocity_feedback: str = "measured"
 

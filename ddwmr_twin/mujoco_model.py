@@ -111,7 +111,8 @@ def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
     try:
         return spec.compile()
     except ValueError as exc:  # mujoco reports compile errors as ValueError
-        raise ModelError(f"MuJoCo could not compile the robot model: {exc}".replace("\n", " "))
+        raise ModelError(
+            f"MuJoCo could not compile the robot model: {exc}".replace("\n", " ")) from None
 
 
 def build_model(params: RobotParams, *, timestep_s: float = 2.5e-4,

@@ -29,6 +29,7 @@ __all__ = ["Scenario", "PlantConfig", "VoltageSegment", "MetricsConfig", "load_s
 PLANTS = ("mujoco", "analytic")
 MODES = ("tracking", "open_loop")
 REFERENCE_TYPES = ("circle", "eight", "lissajous", "spline")
+_ORIGIN = Pose(0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -95,7 +96,7 @@ class Scenario:
     description: str = ""
     mode: str = "tracking"
     duration_s: float = 30.0
-    initial_pose: Pose = Pose(0.0, 0.0, 0.0)
+    initial_pose: Pose = _ORIGIN
     reference: Reference | None = None
     reference_spec: dict[str, Any] = field(default_factory=dict)
     voltage_profile: tuple[VoltageSegment, ...] = ()

@@ -1,0 +1,119 @@
+"""The command line: exit codes, one-line messages, no traceback, nothing half-written."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from ddwmr_twin.cli import main
+
+
+def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "ddwmr_twin", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=300)
+
+
+def test_help_and_list():
+    assert _cli("--help").returncode == 0
+    out = _cli("--list")
+    assert out.returncode == 0
+    for name in ("circle", "eight", "step"):
+        assert name in out.stdout
+
+
+def _bad(tmp_path, text: str) -> str:
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    return str(p)
+
+
+GOOD = """
+mode = "tracking"
+duration_s = 1.0
+[reference]
+type = "circle"
+[plant]
+type = "analytic"
+"""
+
+
+@pytest.mark.parametrize("text, word", [
+    ("this is = not toml [", "not valid TOML"),
+    ("bogus = 1\n" + GOOD, "unknown key 'bogus'"),
+    (GOOD + "\nbogus = 1\n", "unknown key 'plant.bogus'"),
+    (GOOD.replace("circle", "square"), "reference.type 'square'"),
+    (GOOD + "\n[parameters]\nchassis_mass_kg = -3.0\n", "chassis_mass_kg"),
+    (GOOD + "\n[parameters]\nchassis_mass_kg = nan\n", "chassis_mass_kg"),
+    (GOOD + "\n[parameters.right]\nwheel_radius_m = 0.0\n", "wheel_radius_m"),
+    (GOOD + "\n[parameters]\nmotor = 1\n", "unknown parameter 'motor'"),
+    (GOOD.replace("duration_s = 1.0", "duration_s = inf"), "duration_s"),
+    (GOOD.replace("duration_s = 1.0", "duration_s = 1.0001"), "whole number"),
+    (GOOD + "\n[controller]\nouter_poles = [1.0, 2.0]\n", "outer_poles"),
+    (GOOD.replace('type = "analytic"', 'type = "gazebo"'), "plant.type 'gazebo'"),
+])
+def test_bad_scenario_file_exit_2_one_line(tmp_path, text, word):
+    out = _cli(_bad(tmp_path, text), "--json", str(tmp_path / "m.json"))
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and word in lines[0], out.stderr
+    assert "Traceback" not in out.stderr
+    assert not (tmp_path / "m.json").exists()
+
+
+@pytest.mark.parametrize("args, word", [
+    (["nope"], "unknown scenario 'nope'"),
+    (["circle", "--plant", "gazebo"], "--plant"),
+    (["circle", "--duration", "-1"], "--duration"),
+    (["circle", "--duration", "nan"], "--duration"),
+    (["circle", "--duration", "0.0031"], "whole number"),
+    (["circle", "--json", "/nonexistent-dir/m.json"], "does not exist"),
+    (["circle", "--compare", "--plant", "analytic"], "--compare"),
+    ([], "scenario is required"),
+])
+def test_bad_arguments_exit_2(capsys, args, word):
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and word in err[0]
+
+
+def test_json_keys_and_determinism(tmp_path):
+    """Same inputs give the same numbers, bit for bit (wall time aside)."""
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    for path in (a, b):
+        assert main(["eight", "--duration", "4", "--json", str(path), "--quiet"]) == 0
+    ja, jb = json.loads(a.read_text()), json.loads(b.read_text())
+    for j in (ja, jb):
+        j.pop("wall_time_s")
+    assert ja == jb
+    for key in ("scenario", "plant", "rrmse_percent", "steady_rmse", "max_abs_voltage_v",
+                "physics_timestep_s", "control_rate_hz", "sim_time_s"):
+        assert key in ja
+    assert set(ja["rrmse_percent"]) == {"x", "y", "theta"}
+    assert ja["plant"] == "mujoco" and ja["physics_timestep_s"] == 2.5e-4
+
+
+def test_compare_json_has_agreement_and_analytic(tmp_path):
+    path = tmp_path / "c.json"
+    assert main(["circle", "--compare", "--duration", "3", "--json", str(path), "--quiet"]) == 0
+    j = json.loads(path.read_text())
+    assert set(j["agreement"]) >= {"position_rms_m", "position_max_m", "theta_rms_rad"}
+    assert j["analytic"]["plant"] == "analytic"
+
+
+def test_step_scenario_reports_step_response(tmp_path):
+    path = tmp_path / "s.json"
+    assert main(["step", "--plant", "analytic", "--json", str(path), "--quiet"]) == 0
+    sr = json.loads(path.read_text())["step_response"]
+    # Rolling-without-slip model of Table 2 (m = 16 kg, J = 0.39 kg·m²): 0.0310 m/s peak,
+    # 0.0261 m/s final per volt (docs/model.md); the paper reports 0.0317.
+    assert sr["v_peak"] == pytest.approx(0.0310, abs=2e-4)
+    assert sr["v_final"] == pytest.approx(0.0261, abs=2e-4)
+    assert sr["omega_final"] == pytest.approx(0.1306, abs=1e-3)
+
+
+def test_runs_from_another_working_directory(tmp_path):
+    out = _cli("step", "--plant", "analytic", "--quiet", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
