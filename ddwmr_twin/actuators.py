@@ -161,8 +161,9 @@ class NativeDCMotor:
     repeats the clip inside MuJoCo).
 
     MuJoCo's current limit (``saturation``) clamps the output torque, not the current state,
-    and leaves the back-EMF and damping terms unclamped, so it cannot represent our ideal
-    current-limiting driver: a set ``current_limit_a`` is refused with ParameterError.
+    and ``actlimited``/``actrange`` compile but do not clamp the dcmotor current (measured,
+    mujoco 4.0.1), so neither represents our ideal current-limiting driver: a set
+    ``current_limit_a`` is refused with ParameterError.
 
     Args:
         params: robot parameters.
@@ -230,6 +231,7 @@ class NativeDCMotor:
                 self._data.act[adr] = 0.0
 
     def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
+        """Hold terminal voltages [V] (supply-clipped); MuJoCo gets them scaled by c."""
         self._u = [_clip(float(u_right_v), self._supply), _clip(float(u_left_v), self._supply)]
         if self._bound:
             self._data.ctrl[self._act[0]] = self._scale[0] * self._u[0]
@@ -237,11 +239,13 @@ class NativeDCMotor:
         return self._u[0], self._u[1]
 
     def currents(self) -> tuple[float, float]:
+        """Armature currents (right, left) [A]: MuJoCo's current state divided by c."""
         act = self._data.act
         return (float(act[self._act_adr[0]]) / self._scale[0],
                 float(act[self._act_adr[1]]) / self._scale[1])
 
     def advance(self, nstep: int) -> None:
+        """``nstep`` MuJoCo steps in one call (MuJoCo integrates the currents itself)."""
         mujoco.mj_step(self._model, self._data, nstep=nstep)
 
 

@@ -78,6 +78,10 @@ class ControllerConfig:
         accel_max_m_s2: bound on the commanded forward acceleration ν̇ [m/s²].
         speed_max_m_s: bound on the commanded forward speed ν [m/s].
         allow_reverse: let the outer loop command ν < 0 (drive backwards).
+        stop_radius_m: when the reference is at rest (speed < 1 mm/s) and the robot is within
+            this distance of it, the outer loop brings the robot to rest (ν → 0 at the
+            acceleration bound, ω = 0) instead of chasing millimetres, which at ν ≈ 0 would
+            mean turning on the spot (Brockett: no smooth static law stabilises a pose) [m].
         velocity_feedback: speed used for Ẋ = ν cos θ, Ẏ = ν sin θ in the outer loop:
             ``"measured"`` (from the wheel speeds, so the outer loop sees the robot's real
             motion while the inner loop lags) or ``"command"`` (the dynamic-extension state).
@@ -94,6 +98,7 @@ class ControllerConfig:
     accel_max_m_s2: float = 5.0
     speed_max_m_s: float = 1.2
     allow_reverse: bool = False
+    stop_radius_m: float = 0.005
     velocity_feedback: str = "measured"
 
     def __post_init__(self) -> None:
@@ -116,6 +121,7 @@ class ControllerConfig:
         _positive("controller.omega_max_rad_s", self.omega_max_rad_s, high=1e3)
         _positive("controller.accel_max_m_s2", self.accel_max_m_s2, high=1e3)
         _positive("controller.speed_max_m_s", self.speed_max_m_s, high=100.0)
+        _positive("controller.stop_radius_m", self.stop_radius_m, high=10.0)
         if self.velocity_feedback not in ("measured", "command"):
             raise ParameterError(f"controller.velocity_feedback {self.velocity_feedback!r} is "
                                  "unknown; accepted: measured, command")
@@ -168,6 +174,7 @@ class OuterLoop:
                                                       float(ky[0]), float(ky[1]))
         self._ts = config.period_s
         self._measured = config.velocity_feedback == "measured"
+        self._stop2 = config.stop_radius_m**2
         self.nu = 0.0
 
     def reset(self, nu_m_s: float = 0.0) -> None:
@@ -192,6 +199,12 @@ class OuterLoop:
         a_along = c * ux + s * uy              # ν̇ of eq. (8)
         a_normal = -s * ux + c * uy            # ν·ω of eq. (8)
         wmax = cfg.omega_max_rad_s
+        amax = cfg.accel_max_m_s2
+        if rdx * rdx + rdy * rdy < 1e-6 and (rx - x) ** 2 + (ry - y) ** 2 < self._stop2:
+            # Reference at rest and reached: come to rest, do not turn.
+            step = amax * self._ts
+            self.nu = nu - step if nu > step else (nu + step if nu < -step else 0.0)
+            return nu, 0.0
         if not cfg.allow_reverse and nu <= 0.0 and a_along < 0.0:
             # Acceleration commanded behind a robot at rest: turn on the spot toward it.
             omega = wmax if a_normal >= 0.0 else -wmax
@@ -200,7 +213,6 @@ class OuterLoop:
             den = nu if abs(nu) >= nmin else (nmin if (nu >= 0.0) else -nmin)
             omega = a_normal / den
             omega = wmax if omega > wmax else (-wmax if omega < -wmax else omega)
-        amax = cfg.accel_max_m_s2
         nu_dot = amax if a_along > amax else (-amax if a_along < -amax else a_along)
         vmax = cfg.speed_max_m_s
         vmin = -vmax if cfg.allow_reverse else 0.0

@@ -106,16 +106,18 @@ def state_matrices(params: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndar
 def derived_constants(params: RobotParams) -> dict[str, DerivedConstants]:
     """k1 … k9 of eq. (4) per side: ``{"R": DerivedConstants, "L": DerivedConstants}``.
 
-    Signs follow the paper's matrices, so every k is positive for a physical robot with
-    J > m W² (the usual case; k6, k7 change sign otherwise).
+    Signs follow the paper's matrices, so every k is positive for a robot with J < m W²
+    (Table 2: 0.39 < 0.64 kg·m²); k6 and k7 change sign when J > m W².
     """
     a, b, c = state_matrices(params)
     right = DerivedConstants(
-        k1=-a[0, 0], k2=-a[0, 1], k3=b[0, 0], k4=a[1, 0], k5=-a[1, 1], k6=-a[1, 2],
-        k7=a[1, 3], k8=c[0, 1], k9=c[1, 1])
+        k1=float(-a[0, 0]), k2=float(-a[0, 1]), k3=float(b[0, 0]), k4=float(a[1, 0]),
+        k5=float(-a[1, 1]), k6=float(-a[1, 2]), k7=float(a[1, 3]), k8=float(c[0, 1]),
+        k9=float(c[1, 1]))
     left = DerivedConstants(
-        k1=-a[2, 2], k2=-a[2, 3], k3=b[2, 1], k4=a[3, 2], k5=-a[3, 3], k6=-a[3, 0],
-        k7=a[3, 1], k8=c[0, 3], k9=-c[1, 3])
+        k1=float(-a[2, 2]), k2=float(-a[2, 3]), k3=float(b[2, 1]), k4=float(a[3, 2]),
+        k5=float(-a[3, 3]), k6=float(-a[3, 0]), k7=float(a[3, 1]), k8=float(c[0, 3]),
+        k9=float(-c[1, 3]))
     return {"R": right, "L": left}
 
 

@@ -3,7 +3,9 @@
 Normalisation of eq. (25): RRMSE = 100 · RMS(y_ref − y) / RMS(y_ref), over all samples of the
 run, on the raw signals (not mean-removed): X and Y in the world frame [m], θ the unwrapped
 heading [rad] with θ_ref = atan2(Ẏ_ref, Ẋ_ref) unwrapped and shifted by whole turns to start
-within π of the robot's initial heading.
+within π of the robot's initial heading. The heading error is taken modulo whole turns,
+wrap(θ − θ_ref) ∈ [−π, π): a robot that turned the other way round to face the same direction
+has no heading error (for the paper's runs this equals the plain unwrapped difference).
 """
 
 from __future__ import annotations
@@ -15,17 +17,28 @@ import numpy as np
 
 from ddwmr_twin.result import SimulationResult
 
-__all__ = ["rrmse_percent", "tracking_metrics", "step_response", "agreement", "metrics"]
+__all__ = ["rrmse_percent", "wrap_angle", "tracking_metrics", "step_response", "agreement",
+           "metrics"]
 
 
-def rrmse_percent(reference: np.ndarray, actual: np.ndarray) -> float:
-    """Eq. (25): 100 · sqrt(mean((ref − act)²)) / sqrt(mean(ref²)) [%]."""
+def rrmse_percent(reference: np.ndarray, actual: np.ndarray, *,
+                  angular: bool = False) -> float:
+    """Eq. (25): 100 · sqrt(mean((ref − act)²)) / sqrt(mean(ref²)) [%].
+
+    With ``angular`` the difference is wrapped to [−π, π) (see the module docstring).
+    """
     ref = np.asarray(reference, dtype=float)
     act = np.asarray(actual, dtype=float)
     den = math.sqrt(float(np.mean(ref**2)))
     if den == 0.0:
         return math.nan
-    return 100.0 * math.sqrt(float(np.mean((ref - act) ** 2))) / den
+    diff = wrap_angle(act - ref) if angular else act - ref
+    return 100.0 * math.sqrt(float(np.mean(diff**2))) / den
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Angles wrapped to [−π, π) [rad]."""
+    return (np.asarray(a, dtype=float) + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _rms(x: np.ndarray) -> float:
@@ -54,7 +67,7 @@ def tracking_metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
     t = result.time_s
     ex = result.x_m - result.x_ref_m
     ey = result.y_m - result.y_ref_m
-    et = result.theta_rad - result.theta_ref_rad
+    et = wrap_angle(result.theta_rad - result.theta_ref_rad)
     ep = np.hypot(ex, ey)
     ss = t >= settling_time_s
     outside = np.nonzero(ep > settle_band_m)[0]
@@ -67,7 +80,8 @@ def tracking_metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
     return {
         "rrmse_percent": {"x": rrmse_percent(result.x_ref_m, result.x_m),
                           "y": rrmse_percent(result.y_ref_m, result.y_m),
-                          "theta": rrmse_percent(result.theta_ref_rad, result.theta_rad)},
+                          "theta": rrmse_percent(result.theta_ref_rad, result.theta_rad,
+                                                 angular=True)},
         "rmse": {"x_m": _rms(ex), "y_m": _rms(ey), "position_m": _rms(ep),
                  "theta_rad": _rms(et)},
         "steady_rmse": {"position_m": _nan_to_none(_rms(ep[ss])),

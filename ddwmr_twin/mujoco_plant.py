@@ -100,6 +100,9 @@ class MujocoPlant:
     def body_velocity(self) -> tuple[float, float]:
         s = self.data.sensordata
         h = self.handles
-        c, sn = math.cos(self._theta_unwrapped), math.sin(self._theta_unwrapped)
+        qa = h.quat_adr
+        w, x, y, z = s[qa], s[qa + 1], s[qa + 2], s[qa + 3]
+        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        c, sn = math.cos(yaw), math.sin(yaw)
         la = h.linvel_adr
         return (float(c * s[la] + sn * s[la + 1]), float(s[h.angvel_adr + 2]))

@@ -89,7 +89,8 @@ class Scenario:
         params: robot parameters after overrides.
         metrics: metric settings.
         source: file the scenario came from, if any.
-        extra: tables claimed by extensions (sensors, faults, uncertainty), as given.
+        extra: validated tables of the extensions (``uncertainty``, ``sensors``, ``faults``),
+            see :data:`EXTENSIONS`.
     """
 
     name: str
@@ -116,8 +117,14 @@ class Scenario:
 
 _TOP_KEYS = ("name", "description", "mode", "duration_s", "initial_pose", "reference",
              "open_loop", "controller", "plant", "parameters", "metrics")
-EXTENSION_KEYS: list[str] = []
-"""Top-level tables handled by extensions (registered by their modules)."""
+EXTENSIONS: dict[str, str] = {
+    "uncertainty": "ddwmr_twin.uncertainty:parse_table",
+    "sensors": "ddwmr_twin.sensors:parse_table",
+    "faults": "ddwmr_twin.faults:parse_table",
+}
+"""Top-level tables handled by extension modules: key → ``module:function``. The function
+takes the table as read from TOML and returns its validated form (stored in
+``Scenario.extra[key]``), raising ScenarioError on bad input."""
 
 
 def _where(ctx: str, key: str) -> str:
@@ -279,7 +286,7 @@ def _params(table: Any) -> RobotParams:
 def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
                        source: str | None = None) -> Scenario:
     """Validate a scenario table (as read from TOML) into a :class:`Scenario`."""
-    accepted = list(_TOP_KEYS) + EXTENSION_KEYS
+    accepted = list(_TOP_KEYS) + list(EXTENSIONS)
     _check_keys(data, accepted, "")
     nm = _string(data.get("name", name or "scenario"), "name")
     desc = _string(data.get("description", ""), "description")
@@ -324,11 +331,25 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
     if abs(ticks - round(ticks)) > 1e-6:
         raise ScenarioError(f"duration_s = {duration:g} must be a whole number of control "
                             f"periods ({period:g} s)")
-    extra = {k: data[k] for k in EXTENSION_KEYS if k in data}
+    extra = {k: _extension(k, data[k]) for k in EXTENSIONS if k in data}
     return Scenario(name=nm, description=desc, mode=mode, duration_s=duration,
                     initial_pose=pose, reference=reference, reference_spec=ref_spec,
                     voltage_profile=profile, controller=controller, plant=plant,
                     params=params, metrics=metrics, source=source, extra=extra)
+
+
+def _extension(key: str, table: Any) -> Any:
+    import importlib
+
+    module, func = EXTENSIONS[key].split(":")
+    try:
+        parse = getattr(importlib.import_module(module), func)
+    except (ImportError, AttributeError):
+        raise ScenarioError(f"[{key}] is not supported by this installation") from None
+    try:
+        return parse(table)
+    except ParameterError as exc:
+        raise ScenarioError(f"{key}: {exc}") from None
 
 
 def builtin_scenarios() -> dict[str, Path]:

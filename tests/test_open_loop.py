@@ -261,8 +261,6 @@ def test_step_peaks(step_analytic: dict[str, float], step_mujoco: dict[str, floa
     assert 0.138 <= step_analytic["peak_omega"] <= 0.186
 
 
-@pytest.mark.xfail(strict=True, reason="MujocoPlant.body_velocity rotates by the heading cached "
-                   "in read(); without read() it uses a stale heading (bug reported)")
 def test_body_velocity_without_read() -> None:
     plant = MujocoPlant(PAPER_PARAMS)
     plant.reset(Pose(0.0, 0.0, 0.0))
