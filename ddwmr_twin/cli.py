@@ -155,6 +155,28 @@ def _check_outputs(args: argparse.Namespace) -> None:
         check_output_file(args.record, "--record", suffix=".rrd")
     if args.plots:
         check_output_dir(args.plots, "--plots")
+    if args.connect is not None:
+        from ddwmr_twin.recording import viewer_url
+
+        viewer_url(args.connect)
+
+
+def _json_ready(value: Any) -> Any:
+    """Metrics with non-finite numbers as null (JSON has no NaN)."""
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_json(path: str, data: dict[str, Any]) -> None:
+    """Write ``data`` as JSON to ``path`` atomically, non-finite numbers as null."""
+    from ddwmr_twin.outputs import atomic_write_text
+
+    atomic_write_text(path, json.dumps(_json_ready(data), indent=2, allow_nan=False) + "\n")
 
 
 def _scenario(args: argparse.Namespace):
@@ -231,11 +253,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.samples is not None or args.sample is not None:
             return _study(args, scenario)
         metrics, results = _single(args, scenario)
-        _sinks(args, scenario, results, metrics)
         if args.json:
-            from ddwmr_twin.outputs import atomic_write_text
-
-            atomic_write_text(args.json, json.dumps(metrics, indent=2, allow_nan=False) + "\n")
+            write_json(args.json, metrics)
+        _sinks(args, scenario, results, metrics)
         if not args.quiet:
             _print_summary(metrics)
             if "agreement" in metrics:
