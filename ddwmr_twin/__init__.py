@@ -16,18 +16,21 @@ from ddwmr_twin.errors import (
     TwinError,
 )
 from ddwmr_twin.metrics import metrics, rrmse_percent
+from ddwmr_twin.montecarlo import run_study
 from ddwmr_twin.params import PAPER_PARAMS, ContactParams, DriveParams, RobotParams
 from ddwmr_twin.plant import Pose
 from ddwmr_twin.result import SimulationResult
 from ddwmr_twin.scenario import Scenario, load_scenario, scenario_from_dict
 from ddwmr_twin.simulation import run
+from ddwmr_twin.uncertainty import UncertaintySpec
 
 __version__ = "0.1.0"
 
 __all__ = [
     "PAPER_PARAMS", "CascadedController", "ContactParams", "ControllerConfig", "DriveParams",
     "ModelError", "OutputError", "ParameterError", "Pose", "RobotParams", "Scenario",
-    "ScenarioError", "SimulationError", "SimulationResult", "TwinError", "compare_plants",
+    "ScenarioError", "SimulationError", "SimulationResult", "TwinError", "UncertaintySpec",
+    "compare_plants", "run_study",
     "load_scenario", "metrics", "rrmse_percent", "run", "scenario_from_dict",
     "scenario_metrics",
 ]

@@ -83,8 +83,11 @@ class ControllerConfig:
             acceleration bound, ω = 0) instead of chasing millimetres, which at ν ≈ 0 would
             mean turning on the spot (Brockett: no smooth static law stabilises a pose) [m].
         velocity_feedback: speed used for Ẋ = ν cos θ, Ẏ = ν sin θ in the outer loop:
-            ``"measured"`` (from the wheel speeds, so the outer loop sees the robot's real
-            motion while the inner loop lags) or ``"command"`` (the dynamic-extension state).
+            ``"model"`` (default: the dynamic-extension state ν passed through the nominal
+            inner loop's dominant pole, i.e. the speed the robot is expected to have while
+            the inner loop lags; independent of the plant's uncertain wheel radii),
+            ``"command"`` (the dynamic-extension state itself, the paper's eq. 8) or
+            ``"measured"`` (from the wheel speeds and the nominal radii).
     """
 
     rate_hz: float = 500.0
@@ -99,7 +102,7 @@ class ControllerConfig:
     speed_max_m_s: float = 1.2
     allow_reverse: bool = False
     stop_radius_m: float = 0.005
-    velocity_feedback: str = "measured"
+    velocity_feedback: str = "model"
 
     def __post_init__(self) -> None:
         _positive("controller.rate_hz", self.rate_hz, high=1e5)
@@ -122,9 +125,9 @@ class ControllerConfig:
         _positive("controller.accel_max_m_s2", self.accel_max_m_s2, high=1e3)
         _positive("controller.speed_max_m_s", self.speed_max_m_s, high=100.0)
         _positive("controller.stop_radius_m", self.stop_radius_m, high=10.0)
-        if self.velocity_feedback not in ("measured", "command"):
+        if self.velocity_feedback not in ("measured", "command", "model"):
             raise ParameterError(f"controller.velocity_feedback {self.velocity_feedback!r} is "
-                                 "unknown; accepted: measured, command")
+                                 "unknown; accepted: model, command, measured")
         if not isinstance(self.allow_reverse, bool):
             raise ParameterError(
                 f"controller.allow_reverse must be true or false, got {self.allow_reverse!r}")
@@ -160,7 +163,10 @@ class OuterLoop:
                      [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]])
     B_FL = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
 
-    def __init__(self, config: ControllerConfig, reference: Reference) -> None:
+    def __init__(self, config: ControllerConfig, reference: Reference, *,
+                 inner_pole_rad_s: float | None = None) -> None:
+        """``inner_pole_rad_s``: dominant (slowest) closed-loop pole of the inner loop, for
+        ``velocity_feedback = "model"`` (default: the slowest of ``config.inner_poles``)."""
         self.config = config
         self.reference = reference
         poles = config.outer_poles
@@ -173,13 +179,17 @@ class OuterLoop:
         self._kx1, self._kx2, self._ky1, self._ky2 = (float(kx[0]), float(kx[1]),
                                                       float(ky[0]), float(ky[1]))
         self._ts = config.period_s
-        self._measured = config.velocity_feedback == "measured"
+        self._mode = config.velocity_feedback
+        self._nu_model = 0.0
+        pole = max(config.inner_poles) if inner_pole_rad_s is None else inner_pole_rad_s
+        self._alpha = 1.0 - math.exp(-abs(pole) * config.period_s)
         self._stop2 = config.stop_radius_m**2
         self.nu = 0.0
 
     def reset(self, nu_m_s: float = 0.0) -> None:
         """Set the dynamic-extension state ν [m/s]."""
         self.nu = float(nu_m_s)
+        self._nu_model = float(nu_m_s)
 
     def update(self, t: float, x: float, y: float, theta: float,
                nu_measured: float) -> tuple[float, float]:
@@ -192,7 +202,13 @@ class OuterLoop:
         cfg = self.config
         rx, ry, rdx, rdy, rddx, rddy = self.reference.sample(t)
         nu = self.nu
-        vfb = nu_measured if self._measured else nu
+        if self._mode == "model":
+            vfb = self._nu_model
+            self._nu_model += (nu - self._nu_model) * self._alpha
+        elif self._mode == "measured":
+            vfb = nu_measured
+        else:
+            vfb = nu
         c, s = math.cos(theta), math.sin(theta)
         ux = self._kx1 * (rx - x) + self._kx2 * (rdx - vfb * c) + rddx
         uy = self._ky1 * (ry - y) + self._ky2 * (rdy - vfb * s) + rddy
@@ -228,6 +244,7 @@ class InnerLoop:
         k1: gain on the integrated tracking error, shape (2, 2).
         k2: gain on the motor state x = [i_R, ω_R, i_L, ω_L], shape (2, 4).
         augmented: (A_a, B_a) of eq. (21).
+        dominant_pole_rad_s: real part of the slowest closed-loop pole [rad/s].
     """
 
     def __init__(self, config: ControllerConfig, nominal: RobotParams) -> None:
@@ -244,6 +261,8 @@ class InnerLoop:
         else:
             k, _, _ = control.lqr(aa, ba, np.diag(config.lqr_q), config.lqr_r * np.eye(2))
             k = np.asarray(k, dtype=float)
+        closed = np.linalg.eigvals(aa - ba @ k)
+        self.dominant_pole_rad_s = float(closed.real.max())
         self.k1 = k[:, :2].copy()
         self.k2 = k[:, 2:].copy()
         self._k1inv = np.linalg.inv(self.k1)
@@ -312,8 +331,9 @@ class CascadedController:
     def __init__(self, nominal: RobotParams, reference: Reference,
                  config: ControllerConfig | None = None) -> None:
         self.config = config or ControllerConfig()
-        self.outer = OuterLoop(self.config, reference)
         self.inner = InnerLoop(self.config, nominal)
+        self.outer = OuterLoop(self.config, reference,
+                               inner_pole_rad_s=self.inner.dominant_pole_rad_s)
         self.nu_ref = 0.0
         self.omega_ref = 0.0
 
