@@ -20,8 +20,13 @@ __all__ = ["scenario_metrics", "compare_plants"]
 
 def scenario_metrics(scenario: Scenario, result: SimulationResult) -> dict[str, Any]:
     """All metrics of ``result`` with the scenario's metric settings (JSON-ready)."""
-    return metrics(result, settling_time_s=scenario.metrics.settling_time_s,
-                   settle_band_m=scenario.metrics.settle_band_m)
+    m = metrics(result, settling_time_s=scenario.metrics.settling_time_s,
+                settle_band_m=scenario.metrics.settle_band_m)
+    if result.events:
+        from ddwmr_twin.faults import fault_metrics
+
+        m["faults"] = fault_metrics(result, band_m=scenario.metrics.settle_band_m)
+    return m
 
 
 def compare_plants(scenario: Scenario) -> tuple[SimulationResult, SimulationResult,

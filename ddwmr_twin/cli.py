@@ -112,9 +112,11 @@ def _fail(code: int, message: str) -> int:
 def _list_scenarios() -> int:
     from ddwmr_twin.scenario import builtin_scenarios, load_scenario
 
-    for name in builtin_scenarios():
+    names = list(builtin_scenarios())
+    width = max(len(n) for n in names) + 1
+    for name in names:
         sc = load_scenario(name)
-        print(f"{name:<14} {sc.mode:<10} {sc.duration_s:>7.1f} s  {sc.description}")
+        print(f"{name:<{width}} {sc.mode:<10} {sc.duration_s:>8.1f} s  {sc.description}")
     return 0
 
 
@@ -242,6 +244,8 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except _UsageError as exc:
         return _fail(2, str(exc))
+    except SystemExit as exc:   # --help
+        return int(exc.code or 0)
     if args.list:
         return _list_scenarios()
     if not args.scenario:

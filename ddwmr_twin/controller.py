@@ -139,11 +139,19 @@ class ControllerConfig:
 
 
 def _place(a: np.ndarray, b: np.ndarray, poles: tuple[float, ...]) -> np.ndarray:
-    """control.place; its occasional 'Convergence was not reached' warning is replaced by a
-    check of the closed-loop eigenvalues (the poles are then placed exactly all the same)."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*Convergence was not reached.*")
-        k = np.asarray(control.place(a, b, list(poles)), dtype=float)
+    """Pole placement with python-control: ``acker`` for one input, else ``place`` (its
+    occasional 'Convergence was not reached' warning is replaced by a check of the closed-loop
+    eigenvalues: the poles are then placed exactly all the same)."""
+    try:
+        if b.shape[1] == 1:    # single input: Ackermann's formula also takes repeated poles
+            k = np.asarray(control.acker(a, b, list(poles)), dtype=float).reshape(1, -1)
+        else:
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message=".*Convergence was not reached.*")
+                k = np.asarray(control.place(a, b, list(poles)), dtype=float)
+    except ValueError as exc:   # e.g. a pole repeated more often than there are inputs
+        raise ParameterError(f"pole placement failed for {list(poles)}: "
+                             f"{' '.join(str(exc).split())}") from None
     got = np.sort_complex(np.linalg.eigvals(a - b @ k))
     want = np.sort_complex(np.asarray(poles, dtype=complex))
     if not np.allclose(got, want, rtol=1e-6, atol=1e-6 * max(1.0, np.abs(want).max())):

@@ -126,9 +126,11 @@ def agreement(a: SimulationResult, b: SimulationResult) -> dict[str, float]:
 def metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
             settle_band_m: float = 0.01) -> dict[str, Any]:
     """All metrics of one run, JSON-ready (keys documented in README)."""
+    # The voltage of sample k is held over [t_k, t_k+1); the current changes within the
+    # period: trapezoid on the current, u_k · (i_k + i_k+1)/2 · Δt, per side.
     dt = np.diff(result.time_s)
-    power = (result.voltage_v * result.current_a).sum(axis=1)
-    energy = float(np.sum(power[:-1] * dt))
+    i_mid = 0.5 * (result.current_a[:-1] + result.current_a[1:])
+    energy = float(np.sum((result.voltage_v[:-1] * i_mid).sum(axis=1) * dt))
     out: dict[str, Any] = {
         "scenario": result.scenario,
         "plant": result.plant,

@@ -187,7 +187,22 @@ def simulate_sample(scenario: Scenario, spec: UncertaintySpec, k: int | None, *,
     from ddwmr_twin.simulation import run
 
     params = None if k is None else spec.sample_params(scenario.params, k)
-    return run(scenario, plant=plant, params=params)
+    return run(_with_sample_noise(scenario, k), plant=plant, params=params)
+
+
+def _with_sample_noise(scenario: Scenario, k: int | None) -> Scenario:
+    """Sample k's own sensor-noise seed, drawn from (sensor seed, k): each sampled robot gets
+    independent noise, still reproducible from (seed, k) alone; the nominal keeps the
+    scenario's."""
+    cfg = scenario.extra.get("sensors")
+    if cfg is None or k is None:
+        return scenario
+    import dataclasses
+
+    seed = int(np.random.SeedSequence([cfg.seed, k]).generate_state(1, dtype=np.uint64)[0]
+               >> np.uint64(1))
+    return scenario.with_changes(extra={**scenario.extra,
+                                        "sensors": dataclasses.replace(cfg, seed=seed)})
 
 
 def _decimate(n: int, rate_hz: float, series_rate_hz: float) -> np.ndarray:
