@@ -204,27 +204,41 @@ def _scenario(args: argparse.Namespace):
     return sc.with_changes(**changes) if changes else sc
 
 
-def _single(args: argparse.Namespace, scenario) -> tuple[dict[str, Any], list]:
-    from ddwmr_twin.api import compare_plants, scenario_metrics
+def _single(args: argparse.Namespace, scenario, live) -> tuple[dict[str, Any], list]:
+    from ddwmr_twin.api import scenario_metrics
+    from ddwmr_twin.metrics import agreement
     from ddwmr_twin.simulation import run
 
+    plants = ["mujoco", "analytic"] if args.compare else [args.plant or scenario.plant.type]
+    results = [run(scenario, plant=p, observer=live.observer(p) if live else None)
+               for p in plants]
+    m = scenario_metrics(scenario, results[0])
     if args.compare:
-        twin, analytic, agreement = compare_plants(scenario)
-        m = scenario_metrics(scenario, twin)
-        m["analytic"] = scenario_metrics(scenario, analytic)
-        m["agreement"] = agreement
-        return m, [twin, analytic]
-    result = run(scenario, plant=args.plant)
-    return scenario_metrics(scenario, result), [result]
+        m["analytic"] = scenario_metrics(scenario, results[1])
+        m["agreement"] = agreement(results[0], results[1])
+    return m, results
 
 
-def _sinks(args: argparse.Namespace, scenario, results: list, metrics: dict[str, Any]) -> None:
-    if args.record or args.spawn or args.connect is not None:
+def _live(args: argparse.Namespace, scenario):
+    """A live Rerun stream (``--spawn``/``--connect``), opened before the simulation."""
+    if not args.spawn and args.connect is None:
+        return None
+    from ddwmr_twin.recording import LiveStream
+
+    plants = ["mujoco", "analytic"] if args.compare else [args.plant or scenario.plant.type]
+    return LiveStream(scenario, plants=plants, spawn=args.spawn, connect=args.connect,
+                      log_rate_hz=args.log_rate)
+
+
+def _sinks(args: argparse.Namespace, scenario, results: list, metrics: dict[str, Any],
+           live) -> None:
+    if live is not None:
+        live.finish(results, metrics)
+    if args.record:
         from ddwmr_twin.recording import record_results
 
-        record_results(results, scenario=scenario, metrics=metrics,
-                       path=Path(args.record) if args.record else None, spawn=args.spawn,
-                       connect=args.connect, log_rate_hz=args.log_rate)
+        record_results(results, scenario=scenario, metrics=metrics, path=Path(args.record),
+                       log_rate_hz=args.log_rate)
     if args.plots:
         from ddwmr_twin.plots import write_plots
 
@@ -257,10 +271,11 @@ def main(argv: list[str] | None = None) -> int:
         scenario = _scenario(args)
         if args.samples is not None or args.sample is not None:
             return _study(args, scenario)
-        metrics, results = _single(args, scenario)
+        live = _live(args, scenario)
+        metrics, results = _single(args, scenario, live)
         if args.json:
             write_json(args.json, metrics)
-        _sinks(args, scenario, results, metrics)
+        _sinks(args, scenario, results, metrics, live)
         if not args.quiet:
             _print_summary(metrics)
             if "agreement" in metrics:

@@ -383,9 +383,14 @@ def _log_robot(rec: rr.RecordingStream, scenario: Scenario, result: SimulationRe
                idx: np.ndarray, opacity: float | None) -> None:
     """The MJCF geometry of the robot (static, through rerun-loader-mjcf) and its body poses
     over time (the loader's ``MJCFRecorder``: ``send_columns`` of ``Transform3D`` per body)."""
-    import mujoco
+    model, logger = _log_robot_geometry(rec, scenario, result, opacity)
+    _log_robot_poses(rec, model, logger, result, idx)
+
+
+def _log_robot_geometry(rec: rr.RecordingStream, scenario: Scenario, result: SimulationResult,
+                        opacity: float | None) -> tuple[Any, Any]:
+    """Static robot geometry and heading arrow; returns (visual model, loader) for the poses."""
     import rerun as rr
-    from rerun_loader_mjcf import MJCFRecorder
 
     from ddwmr_twin.mujoco_model import compile_spec
 
@@ -399,8 +404,23 @@ def _log_robot(rec: rr.RecordingStream, scenario: Scenario, result: SimulationRe
     rec.set_time(TIMELINE, duration=0.0)  # the loader logs primitive geoms on the timeline
     logger.log_model(recording=rec)
     rec.reset_time()
-    # body poses by MuJoCo's forward kinematics, batched by the loader's MJCFRecorder
-    # (one send_columns of Transform3D per body on the loader's own body entities)
+    # heading arrow, fixed in the chassis frame: it moves with the chassis transform
+    color = _plant_color(result.plant, 0)
+    rec.log(f"{base}/heading", rr.CoordinateFrame(logger.paths.body_frame("chassis")),
+            rr.Arrows3D(origins=[[0.0, 0.0, 0.09]], vectors=[[0.42, 0.0, 0.0]], colors=[color],
+                        radii=0.012), static=True)
+    return model, logger
+
+
+def _log_robot_poses(rec: rr.RecordingStream, model: Any, logger: Any,
+                     result: SimulationResult, idx: np.ndarray) -> None:
+    """Body poses at the samples ``idx`` by MuJoCo's forward kinematics, batched by the
+    loader's MJCFRecorder (one send_columns of Transform3D per body)."""
+    import mujoco
+    from rerun_loader_mjcf import MJCFRecorder
+
+    if idx.size == 0:
+        return
     data = mujoco.MjData(model)
     t = result.time_s[idx]
     with MJCFRecorder(logger, timeline_name=TIMELINE, recording=rec) as recorder:
@@ -408,11 +428,6 @@ def _log_robot(rec: rr.RecordingStream, scenario: Scenario, result: SimulationRe
             data.qpos[:] = q
             mujoco.mj_kinematics(model, data)
             recorder.record(data, duration=float(t[i]))
-    # heading arrow, fixed in the chassis frame: it moves with the chassis transform
-    color = _plant_color(result.plant, 0)
-    rec.log(f"{base}/heading", rr.CoordinateFrame(logger.paths.body_frame("chassis")),
-            rr.Arrows3D(origins=[[0.0, 0.0, 0.09]], vectors=[[0.42, 0.0, 0.0]], colors=[color],
-                        radii=0.012), static=True)
 
 
 def _geometry_logger(model: mujoco.MjModel, **kwargs: Any) -> Any:
@@ -850,3 +865,144 @@ def record_results(results: Sequence[SimulationResult], *, scenario: Scenario,
         done = f"; the recording {str(path)!r} was written" if path is not None else ""
         raise ViewerConnectionError("; ".join(problems) + done)
     return Path(path) if path is not None else None
+
+
+# ---------------------------------------------------------------------------- live stream
+
+
+def _preview_result(scenario: Scenario, plant: str, duration_s: float) -> SimulationResult:
+    """A result that holds only what is known before a run: the time grid, the reference
+    and the start pose (for the static scene and the blueprint of a live stream)."""
+    from ddwmr_twin.simulation import reference_series
+
+    ts = scenario.controller.period_s
+    n = round(duration_s / ts)
+    t = np.arange(n + 1, dtype=float) * ts
+    x_ref, y_ref, th_ref = reference_series(scenario, t, scenario.initial_pose.theta_rad)
+    pose = scenario.initial_pose
+    one = np.ones_like(t)
+    two = np.zeros((t.size, 2))
+    nan = np.full_like(t, np.nan)
+    return SimulationResult(
+        scenario=scenario.name, plant=plant, mode=scenario.mode, time_s=t,
+        x_m=pose.x_m * one, y_m=pose.y_m * one, theta_rad=pose.theta_rad * one,
+        x_ref_m=x_ref, y_ref_m=y_ref, theta_ref_rad=th_ref, nu_m_s=nan, omega_rad_s=nan,
+        nu_ref_m_s=nan, omega_ref_rad_s=nan, voltage_v=two, current_a=two,
+        wheel_speed_rad_s=two, back_emf_v=two, physics_timestep_s=math.nan,
+        control_rate_hz=scenario.controller.rate_hz, wall_time_s=math.nan,
+        info={"params": scenario.params})
+
+
+class LiveStream:
+    """Streams runs to live Rerun viewers *while they are simulated* (``--spawn``,
+    ``--connect``).
+
+    Give :meth:`observer` to :func:`ddwmr_twin.simulation.run` as its ``observer``: every
+    observer period (0.2 s of simulated time by default) the new samples are sent with
+    ``send_columns``, so the viewer fills in as the simulation goes; the static scene and
+    the blueprint go first, the metrics and events last (:meth:`finish`). Only new samples
+    are sent each time: the stream grows linearly with the run.
+
+    Args:
+        scenario: the scenario about to run.
+        plants: the plants that will run, in order (``["mujoco"]``, or both with compare).
+        spawn: start a viewer on the default port and stream to it.
+        connect: stream to a running viewer at this URL (see :func:`viewer_url`) or ``None``.
+        log_rate_hz: logging rate [Hz].
+        duration_s: simulated time of the runs [s] (default: the scenario's).
+
+    Raises:
+        ViewerConnectionError: no viewer could be reached (before anything is simulated).
+    """
+
+    def __init__(self, scenario: Scenario, *, plants: Sequence[str], spawn: bool = False,
+                 connect: str | None = None, log_rate_hz: float = DEFAULT_LOG_RATE_HZ,
+                 duration_s: float | None = None) -> None:
+        import rerun as rr
+
+        urls: list[str] = [viewer_url(connect)] if connect is not None else []
+        if spawn:
+            try:
+                rr.RecordingStream(APPLICATION_ID).spawn(connect=False)
+            except Exception as exc:  # the viewer binary may be missing or fail to start
+                raise ViewerConnectionError(
+                    f"--spawn: could not start the Rerun viewer: {exc}") from None
+            if DEFAULT_VIEWER_URL not in urls:
+                urls.insert(0, DEFAULT_VIEWER_URL)
+        live = [u for u in urls if _reachable(u)]
+        if not live:
+            raise ViewerConnectionError(
+                "; ".join(f"no Rerun viewer answers at {u}" for u in urls)
+                or "no live viewer asked for")
+        self.urls = live
+        self.scenario = scenario
+        self.log_rate_hz = float(log_rate_hz)
+        duration = scenario.duration_s if duration_s is None else float(duration_s)
+        previews = [_preview_result(scenario, p, duration) for p in plants]
+        self._plants = list(plants)
+        self._multi = len(previews) > 1
+        self._rec = rr.RecordingStream(APPLICATION_ID)
+        self._rec.set_sinks(*[rr.GrpcSink(u) for u in live])
+        self._rec.send_blueprint(build_blueprint(previews), make_active=True, make_default=True)
+        rec = self._rec
+        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        rec.log("/top", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+        full_idx = decimation_indices(previews[0].n_samples, previews[0].control_rate_hz,
+                                      self.log_rate_hz)
+        _log_world(rec, scenario, previews, full_idx)
+        _log_reference_series(rec, previews[0], full_idx)
+        self._stride = int(full_idx[1] - full_idx[0]) if full_idx.size > 1 else 1
+        self._robots: dict[str, tuple[Any, Any]] = {}
+        self._last: dict[str, int] = {}
+
+    def observer(self, plant: str):
+        """The observer for the run on ``plant``: call it with each growing prefix."""
+        k = self._plants.index(plant)
+
+        def observe(prefix: SimulationResult) -> None:
+            self._send(prefix, k)
+
+        return observe
+
+    def _send(self, prefix: SimulationResult, k: int) -> None:
+        rec = self._rec
+        plant = prefix.plant
+        if plant not in self._robots:
+            opacity = _ANALYTIC_OPACITY if (self._multi and plant == "analytic") else None
+            self._robots[plant] = _log_robot_geometry(rec, self.scenario, prefix, opacity)
+            self._last[plant] = -1
+        last = self._last[plant]
+        n = prefix.n_samples
+        first = last + self._stride if last >= 0 else 0
+        new = np.arange(first, n, self._stride)
+        if new.size == 0:
+            return
+        model, logger = self._robots[plant]
+        _log_robot_poses(rec, model, logger, prefix, new)
+        # the trail joins the previous logged sample to the new ones
+        with_prev = np.concatenate([[last], new]) if last >= 0 else new
+        _log_paths(rec, prefix, with_prev, k)
+        _log_series(rec, prefix, new, k, self._multi)
+        self._last[plant] = int(new[-1])
+
+    def finish(self, results: Sequence[SimulationResult],
+               metrics: dict[str, Any] | None = None) -> None:
+        """Send what is known at the end (events, metrics, scenario), flush and close."""
+        import rerun as rr
+
+        rec = self._rec
+        try:
+            _log_events(rec, results)
+            effective = results[0].control_rate_hz / self._stride if results else math.nan
+            rec.log("/info/metrics", rr.TextDocument(_metrics_markdown(metrics, results),
+                                                     media_type=rr.MediaType.MARKDOWN),
+                    static=True)
+            rec.log("/info/scenario",
+                    rr.TextDocument(_scenario_markdown(self.scenario, results, effective),
+                                    media_type=rr.MediaType.MARKDOWN), static=True)
+            rec.flush(timeout_sec=_FLUSH_TIMEOUT_S)
+        except RuntimeError as exc:
+            raise ViewerConnectionError(
+                f"streaming to {', '.join(self.urls)} failed: {exc}") from None
+        finally:
+            rec.disconnect()

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -131,7 +131,9 @@ class _Store:
 
 
 def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | None = None,
-        nominal: RobotParams | None = None, duration_s: float | None = None) -> SimulationResult:
+        nominal: RobotParams | None = None, duration_s: float | None = None,
+        observer: Callable[[SimulationResult], None] | None = None,
+        observer_period_s: float = 0.2) -> SimulationResult:
     """Simulate ``scenario`` and return its :class:`SimulationResult`.
 
     Args:
@@ -141,6 +143,11 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
         nominal: the parameters the controller is designed for (default: the scenario's, so a
             sample in ``params`` leaves the controller nominal).
         duration_s: override the scenario's duration [s] (whole control periods).
+        observer: called while the run goes on, every ``observer_period_s`` of simulated
+            time, with the result so far (a growing prefix of the final result, arrays as
+            views): the hook of live streaming. Not called when ``None`` (the hot loop then
+            flushes in large blocks).
+        observer_period_s: simulated time between observer calls [s].
 
     Raises:
         SimulationError: a non-finite or runaway state (or a MuJoCo instability, a robot
@@ -181,17 +188,28 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
         schedule.bind(plant_obj)
     general = chain is not None or schedule is not None
     store = _Store(n + 1, measured=general)
-    t0 = time.perf_counter()
-    if general:
-        _loop_general(scenario, plant_obj, controller, chain, schedule, n, ts, store)
-    else:
-        _loop_fast(scenario, plant_obj, controller, n, ts, store)
-    wall = time.perf_counter() - t0
     info: dict[str, Any] = {}
     if not sensor_cfg.is_ideal:
         info["sensors"] = sensor_cfg
     if fault_list:
         info["faults"] = fault_list
+    block = _BLOCK
+    on_flush = None
+    if observer is not None:
+        block = max(1, round(float(observer_period_s) / ts))
+
+        def on_flush(filled: int) -> None:
+            events_so_far = tuple(schedule.events) if schedule is not None else ()
+            observer(_result(scenario, plant_obj, store, filled - 1, ts, math.nan, ctrl_params,
+                             params, dict(info), events_so_far))
+
+    t0 = time.perf_counter()
+    if general:
+        _loop_general(scenario, plant_obj, controller, chain, schedule, n, ts, store,
+                      block, on_flush)
+    else:
+        _loop_fast(scenario, plant_obj, controller, n, ts, store, block, on_flush)
+    wall = time.perf_counter() - t0
     events = tuple(schedule.events) if schedule is not None else ()
     return _result(scenario, plant_obj, store, n, ts, wall, ctrl_params, params, info, events)
 
@@ -226,7 +244,8 @@ def _check_body(t: float, v: float, w: float) -> None:
 
 
 def _loop_fast(scenario: Scenario, plant: Plant, controller: CascadedController | None,
-               n: int, ts: float, store: _Store) -> None:
+               n: int, ts: float, store: _Store, block: int = _BLOCK,
+               on_flush: Callable[[int], None] | None = None) -> None:
     """The loop without sensor chain or faults (hot path: plain floats, names bound once)."""
     read, set_voltage, advance = plant.read, plant.set_voltage, plant.advance
     body_velocity = plant.body_velocity
@@ -239,8 +258,8 @@ def _loop_fast(scenario: Scenario, plant: Plant, controller: CascadedController 
     u = (0.0, 0.0)
     rows: list[tuple[float, ...]] = []
     append = rows.append
-    for k0 in range(0, n + 1, _BLOCK):
-        for k in range(k0, min(k0 + _BLOCK, n + 1)):
+    for k0 in range(0, n + 1, block):
+        for k in range(k0, min(k0 + block, n + 1)):
             t = k * ts
             r = read()
             if not (-lim <= r[3] <= lim and -lim <= r[4] <= lim
@@ -260,10 +279,13 @@ def _loop_fast(scenario: Scenario, plant: Plant, controller: CascadedController 
             if k < n:
                 advance(ts)
         store.flush(rows)
+        if on_flush is not None:
+            on_flush(store.k)
 
 
 def _loop_general(scenario: Scenario, plant: Plant, controller: CascadedController | None,
-                  chain: Any, schedule: Any, n: int, ts: float, store: _Store) -> None:
+                  chain: Any, schedule: Any, n: int, ts: float, store: _Store,
+                  block: int = _BLOCK, on_flush: Callable[[int], None] | None = None) -> None:
     """The loop with a sensor chain and/or faults (see the module docstring for the order)."""
     read, set_voltage, advance = plant.read, plant.set_voltage, plant.advance
     body_velocity = plant.body_velocity
@@ -280,8 +302,8 @@ def _loop_general(scenario: Scenario, plant: Plant, controller: CascadedControll
     drive = schedule.voltage if schedule is not None else None
     rows: list[tuple[float, ...]] = []
     append = rows.append
-    for k0 in range(0, n + 1, _BLOCK):
-        for k in range(k0, min(k0 + _BLOCK, n + 1)):
+    for k0 in range(0, n + 1, block):
+        for k in range(k0, min(k0 + block, n + 1)):
             t = k * ts
             r = read()
             if not (-lim <= r[3] <= lim and -lim <= r[4] <= lim
@@ -310,15 +332,19 @@ def _loop_general(scenario: Scenario, plant: Plant, controller: CascadedControll
             if k < n:
                 advance(ts)
         store.flush(rows)
+        if on_flush is not None:
+            on_flush(store.k)
 
 
 def _result(scenario: Scenario, plant: Plant, store: _Store, n: int, ts: float, wall: float,
             nominal: RobotParams, params: RobotParams | None, info: dict[str, Any],
             events: tuple[Any, ...]) -> SimulationResult:
-    t = np.arange(n + 1, dtype=float) * ts
+    m = n + 1                      # samples 0 … n (a prefix while the run goes on)
+    t = np.arange(m, dtype=float) * ts
     p = params if params is not None else scenario.params
     x_ref, y_ref, th_ref = reference_series(scenario, t, scenario.initial_pose.theta_rad)
-    s, pr = store.scalars, store.pairs
+    s = store.scalars[:, :m]
+    pr = {k: v[:m] for k, v in store.pairs.items()}
     ws = pr["ws"]
     ke = np.array([p.right.ke_vs * p.right.gear_ratio, p.left.ke_vs * p.left.gear_ratio])
     if store.measured:

@@ -543,3 +543,54 @@ def test_record_results_refuses_bad_input(circle_short):
     with pytest.raises(OutputError):
         record_results([res], scenario=sc, metrics=m, path=Path("/nonexistent/dir/x.rrd"))
     assert math.isfinite(res.time_s[-1])
+
+
+def test_live_connect_streams_incrementally_while_simulating(tmp_path):
+    """--connect streams the run while it is simulated: the viewer receives the series in
+    many pieces (one per 0.2 s of simulated time), and in the end the same rows as the file."""
+    from rerun.chunk import RrdReader
+
+    exe = shutil.which("rerun")
+    if exe is None:
+        pytest.fail("the `rerun` CLI (installed with rerun-sdk, a dependency) is not on PATH")
+    port = _free_port()
+    live = tmp_path / "live.rrd"
+    server = subprocess.Popen([exe, "--bind", "127.0.0.1", "--port", str(port), "--save",
+                               str(live)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              start_new_session=True)
+    try:
+        deadline = time.monotonic() + 20
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+                break
+            except OSError:
+                assert server.poll() is None, server.stderr.read().decode()[-1000:]
+                assert time.monotonic() < deadline, "the rerun server did not start"
+                time.sleep(0.1)
+        path = tmp_path / "file.rrd"
+        code = main(["circle", "--plant", "analytic", "--duration", "2", "--quiet",
+                     "--record", str(path), "--connect", str(port)])
+        assert code == 0
+        time.sleep(0.5)
+    finally:
+        server.send_signal(signal.SIGINT)
+        try:
+            server.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait(timeout=5)
+    def timed(rrd: Path, entity: str) -> tuple[int, int]:
+        """(rows on the sim_time timeline, chunks holding them) of ``entity``."""
+        rows = pieces = 0
+        for ch in RrdReader(str(rrd)).stream():
+            if ch.entity_path == entity and TIMELINE in ch.to_record_batch().schema.names:
+                rows += ch.num_rows
+                pieces += 1
+        return rows, pieces
+
+    for p in ("/plants/analytic/series/x", "/plants/analytic/robot/bodies/chassis",
+              "/plants/analytic/series/voltage", "/top/analytic/trail"):
+        assert timed(live, p)[0] == timed(path, p)[0], p
+    # 2 s in 0.2 s observer periods: ~10 pieces, not one
+    assert timed(live, "/plants/analytic/series/x")[1] >= 5
