@@ -5,6 +5,7 @@ Runs are short (2 s on the analytic plant, 1 s on the MuJoCo twin) to keep this 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import shutil
@@ -427,17 +428,16 @@ def _free_port() -> int:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
-
-def test_live_stream_and_file_at_once(tmp_path, circle_short):
-    """--record and --connect together: a headless `rerun --save` stands in for a viewer."""
+@contextlib.contextmanager
+def _rerun_receiver(save_to: Path):
+    """A headless `rerun --save FILE` viewer on a free local port (yields the port); it
+    stands in for a live viewer and writes what it received to ``save_to``."""
     exe = shutil.which("rerun")
     if exe is None:
         pytest.fail("the `rerun` CLI (installed with rerun-sdk, a dependency) is not on PATH")
-    sc, res, m = circle_short
     port = _free_port()
-    live = tmp_path / "live.rrd"
     server = subprocess.Popen([exe, "--bind", "127.0.0.1", "--port", str(port), "--save",
-                               str(live)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                               str(save_to)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                               start_new_session=True)
     try:
         deadline = time.monotonic() + 20
@@ -449,9 +449,7 @@ def test_live_stream_and_file_at_once(tmp_path, circle_short):
                 assert server.poll() is None, server.stderr.read().decode()[-1000:]
                 assert time.monotonic() < deadline, "the rerun server did not start"
                 time.sleep(0.1)
-        path = tmp_path / "file.rrd"
-        record_results([res], scenario=sc, metrics=m, path=path,
-                       connect=f"rerun+http://127.0.0.1:{port}/proxy")
+        yield port
         time.sleep(0.5)
     finally:
         server.send_signal(signal.SIGINT)
@@ -460,6 +458,17 @@ def test_live_stream_and_file_at_once(tmp_path, circle_short):
         except subprocess.TimeoutExpired:
             server.kill()
             server.wait(timeout=5)
+
+
+
+def test_live_stream_and_file_at_once(tmp_path, circle_short):
+    """--record and --connect together: a headless `rerun --save` stands in for a viewer."""
+    sc, res, m = circle_short
+    live = tmp_path / "live.rrd"
+    path = tmp_path / "file.rrd"
+    with _rerun_receiver(live) as port:
+        record_results([res], scenario=sc, metrics=m, path=path,
+                       connect=f"rerun+http://127.0.0.1:{port}/proxy")
     got, ref = Rrd(live), Rrd(path)
     assert ref.paths - {"/__properties"} <= got.paths
     for p in ("/plants/analytic/series/x", "/plants/analytic/robot/bodies/chassis",
@@ -550,36 +559,13 @@ def test_live_connect_streams_incrementally_while_simulating(tmp_path):
     many pieces (one per 0.2 s of simulated time), and in the end the same rows as the file."""
     from rerun.chunk import RrdReader
 
-    exe = shutil.which("rerun")
-    if exe is None:
-        pytest.fail("the `rerun` CLI (installed with rerun-sdk, a dependency) is not on PATH")
-    port = _free_port()
     live = tmp_path / "live.rrd"
-    server = subprocess.Popen([exe, "--bind", "127.0.0.1", "--port", str(port), "--save",
-                               str(live)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                              start_new_session=True)
-    try:
-        deadline = time.monotonic() + 20
-        while True:
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
-                break
-            except OSError:
-                assert server.poll() is None, server.stderr.read().decode()[-1000:]
-                assert time.monotonic() < deadline, "the rerun server did not start"
-                time.sleep(0.1)
-        path = tmp_path / "file.rrd"
+    path = tmp_path / "file.rrd"
+    with _rerun_receiver(live) as port:
         code = main(["circle", "--plant", "analytic", "--duration", "2", "--quiet",
                      "--record", str(path), "--connect", str(port)])
         assert code == 0
-        time.sleep(0.5)
-    finally:
-        server.send_signal(signal.SIGINT)
-        try:
-            server.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            server.kill()
-            server.wait(timeout=5)
+
     def timed(rrd: Path, entity: str) -> tuple[int, int]:
         """(rows on the sim_time timeline, chunks holding them) of ``entity``."""
         rows = pieces = 0
