@@ -192,6 +192,10 @@ class OuterLoop:
         pole = max(config.inner_poles) if inner_pole_rad_s is None else inner_pole_rad_s
         self._alpha = 1.0 - math.exp(-abs(pole) * config.period_s)
         self._stop2 = config.stop_radius_m**2
+        self._wmax, self._amax = config.omega_max_rad_s, config.accel_max_m_s2
+        self._nmin, self._reverse = config.nu_min_m_s, config.allow_reverse
+        self._vmax = config.speed_max_m_s
+        self._vmin = -config.speed_max_m_s if config.allow_reverse else 0.0
         self.nu = 0.0
 
     def reset(self, nu_m_s: float = 0.0) -> None:
@@ -207,7 +211,6 @@ class OuterLoop:
             t: time [s]. x, y: measured position [m]. theta: measured heading [rad].
             nu_measured: forward speed from the wheel speeds [m/s].
         """
-        cfg = self.config
         rx, ry, rdx, rdy, rddx, rddy = self.reference.sample(t)
         nu = self.nu
         if self._mode == "model":
@@ -222,24 +225,22 @@ class OuterLoop:
         uy = self._ky1 * (ry - y) + self._ky2 * (rdy - vfb * s) + rddy
         a_along = c * ux + s * uy              # ν̇ of eq. (8)
         a_normal = -s * ux + c * uy            # ν·ω of eq. (8)
-        wmax = cfg.omega_max_rad_s
-        amax = cfg.accel_max_m_s2
+        wmax, amax = self._wmax, self._amax
         if rdx * rdx + rdy * rdy < 1e-6 and (rx - x) ** 2 + (ry - y) ** 2 < self._stop2:
             # Reference at rest and reached: come to rest, do not turn.
             step = amax * self._ts
             self.nu = nu - step if nu > step else (nu + step if nu < -step else 0.0)
             return nu, 0.0
-        if not cfg.allow_reverse and nu <= 0.0 and a_along < 0.0:
+        if not self._reverse and nu <= 0.0 and a_along < 0.0:
             # Acceleration commanded behind a robot at rest: turn on the spot toward it.
             omega = wmax if a_normal >= 0.0 else -wmax
         else:
-            nmin = cfg.nu_min_m_s
+            nmin = self._nmin
             den = nu if abs(nu) >= nmin else (nmin if (nu >= 0.0) else -nmin)
             omega = a_normal / den
             omega = wmax if omega > wmax else (-wmax if omega < -wmax else omega)
         nu_dot = amax if a_along > amax else (-amax if a_along < -amax else a_along)
-        vmax = cfg.speed_max_m_s
-        vmin = -vmax if cfg.allow_reverse else 0.0
+        vmax, vmin = self._vmax, self._vmin
         nxt = nu + nu_dot * self._ts
         self.nu = vmax if nxt > vmax else (vmin if nxt < vmin else nxt)
         return nu, omega

@@ -181,12 +181,16 @@ def planar_qpos(model: mujoco.MjModel, result: SimulationResult,
 # ---------------------------------------------------------------------------- documents
 
 
-def _fmt(v: Any, digits: int = 4) -> str:
+def format_value(v: Any, digits: int = 4) -> str:
+    """A metric for a table: ``digits`` significant digits, ``n/a`` for None or non-finite."""
     if v is None:
         return "n/a"
     if isinstance(v, float):
         return f"{v:.{digits}g}" if math.isfinite(v) else "n/a"
     return str(v)
+
+
+_fmt = format_value
 
 
 def _metrics_markdown(metrics: dict[str, Any] | None, results: Sequence[SimulationResult]) -> str:

@@ -8,7 +8,6 @@ Every field is validated; unknown keys are refused, with the accepted ones in th
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ddwmr_twin import validation
 from ddwmr_twin.controller import ControllerConfig
 from ddwmr_twin.errors import ParameterError, ScenarioError
 from ddwmr_twin.params import PAPER_PARAMS, RobotParams
@@ -141,17 +141,7 @@ def _check_keys(table: Any, accepted: tuple[str, ...] | list[str], ctx: str) -> 
     return table
 
 
-def _number(value: Any, where: str, *, low: float = -math.inf, high: float = math.inf,
-            low_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ScenarioError(f"{where} must be finite, got {v!r}")
-    if (v <= low if low_open else v < low) or v > high:
-        lo = "(" if low_open else "["
-        raise ScenarioError(f"{where} = {v:g} is outside {lo}{low:g}, {high:g}]")
-    return v
+_number = validation.number
 
 
 def _pair(value: Any, where: str) -> tuple[float, float]:

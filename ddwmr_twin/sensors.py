@@ -52,6 +52,7 @@ from typing import Any
 
 import numpy as np
 
+from ddwmr_twin import validation
 from ddwmr_twin.errors import ParameterError, ScenarioError
 from ddwmr_twin.params import RobotParams
 from ddwmr_twin.plant import Plant, Reading
@@ -69,15 +70,8 @@ _MAX_PERIODS = 1000
 
 def _check_number(where: str, value: Any, low: float, high: float, *,
                   low_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f"{where} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ParameterError(f"{where} must be finite, got {v!r}")
-    if (v <= low if low_open else v < low) or v > high:
-        lo = "(" if low_open else "["
-        raise ParameterError(f"{where} = {v:g} is outside {lo}{low:g}, {high:g}]")
-    return v
+    return validation.number(value, where, low=low, high=high, low_open=low_open,
+                             error=ParameterError)
 
 
 def _check_int(where: str, value: Any, low: int, high: int) -> int:
@@ -89,9 +83,7 @@ def _check_int(where: str, value: Any, low: int, high: int) -> int:
 
 
 def _check_choice(where: str, value: Any, choices: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in choices:
-        raise ParameterError(f"{where} {value!r} is unknown; accepted: {', '.join(choices)}")
-    return value
+    return validation.choice(value, where, choices, error=ParameterError)
 
 
 @dataclass(frozen=True, kw_only=True)

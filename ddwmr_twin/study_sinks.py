@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ddwmr_twin.errors import OutputError
+from ddwmr_twin.recording import format_value as _fmt
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     import rerun as rr
@@ -75,14 +76,6 @@ def envelopes(study: StudyResult) -> dict[str, dict[str, np.ndarray]]:
         stack = np.vstack([get(o.series) for o in outs])
         out[key] = {"min": stack.min(axis=0), "max": stack.max(axis=0)}
     return out
-
-
-def _fmt(v: Any, digits: int = 4) -> str:
-    if v is None:
-        return "n/a"
-    if isinstance(v, float):
-        return f"{v:.{digits}g}" if math.isfinite(v) else "n/a"
-    return str(v)
 
 
 def study_markdown(summary: dict[str, Any]) -> str:

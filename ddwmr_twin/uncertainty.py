@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from ddwmr_twin import validation
 from ddwmr_twin.errors import ParameterError, ScenarioError
 from ddwmr_twin.params import RobotParams
 
@@ -259,16 +260,7 @@ def _lhs_design(seed: int, n: int, d: int) -> np.ndarray:
 # ------------------------------------------------------------------------------ validation
 
 
-def _real(value: Any, where: str, *, low: float, high: float, low_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ScenarioError(f"{where} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ScenarioError(f"{where} must be finite, got {v!r}")
-    if (v <= low if low_open else v < low) or v > high:
-        lo = "(" if low_open else "["
-        raise ScenarioError(f"{where} = {v:g} is outside {lo}{low:g}, {high:g}]")
-    return v
+_real = validation.number
 
 
 def _spread(value: Any, where: str) -> float:
@@ -288,10 +280,7 @@ def _integer(value: Any, where: str, *, low: int, high: int) -> int:
     return v
 
 
-def _choice(value: Any, where: str, choices: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in choices:
-        raise ScenarioError(f"{where} {value!r} is unknown; accepted: {', '.join(choices)}")
-    return value
+_choice = validation.choice
 
 
 def _parameters(value: Any) -> tuple[str, ...]:
