@@ -782,6 +782,29 @@ def _reachable(url: str, timeout_s: float = 2.0) -> bool:
     return True
 
 
+def viewer_urls(*, spawn: bool, connect: str | None) -> tuple[list[str], list[str]]:
+    """Start a viewer (``spawn``) and resolve ``connect`` (see :func:`viewer_url`); returns
+    (the viewer URLs that answer, one problem line per URL that does not). Each address is
+    probed first: a gRPC sink to nobody would hold the flush until its timeout.
+
+    Raises:
+        ViewerConnectionError: ``spawn`` could not start the viewer process.
+    """
+    import rerun as rr
+
+    urls: list[str] = [viewer_url(connect)] if connect is not None else []
+    if spawn:
+        try:
+            rr.RecordingStream(APPLICATION_ID).spawn(connect=False)
+        except Exception as exc:  # the viewer binary may be missing or fail to start
+            raise ViewerConnectionError(f"--spawn: could not start the Rerun viewer: {exc}") \
+                from None
+        if DEFAULT_VIEWER_URL not in urls:
+            urls.insert(0, DEFAULT_VIEWER_URL)
+    live = [u for u in urls if _reachable(u)]
+    return live, [f"no Rerun viewer answers at {u}" for u in urls if u not in live]
+
+
 def record_results(results: Sequence[SimulationResult], *, scenario: Scenario,
                    metrics: dict[str, Any] | None = None, path: Path | None = None,
                    spawn: bool = False, connect: str | None = None,
@@ -812,22 +835,8 @@ def record_results(results: Sequence[SimulationResult], *, scenario: Scenario,
     if path is None and not spawn and connect is None:
         return None
     results = list(results)
-    urls: list[str] = []
-    if connect is not None:
-        urls.append(viewer_url(connect))
     blueprint = build_blueprint(results)
-    if spawn:
-        try:
-            rr.RecordingStream(APPLICATION_ID).spawn(connect=False)
-        except Exception as exc:  # the viewer binary may be missing or fail to start
-            raise ViewerConnectionError(f"--spawn: could not start the Rerun viewer: {exc}") \
-                from None
-        if DEFAULT_VIEWER_URL not in urls:
-            urls.insert(0, DEFAULT_VIEWER_URL)
-    # a gRPC sink to nobody would hold the flush until its timeout: probe first
-    unreachable = [u for u in urls if not _reachable(u)]
-    live = [u for u in urls if u not in unreachable]
-    problems = [f"no Rerun viewer answers at {u}" for u in unreachable]
+    live, problems = viewer_urls(spawn=spawn, connect=connect)
 
     def stream(tmp: Path | None) -> None:
         rec = rr.RecordingStream(APPLICATION_ID)
@@ -924,20 +933,9 @@ class LiveStream:
                  duration_s: float | None = None) -> None:
         import rerun as rr
 
-        urls: list[str] = [viewer_url(connect)] if connect is not None else []
-        if spawn:
-            try:
-                rr.RecordingStream(APPLICATION_ID).spawn(connect=False)
-            except Exception as exc:  # the viewer binary may be missing or fail to start
-                raise ViewerConnectionError(
-                    f"--spawn: could not start the Rerun viewer: {exc}") from None
-            if DEFAULT_VIEWER_URL not in urls:
-                urls.insert(0, DEFAULT_VIEWER_URL)
-        live = [u for u in urls if _reachable(u)]
+        live, problems = viewer_urls(spawn=spawn, connect=connect)
         if not live:
-            raise ViewerConnectionError(
-                "; ".join(f"no Rerun viewer answers at {u}" for u in urls)
-                or "no live viewer asked for")
+            raise ViewerConnectionError("; ".join(problems) or "no live viewer asked for")
         self.urls = live
         self.scenario = scenario
         self.log_rate_hz = float(log_rate_hz)

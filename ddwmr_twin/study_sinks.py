@@ -40,7 +40,6 @@ __all__ = ["record_study", "log_study", "study_blueprint", "write_study_plots", 
 STUDY_ROOT = "/study"
 """Entity path under which a study is logged."""
 
-_DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
 _SAMPLE_RGBA = (31, 119, 180, 70)
 _UNSTABLE_RGB = (214, 39, 40)
 _NOMINAL_RGB = (214, 39, 40)
@@ -285,30 +284,21 @@ def record_study(study: StudyResult, *, path: Path | None = None, spawn: bool = 
     """
     import rerun as rr
 
-    from ddwmr_twin.recording import APPLICATION_ID, ViewerConnectionError
+    from ddwmr_twin.recording import APPLICATION_ID, ViewerConnectionError, viewer_urls
 
     if path is None and not spawn and connect is None:
         return None
     s = summary if summary is not None else study.summary()
     blueprint = study_blueprint(study)
-    urls: list[str] = []
-    if spawn:
-        try:
-            rr.RecordingStream(APPLICATION_ID).spawn(connect=False)
-        except Exception as exc:  # the viewer binary may be missing or fail to start
-            raise ViewerConnectionError(f"--spawn: could not start the Rerun viewer: {exc}") \
-                from None
-        urls.append(_DEFAULT_VIEWER_URL)
-    if connect is not None:
-        url = connect or _DEFAULT_VIEWER_URL
-        if url not in urls:
-            urls.append(url)
+    urls, unreachable = viewer_urls(spawn=spawn, connect=connect)
 
     def stream(tmp: Path | None) -> str | None:
         rec = rr.RecordingStream(f"{APPLICATION_ID}_study", recording_id=None)
         sinks: list[Any] = [rr.GrpcSink(u) for u in urls]
         if tmp is not None:
             sinks.append(rr.FileSink(str(tmp)))
+        if not sinks:
+            return None
         rec.set_sinks(*sinks)
         rec.send_blueprint(blueprint, make_active=True, make_default=True)
         log_study(rec, study, summary=s)
@@ -334,10 +324,11 @@ def record_study(study: StudyResult, *, path: Path | None = None, spawn: bool = 
             raise OutputError(f"--record {str(path)!r}: {exc}") from None
     else:
         problem = stream(None)
-    if problem is not None:
+    problems = unreachable + ([f"could not stream to the Rerun viewer at {', '.join(urls)}: "
+                               f"{problem}"] if problem is not None else [])
+    if problems:
         done = f"; the recording {str(path)!r} was written" if path is not None else ""
-        raise ViewerConnectionError(
-            f"could not stream to the Rerun viewer at {', '.join(urls)}: {problem}{done}")
+        raise ViewerConnectionError("; ".join(problems) + done)
     return Path(path) if path is not None else None
 
 
