@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from ddwmr_twin import load_scenario, run
-from ddwmr_twin.sensors import SensorConfig
+from ddwmr_twin.sim.sensors import SensorConfig
 
 _ARRAYS = ("time_s", "x_m", "y_m", "theta_rad", "nu_m_s", "omega_rad_s", "nu_ref_m_s",
            "omega_ref_rad_s", "voltage_v", "current_a", "wheel_speed_rad_s")
@@ -125,7 +125,7 @@ def main() -> None:
     out = {"scenario": "eight", "plant": args.plant, "duration_s": args.duration,
            "sensors": args.sensors, "seed": args.seed, "rss_before_mb": rss0, "runs": runs}
     if args.json:
-        from ddwmr_twin.outputs import atomic_write_text
+        from ddwmr_twin.io.outputs import atomic_write_text
 
         atomic_write_text(args.json, json.dumps(out, indent=2) + "\n")
     if any(r.get("identical_to_run_1") is False for r in runs):

@@ -5,7 +5,7 @@ parameters per side, seed 1) of the built-in ``eight`` (30 s, MuJoCo plant, cont
 500 Hz).
 
 - sequential: a plain loop of ``ddwmr_twin.run`` in this process (no study machinery);
-- parallel: ``run_study`` through :func:`ddwmr_twin.montecarlo.process_executor` with W
+- parallel: ``run_study`` through :func:`ddwmr_twin.studies.runner.process_executor` with W
   workers, the pool's start-up included (the time a user waits for ``--workers W``).
 
 It prints both wall times and their ratio (target ≤ 0.55 for W = 2 on 2 cores), the load
@@ -26,7 +26,7 @@ import time
 
 from ddwmr_twin import load_scenario, run
 from ddwmr_twin.api import scenario_metrics
-from ddwmr_twin.montecarlo import process_executor, run_study, spec_for
+from ddwmr_twin.studies.runner import process_executor, run_study, spec_for
 
 
 def _load() -> list[float]:
@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
           f"a projection, not a measurement): {projected:.3f}")
     print(f"load average after {load_after}")
     if args.json:
-        from ddwmr_twin.outputs import atomic_write_text
+        from ddwmr_twin.io.outputs import atomic_write_text
 
         out = {"scenario": "eight", "duration_s": sc.duration_s, "plant": args.plant,
                "samples": args.samples, "workers": args.workers, "cpus": os.cpu_count(),

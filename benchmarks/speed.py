@@ -28,10 +28,10 @@ import mujoco
 import numpy as np
 
 from ddwmr_twin import load_scenario, run
-from ddwmr_twin.controller import CascadedController
-from ddwmr_twin.linear_model import state_matrices
-from ddwmr_twin.metrics import rrmse_percent
-from ddwmr_twin.mujoco_plant import MujocoPlant
+from ddwmr_twin.controllers.cascaded import CascadedController
+from ddwmr_twin.model.linear_model import state_matrices
+from ddwmr_twin.plants.mujoco.plant import MujocoPlant
+from ddwmr_twin.sim.metrics import rrmse_percent
 
 
 def _bare_mj_step(scenario, n_steps: int) -> float:

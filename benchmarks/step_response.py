@@ -4,7 +4,7 @@ Run from the repository root::
 
     PYTHONPATH=. python benchmarks/step_response.py
 
-Rows: the analytic model of eq. (4) (:class:`~ddwmr_twin.analytic_plant.AnalyticPlant`), the
+Rows: the analytic model of eq. (4) (:class:`~ddwmr_twin.plants.analytic.AnalyticPlant`), the
 MuJoCo twin with our DC-motor layer and with MuJoCo's native dcmotor, and the paper's nominal
 values (Tran & Vu 2024, §4.2). See docs/model.md for the discussion of the gap.
 """
@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import control
 
-from ddwmr_twin.analytic_plant import AnalyticPlant
-from ddwmr_twin.linear_model import motor_chassis_ss
-from ddwmr_twin.mujoco_plant import MujocoPlant
-from ddwmr_twin.params import PAPER_PARAMS, RobotParams
-from ddwmr_twin.plant import Plant, Pose
+from ddwmr_twin.model.linear_model import motor_chassis_ss
+from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
+from ddwmr_twin.plants.analytic import AnalyticPlant
+from ddwmr_twin.plants.base import Plant, Pose
+from ddwmr_twin.plants.mujoco.plant import MujocoPlant
 
 PERIOD_S = 0.001            # sampling period [s]
 DURATION_S = 4.0            # the slowest pole decays as e^{-22 t}: settled long before

@@ -1,5 +1,5 @@
-"""``python -m ddwmr_twin``: the command line (see :mod:`ddwmr_twin.cli`)."""
+"""``python -m ddwmr_twin``: the command line (see :mod:`ddwmr_twin.cli.main`)."""
 
-from ddwmr_twin.cli import entry
+from ddwmr_twin.cli.main import entry
 
 entry()

@@ -8,25 +8,12 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-from ddwmr_twin.metrics import agreement, metrics
-from ddwmr_twin.result import SimulationResult
-from ddwmr_twin.scenario import Scenario
-from ddwmr_twin.simulation import run
+from ddwmr_twin.sim.loop import run
+from ddwmr_twin.sim.metrics import agreement, scenario_metrics
+from ddwmr_twin.sim.result import SimulationResult
+from ddwmr_twin.sim.scenario import Scenario
 
 __all__ = ["scenario_metrics", "compare_plants"]
-
-
-def scenario_metrics(scenario: Scenario, result: SimulationResult) -> dict[str, Any]:
-    """All metrics of ``result`` with the scenario's metric settings (JSON-ready)."""
-    m = metrics(result, settling_time_s=scenario.metrics.settling_time_s,
-                settle_band_m=scenario.metrics.settle_band_m)
-    if result.events:
-        from ddwmr_twin.faults import fault_metrics
-
-        m["faults"] = fault_metrics(result, band_m=scenario.metrics.settle_band_m)
-    return m
 
 
 def compare_plants(scenario: Scenario) -> tuple[SimulationResult, SimulationResult,

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from ddwmr_twin.cli import main
+from ddwmr_twin.cli.main import main
 
 
 def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:

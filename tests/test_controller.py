@@ -7,12 +7,17 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ddwmr_twin.analytic_plant import AnalyticPlant
-from ddwmr_twin.controller import CascadedController, ControllerConfig, InnerLoop, OuterLoop
+from ddwmr_twin.controllers.cascaded import (
+    CascadedController,
+    ControllerConfig,
+    InnerLoop,
+    OuterLoop,
+)
 from ddwmr_twin.errors import ParameterError
-from ddwmr_twin.params import PAPER_PARAMS
-from ddwmr_twin.plant import Pose
-from ddwmr_twin.references import circle
+from ddwmr_twin.model.params import PAPER_PARAMS
+from ddwmr_twin.model.references import circle
+from ddwmr_twin.plants.analytic import AnalyticPlant
+from ddwmr_twin.plants.base import Pose
 
 
 def test_outer_loop_poles_are_the_requested_ones_and_k_fl_has_eq15_structure():

@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 from ddwmr_twin import load_scenario, run
-from ddwmr_twin import simulation as simulation_mod
-from ddwmr_twin.cli import main
+from ddwmr_twin.cli.main import main
 from ddwmr_twin.errors import SimulationError
-from ddwmr_twin.outputs import atomic_path, atomic_write_text
-from ddwmr_twin.plant import Reading
-from ddwmr_twin.scenario import scenario_from_dict
+from ddwmr_twin.io.outputs import atomic_path, atomic_write_text
+from ddwmr_twin.plants.base import Reading
+from ddwmr_twin.sim import loop as simulation_mod
+from ddwmr_twin.sim.scenario import scenario_from_dict
 
 TS = 1.0 / 500.0
 
@@ -147,7 +147,7 @@ def test_nan_injected_into_mujoco_is_caught_within_one_period(monkeypatch):
 
 def test_tipping_over_is_an_error():
     sc = load_scenario("circle").with_changes(duration_s=3.0)
-    sc = sc.with_changes(extra={"faults": __import__("ddwmr_twin.faults", fromlist=["x"])
+    sc = sc.with_changes(extra={"faults": __import__("ddwmr_twin.sim.faults", fromlist=["x"])
                                 .parse_table([{"type": "payload", "time_s": 0.5,
                                                "mass_kg": 40.0, "offset_m": [-0.5, 0, 0.3]}])})
     with pytest.raises(SimulationError) as exc:
@@ -181,7 +181,7 @@ def test_interrupted_run_keeps_the_good_json(tmp_path, capsys, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(simulation_mod, "_loop_fast", interrupted)
+    monkeypatch.setattr(simulation_mod, "_loop", interrupted)
     assert main(["circle", "--quiet", "--duration", "0.1", "--plant", "analytic",
                  "--json", str(good)]) == 130
     assert good.read_text() == '{"good": true}\n'

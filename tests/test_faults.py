@@ -10,9 +10,12 @@ import numpy as np
 import pytest
 
 from ddwmr_twin import load_scenario, run
-from ddwmr_twin.analytic_plant import AnalyticPlant
 from ddwmr_twin.errors import ScenarioError
-from ddwmr_twin.faults import (
+from ddwmr_twin.model.params import PAPER_PARAMS
+from ddwmr_twin.plants.analytic import AnalyticPlant
+from ddwmr_twin.plants.base import Pose
+from ddwmr_twin.plants.mujoco.plant import MujocoPlant
+from ddwmr_twin.sim.faults import (
     EncoderDropout,
     Payload,
     Push,
@@ -21,10 +24,7 @@ from ddwmr_twin.faults import (
     fault_metrics,
     parse_table,
 )
-from ddwmr_twin.mujoco_plant import MujocoPlant
-from ddwmr_twin.params import PAPER_PARAMS
-from ddwmr_twin.plant import Pose
-from ddwmr_twin.scenario import scenario_from_dict
+from ddwmr_twin.sim.scenario import scenario_from_dict
 
 TS = 1.0 / 500.0
 
@@ -230,8 +230,8 @@ def test_slip_patch_switches_the_wheel_friction():
     sc = load_scenario("fault_slip_patch")
     with pytest.raises(ScenarioError, match="needs plant 'mujoco'"):
         run(sc, plant="analytic")
-    from ddwmr_twin.faults import FaultSchedule
-    from ddwmr_twin.plant import Reading
+    from ddwmr_twin.plants.base import Reading
+    from ddwmr_twin.sim.faults import FaultSchedule
 
     patch = sc.extra["faults"][0]
     sched = FaultSchedule(sc.extra["faults"], period_s=TS, plant_kind="mujoco",

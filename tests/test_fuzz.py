@@ -1,7 +1,7 @@
 """Bad input never gives a traceback: property-based tests of scenario files and CLI arguments.
 
 Every input either runs (exit 0), stops because the simulation failed (exit 1), or is refused
-with exit code 2 and exactly one line on stderr naming the culprit. ``ddwmr_twin.cli.main`` is
+with exit code 2 and exactly one line on stderr naming the culprit. ``ddwmr_twin.cli.main.main`` is
 called in-process; an exception escaping it fails the test (hypothesis prints the input).
 Generated scenarios are short (at most 0.05 s simulated) and mostly on the analytic plant, so
 the whole file runs in a few minutes; in total it draws more than 1000 examples.
@@ -22,7 +22,7 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from ddwmr_twin.cli import main
+from ddwmr_twin.cli.main import main
 
 PROG = "ddwmr-twin"
 SCALE = float(os.environ.get("DDWMR_FUZZ_SCALE", "1"))

@@ -12,7 +12,7 @@ import tracemalloc
 import numpy as np
 
 from ddwmr_twin import load_scenario, run
-from ddwmr_twin.sensors import REALISTIC
+from ddwmr_twin.sim.sensors import REALISTIC
 
 ARRAYS = ("x_m", "y_m", "theta_rad", "nu_m_s", "omega_rad_s", "voltage_v", "current_a",
           "wheel_speed_rad_s")

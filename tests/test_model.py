@@ -9,18 +9,18 @@ import mujoco
 import numpy as np
 import pytest
 
-from ddwmr_twin.actuators import ACTUATORS, NativeDCMotor, make_actuator
 from ddwmr_twin.errors import ModelError, ParameterError
-from ddwmr_twin.mujoco_model import (
+from ddwmr_twin.io.resources import model_path
+from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
+from ddwmr_twin.plants.mujoco.actuators import ACTUATORS, NativeDCMotor, make_actuator
+from ddwmr_twin.plants.mujoco.model import (
     CHASSIS_INERTIA_RATIO,
     RobotHandles,
     build_model,
     build_spec,
     compile_spec,
 )
-from ddwmr_twin.mujoco_plant import MujocoPlant
-from ddwmr_twin.params import PAPER_PARAMS, RobotParams
-from ddwmr_twin.resources import model_path
+from ddwmr_twin.plants.mujoco.plant import MujocoPlant
 
 NAMES = {
     mujoco.mjtObj.mjOBJ_BODY: ("chassis", "right_wheel", "left_wheel"),

@@ -11,12 +11,13 @@ import time
 import numpy as np
 import pytest
 
-from ddwmr_twin import montecarlo as mc
 from ddwmr_twin.api import scenario_metrics
-from ddwmr_twin.cli import main
+from ddwmr_twin.cli.main import main
 from ddwmr_twin.errors import SimulationError
-from ddwmr_twin.scenario import load_scenario
-from ddwmr_twin.uncertainty import UncertaintySpec
+from ddwmr_twin.model.uncertainty import UncertaintySpec
+from ddwmr_twin.sim.scenario import load_scenario
+from ddwmr_twin.studies import runner as mc
+from ddwmr_twin.studies import sample as mc_sample
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +83,7 @@ class _ReverseExecutor(cf.Executor):
 @pytest.mark.filterwarnings("ignore:Convergence was not reached")  # control.place, benign
 def test_sample_k_does_not_depend_on_completion_order(eight5, sequential, monkeypatch):
     order: list[int | None] = []
-    real = mc.run_sample
+    real = mc_sample.run_sample
 
     def spy(*args, **kwargs):
         out = real(*args, **kwargs)
@@ -95,7 +96,7 @@ def test_sample_k_does_not_depend_on_completion_order(eight5, sequential, monkey
     assert order != [None, 0, 1, 2, 3]  # they did finish out of order
     assert _strip(study.summary()) == _strip(sequential.summary())
     # and a lone work unit gives the same sample
-    alone = mc.run_sample(eight5, study.spec, 2)
+    alone = mc_sample.run_sample(eight5, study.spec, 2)
     assert alone.metrics == study.outcomes[2].metrics
     assert alone.factors == study.outcomes[2].factors
 
@@ -105,7 +106,7 @@ def test_replay_equals_study_sample_bit_for_bit_on_mujoco():
     study = mc.run_study(sc, samples=2, seed=5, series_rate_hz=None)
     assert study.plant == "mujoco"
     for k in range(2):
-        result = mc.simulate_sample(sc, study.spec, k)
+        result = mc_sample.simulate_sample(sc, study.spec, k)
         m = scenario_metrics(sc, result)
         m.pop("wall_time_s")
         assert m == study.outcomes[k].metrics  # exact float equality
@@ -206,7 +207,7 @@ def test_open_loop_step_family(capsys):
 
 
 def test_divergence_and_large_final_error_count_as_unstable(eight5, monkeypatch):
-    real = mc.simulate_sample
+    real = mc_sample.simulate_sample
 
     def sometimes_diverges(scenario, spec, k, *, plant=None):
         if k == 1:
@@ -214,7 +215,7 @@ def test_divergence_and_large_final_error_count_as_unstable(eight5, monkeypatch)
                                   state="x_m")
         return real(scenario, spec, k, plant=plant)
 
-    monkeypatch.setattr(mc, "simulate_sample", sometimes_diverges)
+    monkeypatch.setattr(mc_sample, "simulate_sample", sometimes_diverges)
     spec = UncertaintySpec(samples=3, seed=0, max_final_error_m=1e-9)
     s = mc.run_study(eight5, spec=spec, series_rate_hz=None).summary()
     assert s["diverged_samples"] == [1]
@@ -245,7 +246,7 @@ def test_recording_and_plots(tmp_path, capsys):
 
 
 def test_envelopes_bound_every_sample(eight5, sequential):
-    from ddwmr_twin.study_sinks import envelopes
+    from ddwmr_twin.studies.summary import envelopes
 
     env = envelopes(sequential)
     for o in sequential.outcomes:
@@ -262,3 +263,22 @@ def test_dask_local_cluster_gives_identical_statistics(eight5, sequential):
         study = mc.run_study(eight5, samples=4, seed=11, executor=client.get_executor(),
                              series_rate_hz=50.0)
     assert _strip(study.summary()) == _strip(sequential.summary())
+
+
+def test_replay_with_an_undefined_metric_writes_null_not_a_traceback(tmp_path, capsys):
+    # A spline along Y only: X_ref ≡ 0, so RMS(X_ref) = 0 and the X RRMSE of eq. (25) is
+    # undefined (NaN). The replay of a sample must write it as null in strict JSON.
+    scen = tmp_path / "y_only.toml"
+    scen.write_text('mode = "tracking"\nduration_s = 1.0\n'
+                    '[initial_pose]\nx_m = 0.0\ny_m = 0.0\ntheta_rad = 1.5707963267948966\n'
+                    '[reference]\ntype = "spline"\ntimes_s = [0.0, 1.0]\n'
+                    'waypoints_m = [[0.0, 0.0], [0.0, 0.2]]\n[plant]\ntype = "analytic"\n')
+    out = tmp_path / "s0.json"
+    code = main([str(scen), "--samples", "2", "--sample", "0", "--json", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "Traceback" not in err
+    data = json.loads(out.read_text())          # strict: NaN would not parse as null
+    assert data["rrmse_percent"]["x"] is None
+    assert data["rrmse_percent"]["y"] is not None
+    assert data["sample"]["index"] == 0

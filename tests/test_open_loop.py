@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ddwmr_twin.analytic_plant import AnalyticPlant
-from ddwmr_twin.linear_model import motor_chassis_ss
-from ddwmr_twin.mujoco_plant import MujocoPlant
-from ddwmr_twin.params import PAPER_PARAMS, RobotParams
-from ddwmr_twin.plant import Plant, Pose
+from ddwmr_twin.model.linear_model import motor_chassis_ss
+from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
+from ddwmr_twin.plants.analytic import AnalyticPlant
+from ddwmr_twin.plants.base import Plant, Pose
+from ddwmr_twin.plants.mujoco.plant import MujocoPlant
 
 CONTROL_PERIOD_S = 0.002
 N_PERIODS = 5000                                   # 10 s

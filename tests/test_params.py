@@ -1,6 +1,6 @@
 """Parameters: validation (every refusal names its field) and the derived constants of eq. (4).
 
-The constants k1 … k9 of :mod:`ddwmr_twin.linear_model` are checked against two oracles that
+The constants k1 … k9 of :mod:`ddwmr_twin.model.linear_model` are checked against two oracles that
 share no code with it: a Newton–Euler derivation solved numerically (any parameters, per side
 different), and the closed form of the symmetric case written out below.
 """
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from ddwmr_twin.errors import ParameterError
-from ddwmr_twin.linear_model import derived_constants, motor_chassis_ss, state_matrices
-from ddwmr_twin.params import PAPER_PARAMS, ContactParams, DriveParams, RobotParams
+from ddwmr_twin.model.linear_model import derived_constants, motor_chassis_ss, state_matrices
+from ddwmr_twin.model.params import PAPER_PARAMS, ContactParams, DriveParams, RobotParams
 
 # ---------------------------------------------------------------------------------------------
 # Validation

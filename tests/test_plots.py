@@ -8,11 +8,11 @@ import sys
 import pytest
 
 from ddwmr_twin.api import compare_plants, scenario_metrics
-from ddwmr_twin.cli import main
+from ddwmr_twin.cli.main import main
 from ddwmr_twin.errors import OutputError
-from ddwmr_twin.plots import figure_names, write_plots
-from ddwmr_twin.scenario import load_scenario
-from ddwmr_twin.simulation import run
+from ddwmr_twin.sim.loop import run
+from ddwmr_twin.sim.scenario import load_scenario
+from ddwmr_twin.sinks.plots.run import figure_names, write_plots
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -92,7 +92,7 @@ def test_cli_plots_end_to_end(tmp_path):
 
 def test_agg_without_display():
     code = ("import os; os.environ.pop('DISPLAY', None); "
-            "from ddwmr_twin.plots import _new_figure; fig, ax = _new_figure(1); "
+            "from ddwmr_twin.sinks.plots.run import _new_figure; fig, ax = _new_figure(1); "
             "import matplotlib; print(type(fig.canvas).__name__)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)

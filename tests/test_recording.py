@@ -21,20 +21,17 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pytest
 
-from ddwmr_twin import recording
 from ddwmr_twin.api import compare_plants, scenario_metrics
-from ddwmr_twin.cli import main
+from ddwmr_twin.cli.main import main
 from ddwmr_twin.errors import OutputError
-from ddwmr_twin.recording import (
-    TIMELINE,
-    decimation_indices,
-    record_results,
-    tracking_errors,
-    wheel_angles,
-)
-from ddwmr_twin.result import Event
-from ddwmr_twin.scenario import load_scenario
-from ddwmr_twin.simulation import run
+from ddwmr_twin.sim.loop import run
+from ddwmr_twin.sim.result import Event
+from ddwmr_twin.sim.scenario import load_scenario
+from ddwmr_twin.sinks.rerun import record, viewer
+from ddwmr_twin.sinks.rerun.record import record_results
+from ddwmr_twin.sinks.rerun.series import tracking_errors
+from ddwmr_twin.sinks.rerun.style import TIMELINE, decimation_indices
+from ddwmr_twin.sinks.rerun.world import wheel_angles
 
 LOG_RATE_HZ = 50.0
 RTOL = 1e-6  # float32 storage of positions and quaternions
@@ -398,7 +395,7 @@ def test_failed_recording_leaves_no_file(tmp_path, monkeypatch, circle_short):
     def boom(*args, **kwargs):
         raise RuntimeError("interrupted")
 
-    monkeypatch.setattr(recording, "log_results", boom)
+    monkeypatch.setattr(record, "log_results", boom)
     with pytest.raises(RuntimeError):
         record_results([res], scenario=sc, metrics=m, path=target)
     assert target.read_bytes() == b"previous good file"
@@ -411,9 +408,9 @@ def test_no_sink_does_nothing(circle_short):
 
 
 def test_physics_does_not_import_rerun():
-    code = ("import sys; import ddwmr_twin, ddwmr_twin.simulation, ddwmr_twin.mujoco_plant, "
-            "ddwmr_twin.cli, ddwmr_twin.plots, ddwmr_twin.recording; "
-            "ddwmr_twin.recording.viewer_url('9877'); "
+    code = ("import sys; import ddwmr_twin, ddwmr_twin.sim.loop, ddwmr_twin.plants.mujoco.plant, "
+            "ddwmr_twin.cli.main, ddwmr_twin.sinks.plots.run, ddwmr_twin.sinks.rerun.viewer; "
+            "ddwmr_twin.sinks.rerun.viewer.viewer_url('9877'); "
             "assert 'rerun' not in sys.modules, 'rerun imported'")
     out = subprocess.run([__import__("sys").executable, "-c", code], capture_output=True,
                          text=True, timeout=120)
@@ -479,7 +476,7 @@ def test_live_stream_and_file_at_once(tmp_path, circle_short):
 def test_unreachable_viewer_is_reported_and_file_still_written(tmp_path, circle_short):
     sc, res, m = circle_short
     path = tmp_path / "x.rrd"
-    with pytest.raises(recording.ViewerConnectionError, match="was written"):
+    with pytest.raises(viewer.ViewerConnectionError, match="was written"):
         record_results([res], scenario=sc, metrics=m, path=path,
                        connect=f"rerun+http://127.0.0.1:{_free_port()}/proxy")
     assert "/plants/analytic/series/x" in Rrd(path).paths
@@ -492,7 +489,7 @@ def test_unreachable_viewer_is_reported_and_file_still_written(tmp_path, circle_
     ("rerun://viewer.example/proxy", "rerun://viewer.example/proxy"),
 ])
 def test_viewer_url(given, url):
-    assert recording.viewer_url(given) == url
+    assert viewer.viewer_url(given) == url
 
 
 @pytest.mark.parametrize("bad", ["foo", "http://127.0.0.1:9876/proxy",
@@ -500,7 +497,7 @@ def test_viewer_url(given, url):
                                  "rerun+http://127.0.0.1:notaport/proxy"])
 def test_viewer_url_refuses_non_grpc(bad):
     with pytest.raises(OutputError, match="--connect"):
-        recording.viewer_url(bad)
+        viewer.viewer_url(bad)
 
 
 # --------------------------------------------------------------------------------- CLI
@@ -532,7 +529,7 @@ def test_unwritable_output_fails_before_the_run(tmp_path, monkeypatch, capsys, o
         ran.append(True)
         raise AssertionError("the simulation must not start")
 
-    monkeypatch.setattr("ddwmr_twin.simulation.run", no_run)
+    monkeypatch.setattr("ddwmr_twin.sim.loop.run", no_run)
     monkeypatch.setattr("ddwmr_twin.api.run", no_run)
     before = sorted(p.name for p in tmp_path.iterdir())
     assert main(["circle", option, target, "--quiet"]) == 2
@@ -546,9 +543,9 @@ def test_unwritable_output_fails_before_the_run(tmp_path, monkeypatch, capsys, o
 def test_record_results_refuses_bad_input(circle_short):
     sc, res, m = circle_short
     with pytest.raises(ValueError):
-        recording.log_results(None, [], scenario=sc)  # type: ignore[arg-type]
+        record.log_results(None, [], scenario=sc)  # type: ignore[arg-type]
     with pytest.raises(ValueError):
-        recording.log_results(None, [res, res], scenario=sc)  # type: ignore[arg-type]
+        record.log_results(None, [res, res], scenario=sc)  # type: ignore[arg-type]
     with pytest.raises(OutputError):
         record_results([res], scenario=sc, metrics=m, path=Path("/nonexistent/dir/x.rrd"))
     assert math.isfinite(res.time_s[-1])

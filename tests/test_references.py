@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ddwmr_twin.errors import ScenarioError
-from ddwmr_twin.references import Lissajous, WaypointSpline, circle, eight, heading_of
+from ddwmr_twin.model.references import Lissajous, WaypointSpline, circle, eight, heading_of
 
 H = 1e-5  # finite-difference step [s]; central-difference error ~ H² · |d³x/dt³| ≈ 1e-10
 

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from ddwmr_twin import load_scenario, run, scenario_metrics
-from ddwmr_twin.analytic_plant import AnalyticPlant
 from ddwmr_twin.errors import ParameterError, ScenarioError
-from ddwmr_twin.mujoco_plant import MujocoPlant
-from ddwmr_twin.params import PAPER_PARAMS
-from ddwmr_twin.plant import Pose, Reading
-from ddwmr_twin.scenario import scenario_from_dict
-from ddwmr_twin.sensors import (
+from ddwmr_twin.model.params import PAPER_PARAMS
+from ddwmr_twin.plants.analytic import AnalyticPlant
+from ddwmr_twin.plants.base import Pose, Reading
+from ddwmr_twin.plants.mujoco.plant import MujocoPlant
+from ddwmr_twin.sim.scenario import scenario_from_dict
+from ddwmr_twin.sim.sensors import (
     IDEAL,
     REALISTIC,
     CurrentSensorConfig,

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 from ddwmr_twin.errors import ParameterError, ScenarioError
-from ddwmr_twin.params import PAPER_PARAMS
-from ddwmr_twin.scenario import scenario_from_dict
-from ddwmr_twin.uncertainty import (
+from ddwmr_twin.model.params import PAPER_PARAMS
+from ddwmr_twin.model.uncertainty import (
     DEFAULT_SPEC,
     DRIVE_PARAMETERS,
     UncertaintySpec,
     apply_factors,
     parse_table,
 )
+from ddwmr_twin.sim.scenario import scenario_from_dict
 
 BASE = {"mode": "tracking", "duration_s": 1.0, "reference": {"type": "circle"},
         "plant": {"type": "analytic"}}

@@ -1,0 +1,264 @@
+"""Command line: ``python -m ddwmr_twin SCENARIO [options]`` (also ``ddwmr-twin``).
+
+The only module that parses arguments and does I/O. Exit codes: 0 success; 2 bad input (one
+line on stderr naming the problem, nothing written); 1 the simulation failed (diverged: the
+time and the offending state are said).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+from pathlib import Path
+from typing import Any, NoReturn
+
+from ddwmr_twin.cli.report import print_agreement, print_summary_table
+from ddwmr_twin.errors import OutputError, ParameterError, ScenarioError, SimulationError, TwinError
+from ddwmr_twin.io.json_out import write_json
+from ddwmr_twin.io.outputs import check_output_dir, check_output_file
+
+__all__ = ["main", "build_parser"]
+
+PROG = "ddwmr-twin"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        raise _UsageError(message)
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _number_type(kind: type, *, strict: bool):
+    """argparse type: a finite ``kind`` (float or int) > 0 (``strict``) or >= 0."""
+    word = "a number" if kind is float else "a whole number"
+    bound = "> 0" if strict else ">= 0"
+
+    def parse(text: str):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {word}, got {text!r}") from None
+        if not math.isfinite(v) or (v <= 0 if strict else v < 0):
+            raise argparse.ArgumentTypeError(f"expected {word} {bound}, got {text!r}")
+        return v
+
+    return parse
+
+
+_positive_float = _number_type(float, strict=True)
+_nonneg_float = _number_type(float, strict=False)
+_positive_int = _number_type(int, strict=True)
+_nonneg_int = _number_type(int, strict=False)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the CLI."""
+    p = _Parser(prog=PROG, description=(
+        "Digital twin of a differential-drive robot: run a scenario (a built-in name or a "
+        "TOML file) on the MuJoCo twin or the paper's analytic model."))
+    p.add_argument("scenario", nargs="?", help="built-in scenario name (see --list) or a "
+                   "path to a scenario .toml file")
+    p.add_argument("--list", action="store_true", help="list the built-in scenarios and exit")
+    p.add_argument("--plant", choices=("mujoco", "analytic"), help="plant to simulate "
+                   "(default: the scenario's, normally mujoco)")
+    p.add_argument("--actuator", choices=("python", "native"), help="actuator layer of the "
+                   "MuJoCo plant: python (ours, default) or native (MuJoCo's dcmotor)")
+    p.add_argument("--compare", action="store_true", help="run both plants and report their "
+                   "agreement")
+    p.add_argument("--duration", type=_positive_float, metavar="S",
+                   help="simulated time [s] (default: the scenario's)")
+    p.add_argument("--json", metavar="PATH", help="write the metrics as JSON to PATH")
+    p.add_argument("--quiet", action="store_true", help="print no summary table")
+    g = p.add_argument_group("Rerun")
+    g.add_argument("--record", metavar="PATH.rrd", help="save a Rerun recording")
+    g.add_argument("--spawn", action="store_true", help="open the Rerun viewer and stream")
+    g.add_argument("--connect", nargs="?", const="", metavar="URL",
+                   help="stream to a running Rerun viewer (default URL: the local viewer)")
+    g.add_argument("--log-rate", type=_positive_float, default=50.0, metavar="HZ",
+                   help="logging rate of the recording [Hz] (default 50)")
+    g.add_argument("--plots", metavar="DIR", help="write PNG figures (paper Fig. 6-11 style) "
+                   "to DIR")
+    m = p.add_argument_group("Monte Carlo (parameter uncertainty, paper §4.2)")
+    m.add_argument("--samples", type=_positive_int, metavar="N",
+                   help="run N parameter samples instead of one nominal run")
+    m.add_argument("--spread", type=_nonneg_float, metavar="F",
+                   help="relative spread of the uncertain parameters (default 0.10 = ±10 %%)")
+    m.add_argument("--distribution", choices=("uniform", "normal"),
+                   help="sample distribution (default uniform)")
+    m.add_argument("--sampler", choices=("random", "lhs"),
+                   help="plain random or Latin hypercube sampling (default random)")
+    m.add_argument("--seed", type=_nonneg_int, help="random seed (default 0)")
+    m.add_argument("--workers", type=_positive_int, default=1, metavar="N",
+                   help="worker processes (default 1)")
+    m.add_argument("--sample", type=_nonneg_int, metavar="K",
+                   help="replay sample K of the study alone (with its recording)")
+    m.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s = p.add_argument_group("Sensors")
+    s.add_argument("--sensors", choices=("ideal", "realistic"),
+                   help="sensor chain (default: the scenario's, normally ideal)")
+    return p
+
+
+def _fail(code: int, message: str) -> int:
+    one_line = " ".join(str(message).split())
+    print(f"{PROG}: error: {one_line}", file=sys.stderr)
+    return code
+
+
+def _list_scenarios() -> int:
+    from ddwmr_twin.sim.scenario import builtin_scenarios, load_scenario  # lazy: start-up
+
+    names = list(builtin_scenarios())
+    width = max(len(n) for n in names) + 1
+    for name in names:
+        sc = load_scenario(name)
+        print(f"{name:<{width}} {sc.mode:<10} {sc.duration_s:>8.1f} s  {sc.description}")
+    return 0
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    if args.json:
+        check_output_file(args.json, "--json")
+    if args.record:
+        check_output_file(args.record, "--record", suffix=".rrd")
+    if args.plots:
+        check_output_dir(args.plots, "--plots")
+    if args.connect is not None:
+        from ddwmr_twin.sinks.rerun.viewer import viewer_url  # lazy: start-up
+
+        viewer_url(args.connect)
+
+
+def _scenario(args: argparse.Namespace):
+    from ddwmr_twin.sim.scenario import load_scenario  # lazy: start-up
+
+    sc = load_scenario(args.scenario)
+    changes: dict[str, Any] = {}
+    if args.actuator:
+        changes["plant"] = dataclasses.replace(sc.plant, actuator=args.actuator)
+    if args.duration is not None:
+        ticks = args.duration * sc.controller.rate_hz
+        if abs(ticks - round(ticks)) > 1e-6:
+            raise ScenarioError(f"--duration {args.duration:g} must be a whole number of "
+                                f"control periods ({sc.controller.period_s:g} s)")
+        changes["duration_s"] = float(args.duration)
+    if args.sensors:
+        from ddwmr_twin.sim import sensors  # lazy: start-up
+
+        changes = sensors.apply_cli_choice(sc, args.sensors, changes)
+    return sc.with_changes(**changes) if changes else sc
+
+
+def _single(args: argparse.Namespace, scenario, live) -> tuple[dict[str, Any], list]:
+    from ddwmr_twin.sim.loop import run  # lazy: start-up (mujoco, python-control)
+    from ddwmr_twin.sim.metrics import agreement, scenario_metrics
+
+    plants = ["mujoco", "analytic"] if args.compare else [args.plant or scenario.plant.type]
+    results = [run(scenario, plant=p, observer=live.observer(p) if live else None)
+               for p in plants]
+    m = scenario_metrics(scenario, results[0])
+    if args.compare:
+        m["analytic"] = scenario_metrics(scenario, results[1])
+        m["agreement"] = agreement(results[0], results[1])
+    return m, results
+
+
+def _live(args: argparse.Namespace, scenario):
+    """A live Rerun stream (``--spawn``/``--connect``), opened before the simulation."""
+    if not args.spawn and args.connect is None:
+        return None
+    from ddwmr_twin.sinks.rerun.live import LiveStream  # lazy: rerun loads when asked for
+
+    plants = ["mujoco", "analytic"] if args.compare else [args.plant or scenario.plant.type]
+    return LiveStream(scenario, plants=plants, spawn=args.spawn, connect=args.connect,
+                      log_rate_hz=args.log_rate)
+
+
+def _sinks(args: argparse.Namespace, scenario, results: list, metrics: dict[str, Any],
+           live) -> None:
+    if live is not None:
+        live.finish(results, metrics)
+    if args.record:
+        from ddwmr_twin.sinks.rerun.record import record_results  # lazy: rerun when asked for
+
+        record_results(results, scenario=scenario, metrics=metrics, path=Path(args.record),
+                       log_rate_hz=args.log_rate)
+    if args.plots:
+        from ddwmr_twin.sinks.plots.run import write_plots  # lazy: matplotlib when asked for
+
+        write_plots(results, Path(args.plots), metrics=metrics)
+
+
+def _study(args: argparse.Namespace, scenario) -> int:
+    from ddwmr_twin.cli.study import cli_study  # lazy: studies load only when asked for
+
+    return cli_study(args, scenario, print_summary=not args.quiet)
+
+
+SUBCOMMANDS: dict[str, str] = {}
+"""Commands other than running a scenario: first argument → ``module:function``. The function
+takes the remaining arguments (``list[str]``) and returns the exit code; it is imported only
+when its command is given (start-up time)."""
+
+
+def _subcommand(name: str, argv: list[str]) -> int:
+    import importlib
+
+    module, func = SUBCOMMANDS[name].split(":")
+    return int(getattr(importlib.import_module(module), func)(argv))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit code."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in SUBCOMMANDS:
+        return _subcommand(argv[0], argv[1:])
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except _UsageError as exc:
+        return _fail(2, str(exc))
+    except SystemExit as exc:   # --help
+        return int(exc.code or 0)
+    if args.list:
+        return _list_scenarios()
+    if not args.scenario:
+        return _fail(2, "a scenario is required: a built-in name (see --list) or a .toml path")
+    if args.compare and args.plant:
+        return _fail(2, "--compare runs both plants; drop --plant")
+    try:
+        _check_outputs(args)
+        scenario = _scenario(args)
+        if args.samples is not None or args.sample is not None:
+            return _study(args, scenario)
+        live = _live(args, scenario)
+        metrics, results = _single(args, scenario, live)
+        if args.json:
+            write_json(args.json, metrics)
+        _sinks(args, scenario, results, metrics, live)
+        if not args.quiet:
+            print_summary_table(metrics)
+            if "agreement" in metrics:
+                print_summary_table(metrics["analytic"])
+                print_agreement(metrics["agreement"])
+        return 0
+    except (ScenarioError, ParameterError, OutputError) as exc:
+        return _fail(2, str(exc))
+    except SimulationError as exc:
+        return _fail(1, f"simulation failed: {exc}")
+    except TwinError as exc:
+        return _fail(1, str(exc))
+    except KeyboardInterrupt:
+        return _fail(130, "interrupted; no output written")
+
+
+def entry() -> None:
+    """Console-script entry point."""
+    sys.exit(main())

@@ -1,0 +1,163 @@
+"""The study commands of the CLI: ``--samples N`` runs a Monte Carlo study, ``--sample K``
+replays sample K alone (with its recording, plots and JSON)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ddwmr_twin.cli.report import print_summary_table
+from ddwmr_twin.errors import ScenarioError
+from ddwmr_twin.io.json_out import write_json
+from ddwmr_twin.model.uncertainty import UncertaintySpec
+from ddwmr_twin.sim.metrics import scenario_metrics
+from ddwmr_twin.sim.scenario import Scenario
+from ddwmr_twin.sinks.plots.run import write_plots
+from ddwmr_twin.sinks.plots.study import write_study_plots
+from ddwmr_twin.sinks.rerun.record import record_results
+from ddwmr_twin.sinks.rerun.study import record_study
+from ddwmr_twin.studies.runner import process_executor, run_study
+from ddwmr_twin.studies.sample import (
+    AXES,
+    DEFAULT_SERIES_RATE_HZ,
+    OPEN_LOOP_SERIES_RATE_HZ,
+    is_stable,
+    simulate_sample,
+    spec_for,
+)
+
+__all__ = ["cli_study"]
+
+
+def _cli_spec(args: argparse.Namespace, scenario: Scenario) -> UncertaintySpec:
+    base = spec_for(scenario)
+    try:
+        return base.with_overrides(spread=args.spread, distribution=args.distribution,
+                                   sampler=args.sampler, samples=args.samples, seed=args.seed)
+    except ScenarioError as exc:
+        msg = str(exc)
+        for key in ("spread", "distribution", "sampler", "samples", "seed"):
+            msg = msg.replace(f"uncertainty.{key}", f"--{key}")
+        raise ScenarioError(msg) from None
+
+
+def _pct(v: Any) -> str:
+    return "n/a" if v is None else f"{v:.2f}"
+
+
+def _print_study(s: dict[str, Any]) -> None:
+    wk = f", {s['workers']} worker{'s' if s['workers'] != 1 else ''}" if s.get("workers") else ""
+    print(f"Monte Carlo study: scenario {s['scenario']}, plant {s['plant']}, {s['samples']} "
+          f"samples ({s['distribution']} ±{100 * s['spread']:g} %, {s['sampler']} sampler, "
+          f"seed {s['seed']}){wk}: {s['wall_time_s']:.1f} s")
+    nst = round(s["stable_fraction"] * s["samples"]) if s["stable_fraction"] is not None else 0
+    crit = (f"no divergence, final position error <= {s['max_final_error_m']:g} m"
+            if s["mode"] == "tracking" else "no divergence")
+    print(f"  stable: {nst}/{s['samples']} ({crit})")
+    if s["unstable_samples"]:
+        print(f"  unstable samples: {', '.join(map(str, s['unstable_samples'][:20]))}")
+    paper = s.get("paper") or {}
+    if "rrmse_percent" in s:
+        pr = paper.get("rrmse_percent")
+        head = f"  {'RRMSE [%]':<10}{'nominal':>9}{'min':>9}{'median':>9}{'p95':>9}{'max':>9}"
+        print(head + (f"{'paper':>9}" if pr else ""))
+        for a, label in zip(AXES, ("X", "Y", "theta"), strict=True):
+            r = s["rrmse_percent"][a]
+            line = f"  {label:<10}" + "".join(f"{_pct(r[k]):>9}" for k in
+                                             ("nominal", "min", "median", "p95", "max"))
+            print(line + (f"{pr[a]:>9.2f}" if pr else ""))
+    if "step_response" in s:
+        sr = s["step_response"]
+        print(f"  step {s['step_voltage_v']:g} V, per volt: {'nominal':>9}{'min':>9}{'max':>9}")
+        for key, unit in (("v_peak", "m/s"), ("v_final", "m/s"), ("omega_peak", "rad/s"),
+                          ("omega_final", "rad/s")):
+            r = sr[key]
+            vals = "".join("      n/a" if r[k] is None else f"{r[k]:>9.4f}"
+                           for k in ("nominal", "min", "max"))
+            print(f"  {key + ' [' + unit + ']':<26}{vals}")
+        ps = paper.get("step_response")
+        if ps:
+            print(f"  paper Fig. 12: v {ps['v']['nominal']} in [{ps['v']['min']}, "
+                  f"{ps['v']['max']}] m/s, omega {ps['omega']['nominal']} in "
+                  f"[{ps['omega']['min']}, {ps['omega']['max']}] rad/s")
+    if s.get("worst_sample") is not None:
+        row = s["per_sample"][s["worst_sample"]] if "per_sample" in s else {}
+        extra = ""
+        if "rrmse_percent" in row:
+            r = row["rrmse_percent"]
+            extra = f" (RRMSE X {r['x']:.2f}, Y {r['y']:.2f}, theta {r['theta']:.2f} %)"
+        print(f"  worst sample: {s['worst_sample']}{extra}; replay it with --sample "
+              f"{s['worst_sample']} --samples {s['samples']}")
+    sens = s.get("sensitivity") or {}
+    for key, rows in sens.items():
+        if rows:
+            top = ", ".join(f"{d['parameter']} ({d['correlation']:+.2f})" for d in rows[:3])
+            print(f"  most correlated with {key}: {top}")
+
+
+def _replay(args: argparse.Namespace, scenario: Scenario, spec: UncertaintySpec,
+            *, print_summary: bool) -> int:
+    k = int(args.sample)
+    if k >= spec.samples:
+        raise ScenarioError(f"--sample {k} is not in the study: samples are 0..{spec.samples - 1} "
+                            f"(--samples {spec.samples}); give the study's --samples N")
+    spec.sample_params(scenario.params, k)  # ParameterError before running
+    result = simulate_sample(scenario, spec, k, plant=args.plant)
+    metrics = scenario_metrics(scenario, result)
+    probe = dict(metrics)
+    probe.pop("wall_time_s", None)
+    metrics["sample"] = {"index": k, "samples": spec.samples, "seed": spec.seed,
+                         "spread": spec.spread, "distribution": spec.distribution,
+                         "sampler": spec.sampler, "stable": is_stable(scenario, spec, probe),
+                         "factors": spec.factors(k)}
+    if args.record or args.spawn or args.connect is not None:
+        record_results([result], scenario=scenario, metrics=metrics,
+                       path=Path(args.record) if args.record else None, spawn=args.spawn,
+                       connect=args.connect, log_rate_hz=args.log_rate)
+    if args.plots:
+        write_plots([result], Path(args.plots), metrics=metrics)
+    if args.json:
+        write_json(args.json, metrics)
+    if print_summary:
+        print(f"sample {k} of {spec.samples} (seed {spec.seed}, {spec.distribution} "
+              f"±{100 * spec.spread:g} %, {spec.sampler}); stable: "
+              f"{'yes' if metrics['sample']['stable'] else 'no'}")
+        print_summary_table(metrics)
+    return 0
+
+
+def cli_study(args: argparse.Namespace, scenario: Scenario, *, print_summary: bool = True) -> int:
+    """The CLI's study: ``--samples N`` runs a study, ``--sample K`` replays sample K alone.
+
+    Options used: ``--samples --spread --distribution --sampler --seed --workers --sample
+    --no-progress --plant --json --record --spawn --connect --log-rate --plots``; CLI values
+    override the scenario's ``[uncertainty]`` table. Returns the exit code (0: the study ran,
+    whatever the share of unstable samples). Bad values raise ScenarioError/ParameterError.
+    """
+    if getattr(args, "compare", False):
+        raise ScenarioError("--compare cannot be combined with --samples or --sample")
+    spec = _cli_spec(args, scenario)
+    if args.sample is not None:
+        return _replay(args, scenario, spec, print_summary=print_summary)
+    want_series = bool(args.record or args.spawn or args.connect is not None or args.plots)
+    rate = float(args.log_rate) if args.log_rate else DEFAULT_SERIES_RATE_HZ
+    if scenario.mode != "tracking":  # a step transient lasts ~0.1 s: keep it visible
+        rate = max(rate, OPEN_LOOP_SERIES_RATE_HZ)
+    show = not args.no_progress and sys.stderr.isatty()
+    with process_executor(args.workers) as pool:
+        study = run_study(scenario, spec=spec, executor=pool, plant=args.plant,
+                          series_rate_hz=rate if want_series else None, progress=show,
+                          workers=args.workers)
+    summary = study.summary()
+    if args.record or args.spawn or args.connect is not None:
+        record_study(study, path=Path(args.record) if args.record else None,
+                     spawn=args.spawn, connect=args.connect, summary=summary)
+    if args.plots:
+        write_study_plots(study, Path(args.plots), summary=summary)
+    if args.json:
+        write_json(args.json, summary)
+    if print_summary:
+        _print_study(summary)
+    return 0

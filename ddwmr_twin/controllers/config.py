@@ -1,0 +1,115 @@
+"""Settings of the cascaded controller, validated; no python-control needed to read them.
+
+:class:`ControllerConfig` is what a scenario's ``[controller]`` table becomes; the controller
+(:mod:`ddwmr_twin.controllers.cascaded`) designs its gains from it at construction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ddwmr_twin import validation
+from ddwmr_twin.errors import ParameterError
+from ddwmr_twin.model.names import INNER_DESIGNS, VELOCITY_FEEDBACKS
+
+__all__ = ["ControllerConfig", "DESIGNS"]
+
+DESIGNS = INNER_DESIGNS
+
+
+def _poles(name: str, values: tuple[float, ...], count: tuple[int, ...]) -> tuple[float, ...]:
+    if not isinstance(values, (tuple, list)) or len(values) not in count:
+        raise ParameterError(
+            f"{name} must be a list of {' or '.join(map(str, count))} real poles [rad/s], "
+            f"got {values!r}")
+    out = []
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                or v >= 0:
+            raise ParameterError(f"{name} must be finite and negative (stable) [rad/s], got {v!r}")
+        out.append(float(v))
+    return tuple(out)
+
+
+def _positive(name: str, value: float, *, high: float = math.inf) -> float:
+    return validation.number(value, name, low=0.0, high=high, low_open=True,
+                             error=ParameterError)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerConfig:
+    """Settings of the cascaded controller.
+
+    Attributes:
+        rate_hz: control rate [Hz]; the voltage is held between updates.
+        outer_poles: closed-loop poles of the outer loop [rad/s]: 2 (the same for X and Y) or
+            4 (X pair, then Y pair); real and negative.
+        inner_poles: the 6 closed-loop poles of the augmented inner loop, eq. (21) [rad/s].
+        inner_design: ``"place"`` (pole placement, the paper) or ``"lqr"``.
+        lqr_q: diagonal state weights of the LQR design, 6 values for [e_ν, e_ω, i_R, ω_R,
+            i_L, ω_L] (integrated-error and motor-state units).
+        lqr_r: input weight of the LQR design (same for both voltages) [1/V²].
+        nu_min_m_s: speed below which 1/ν is regularised [m/s].
+        omega_max_rad_s: bound on the commanded yaw rate [rad/s].
+        accel_max_m_s2: bound on the commanded forward acceleration ν̇ [m/s²].
+        speed_max_m_s: bound on the commanded forward speed ν [m/s].
+        allow_reverse: let the outer loop command ν < 0 (drive backwards).
+        stop_radius_m: when the reference is at rest (speed < 1 mm/s) and the robot is within
+            this distance of it, the outer loop brings the robot to rest (ν → 0 at the
+            acceleration bound, ω = 0) instead of chasing millimetres, which at ν ≈ 0 would
+            mean turning on the spot (Brockett: no smooth static law stabilises a pose) [m].
+        velocity_feedback: speed used for Ẋ = ν cos θ, Ẏ = ν sin θ in the outer loop:
+            ``"model"`` (default: the dynamic-extension state ν passed through the nominal
+            inner loop's dominant pole, i.e. the speed the robot is expected to have while
+            the inner loop lags; independent of the plant's uncertain wheel radii),
+            ``"command"`` (the dynamic-extension state itself, the paper's eq. 8) or
+            ``"measured"`` (from the wheel speeds and the nominal radii).
+    """
+
+    rate_hz: float = 500.0
+    outer_poles: tuple[float, ...] = (-5.0, -6.0)
+    inner_poles: tuple[float, ...] = (-50.0, -52.0, -80.0, -84.0, -120.0, -124.0)
+    inner_design: str = "place"
+    lqr_q: tuple[float, ...] = (4.0e4, 1.0e4, 0.0, 1.0e-3, 0.0, 1.0e-3)
+    lqr_r: float = 1.0e-2
+    nu_min_m_s: float = 0.05
+    omega_max_rad_s: float = 4.0
+    accel_max_m_s2: float = 5.0
+    speed_max_m_s: float = 1.2
+    allow_reverse: bool = False
+    stop_radius_m: float = 0.005
+    velocity_feedback: str = "model"
+
+    def __post_init__(self) -> None:
+        _positive("controller.rate_hz", self.rate_hz, high=1e5)
+        object.__setattr__(self, "outer_poles",
+                           _poles("controller.outer_poles", self.outer_poles, (2, 4)))
+        object.__setattr__(self, "inner_poles",
+                           _poles("controller.inner_poles", self.inner_poles, (6,)))
+        if self.inner_design not in DESIGNS:
+            raise ParameterError(f"controller.inner_design {self.inner_design!r} is unknown; "
+                                 f"accepted: {', '.join(DESIGNS)}")
+        if not isinstance(self.lqr_q, (tuple, list)) or len(self.lqr_q) != 6 or any(
+                isinstance(q, bool) or not isinstance(q, (int, float)) or not math.isfinite(q)
+                or q < 0 for q in self.lqr_q):
+            raise ParameterError(
+                f"controller.lqr_q must be 6 finite non-negative weights, got {self.lqr_q!r}")
+        object.__setattr__(self, "lqr_q", tuple(float(q) for q in self.lqr_q))
+        _positive("controller.lqr_r", self.lqr_r, high=1e12)
+        _positive("controller.nu_min_m_s", self.nu_min_m_s, high=10.0)
+        _positive("controller.omega_max_rad_s", self.omega_max_rad_s, high=1e3)
+        _positive("controller.accel_max_m_s2", self.accel_max_m_s2, high=1e3)
+        _positive("controller.speed_max_m_s", self.speed_max_m_s, high=100.0)
+        _positive("controller.stop_radius_m", self.stop_radius_m, high=10.0)
+        if self.velocity_feedback not in VELOCITY_FEEDBACKS:
+            raise ParameterError(f"controller.velocity_feedback {self.velocity_feedback!r} is "
+                                 "unknown; accepted: model, command, measured")
+        if not isinstance(self.allow_reverse, bool):
+            raise ParameterError(
+                f"controller.allow_reverse must be true or false, got {self.allow_reverse!r}")
+
+    @property
+    def period_s(self) -> float:
+        """Control period T_s = 1 / rate_hz [s]."""
+        return 1.0 / self.rate_hz

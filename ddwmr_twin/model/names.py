@@ -1,0 +1,28 @@
+"""Plain-string names of the choices a scenario makes, importable without any heavy library.
+
+The modules that implement each choice check their own tables against these names (the
+MuJoCo model against :data:`INTEGRATOR_NAMES`, the actuator layer against
+:data:`ACTUATOR_NAMES`), so the scenario parser can validate a file without importing mujoco.
+"""
+
+from __future__ import annotations
+
+__all__ = ["PLANT_NAMES", "ACTUATOR_NAMES", "INTEGRATOR_NAMES", "MODE_NAMES",
+           "REFERENCE_TYPES", "INNER_DESIGNS", "VELOCITY_FEEDBACKS", "SIDES"]
+
+PLANT_NAMES = ("mujoco", "analytic")
+"""``mujoco``: the MuJoCo twin; ``analytic``: the paper's model (eq. 1–4)."""
+ACTUATOR_NAMES = ("native", "python")
+"""Actuator layers of the MuJoCo plant: ``python`` (ours) and ``native`` (MuJoCo's dcmotor)."""
+INTEGRATOR_NAMES = ("euler", "implicit", "implicitfast", "rk4")
+"""MuJoCo integrators."""
+MODE_NAMES = ("tracking", "open_loop")
+"""Scenario modes: closed-loop tracking or an open-loop voltage profile."""
+REFERENCE_TYPES = ("circle", "eight", "lissajous", "spline")
+"""Reference trajectory types of a tracking scenario."""
+INNER_DESIGNS = ("place", "lqr")
+"""Design methods of the inner loop."""
+VELOCITY_FEEDBACKS = ("model", "command", "measured")
+"""Speed sources of the outer loop's Ẋ, Ẏ."""
+SIDES = ("right", "left")
+"""Drive sides, in the order of every (right, left) pair."""

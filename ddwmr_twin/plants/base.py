@@ -1,0 +1,60 @@
+"""The interface shared by the MuJoCo twin and the analytic model: voltages in, measurements out.
+
+One simulation loop (:mod:`ddwmr_twin.sim.loop`) drives either plant through
+:class:`Plant`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Protocol
+
+__all__ = ["Pose", "Reading", "Plant"]
+
+
+class Pose(NamedTuple):
+    """Planar pose: position of the axle midpoint [m] and heading [rad] (x axis = 0, CCW)."""
+
+    x_m: float
+    y_m: float
+    theta_rad: float
+
+
+class Reading(NamedTuple):
+    """What the plant's sensors report at one instant.
+
+    Attributes:
+        x_m, y_m: position of the axle midpoint in the world frame [m].
+        theta_rad: heading, unwrapped (continuous, starting at the initial heading) [rad].
+        wheel_speed_right_rad_s, wheel_speed_left_rad_s: wheel (not motor) speeds [rad/s].
+        current_right_a, current_left_a: armature currents [A].
+    """
+
+    x_m: float
+    y_m: float
+    theta_rad: float
+    wheel_speed_right_rad_s: float
+    wheel_speed_left_rad_s: float
+    current_right_a: float
+    current_left_a: float
+
+
+class Plant(Protocol):
+    """A simulated robot: terminal voltages in; pose, wheel speeds and currents out."""
+
+    name: str
+    time_s: float
+
+    def reset(self, pose: Pose) -> None:
+        """Place the robot at ``pose``, at rest, with zero currents; time 0."""
+
+    def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
+        """Hold these terminal voltages [V]; returns the applied (supply-clipped) ones [V]."""
+
+    def advance(self, duration_s: float) -> None:
+        """Integrate for ``duration_s`` [s] under the held voltages."""
+
+    def read(self) -> Reading:
+        """The current measurement."""
+
+    def body_velocity(self) -> tuple[float, float]:
+        """True forward speed ν [m/s] and yaw rate ω [rad/s] of the chassis (for logging)."""

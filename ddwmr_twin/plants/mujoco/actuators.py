@@ -1,0 +1,265 @@
+"""Actuator layers of the MuJoCo plant: terminal voltage in, wheel torque out.
+
+Two backends sit behind one small interface (:class:`ActuatorBackend`) and are chosen by name
+(:data:`ACTUATORS`):
+
+- ``"python"`` (default), :class:`PythonDCMotor`: our own layer. Per wheel the armature current
+  is a state, updated every physics step by the exact zero-order-hold solution of
+  L di/dt = u - R i - K_e ω_m over that step (ω_m, the motor speed, held at its value at the
+  start of the step); the wheel torque τ = η i_G (K_t i - B_m ω_m) goes to a torque actuator.
+- ``"native"``, :class:`NativeDCMotor`: MuJoCo's built-in ``<dcmotor>`` with inductance, as an
+  independent cross-check of ours.
+
+A backend owns the physics stepping (``advance``), so ours can update the current between
+MuJoCo steps and the native one can hand MuJoCo all the steps at once.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import mujoco
+
+from ddwmr_twin.errors import ModelError, ParameterError
+from ddwmr_twin.model.names import ACTUATOR_NAMES, SIDES
+from ddwmr_twin.model.params import RobotParams
+from ddwmr_twin.plants.mujoco.model import RobotHandles
+
+__all__ = ["ACTUATORS", "ActuatorBackend", "NativeDCMotor", "PythonDCMotor", "make_actuator"]
+
+
+class ActuatorBackend(Protocol):
+    """What the MuJoCo plant needs of an actuator layer."""
+
+    name: str
+
+    def configure_spec(self, spec: mujoco.MjSpec) -> None:
+        """Adapt the robot's MjSpec before compilation (e.g. swap the actuator type)."""
+
+    def bind(self, model: mujoco.MjModel, data: mujoco.MjData, handles: RobotHandles) -> None:
+        """Attach to a compiled model and its data."""
+
+    def reset(self) -> None:
+        """Zero the electrical state (currents) and the command."""
+
+    def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
+        """Command terminal voltages [V]; returns the applied (supply-clipped) voltages [V]."""
+
+    def advance(self, nstep: int) -> None:
+        """Advance the physics by ``nstep`` MuJoCo steps under the held voltages."""
+
+    def currents(self) -> tuple[float, float]:
+        """Armature currents (right, left) [A]."""
+
+
+def _clip(u: float, limit: float) -> float:
+    return -limit if u < -limit else (limit if u > limit else u)
+
+
+class PythonDCMotor:
+    """Our DC-motor layer (see the module docstring for the equations).
+
+    Args:
+        params: robot parameters (motor, gearbox, supply, optional current limit per side).
+
+    The current limit, when set, models an ideal current-limiting driver: the armature current
+    state is clamped to ± ``current_limit_a`` after each update.
+    """
+
+    name = "python"
+
+    def __init__(self, params: RobotParams) -> None:
+        self._params = params
+        self._supply = float(params.supply_voltage_v)
+        self._ilim = math.inf if params.current_limit_a is None else float(params.current_limit_a)
+        self._u = [0.0, 0.0]
+        self._i = [0.0, 0.0]
+        self._bound = False
+
+    def configure_spec(self, spec: mujoco.MjSpec) -> None:  # torque motors as in the XML
+        return None
+
+    def bind(self, model: mujoco.MjModel, data: mujoco.MjData, handles: RobotHandles) -> None:
+        dt = float(model.opt.timestep)
+        self._model, self._data = model, data
+        self._dof = handles.wheel_dof
+        self._act = handles.actuator
+        consts = []
+        for side in SIDES:
+            d = self._params.side(side)
+            decay = math.exp(-dt * d.resistance_ohm / d.inductance_h)
+            consts.append((d.gear_ratio, d.ke_vs, 1.0 / d.resistance_ohm, decay,
+                           d.gear_efficiency * d.gear_ratio, d.torque_constant_nm_per_a,
+                           d.viscous_friction_nms))
+        self._consts = tuple(consts)
+        self._bound = True
+
+    def reset(self) -> None:
+        self._u = [0.0, 0.0]
+        self._i = [0.0, 0.0]
+        if self._bound:
+            self._data.ctrl[self._act[0]] = 0.0
+            self._data.ctrl[self._act[1]] = 0.0
+
+    def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
+        self._u = [_clip(float(u_right_v), self._supply), _clip(float(u_left_v), self._supply)]
+        return self._u[0], self._u[1]
+
+    def currents(self) -> tuple[float, float]:
+        return self._i[0], self._i[1]
+
+    def advance(self, nstep: int) -> None:
+        # Hot loop: plain floats, everything looked up once.
+        model, data = self._model, self._data
+        qvel, ctrl = data.qvel, data.ctrl
+        step = mujoco.mj_step
+        jr, jl = self._dof
+        ar, al = self._act
+        (gr, ker, ginvr, decr, etar, ktr, bmr), (gl, kel, ginvl, decl, etal, ktl, bml) = \
+            self._consts
+        ur, ul = self._u
+        ir, il = self._i
+        lim = self._ilim
+        limited = lim != math.inf
+        for _ in range(nstep):
+            wr = gr * qvel[jr]
+            wl = gl * qvel[jl]
+            ssr = (ur - ker * wr) * ginvr
+            ssl = (ul - kel * wl) * ginvl
+            ir = ssr + (ir - ssr) * decr
+            il = ssl + (il - ssl) * decl
+            if limited:
+                ir = _clip(ir, lim)
+                il = _clip(il, lim)
+            ctrl[ar] = etar * (ktr * ir - bmr * wr)
+            ctrl[al] = etal * (ktl * il - bml * wl)
+            step(model, data)
+        self._i = [float(ir), float(il)]
+
+
+class NativeDCMotor:
+    """MuJoCo's native ``<dcmotor>`` with inductance, mapped exactly onto our motor model.
+
+    MuJoCo's dcmotor (one constant K = √(K_t' K_e'), resistance R, inductance L, gear g,
+    actuator damping b applied at the joint as g²·b) integrates, per wheel,
+
+        L di'/dt = v' - R i' - K ω_m,   τ_wheel = g (K i' - b ω_m),   ω_m = g ω_wheel,
+
+    with ``data.act`` = i' [A] and ``actearly`` (the force uses the updated current). It has
+    no gearbox-efficiency term. Our model (:class:`PythonDCMotor`, docs/model.md) is
+
+        L di/dt = u - R i - K_e ω_m,   τ_wheel = η i_G (K_t i - B_m ω_m).
+
+    Scaling the current, i' = c i, maps one onto the other exactly when
+
+        K = √(η K_t K_e)  (``motorconst = "η·K_t  K_e"``),   c = K / K_e,
+        v' = c u  (command),   i = i' / c  (read back),   b = η B_m,   g = i_G,
+
+    since then L di/dt = v'/c - R i - (K/c) ω_m = u - R i - K_e ω_m and
+    g K i' = i_G (K c) i = η i_G K_t i. With K_e = K_t this is c = √η. The terminal voltage
+    is clipped to ± ``supply_voltage_v`` before scaling (and ``ctrlrange`` = ± c·supply
+    repeats the clip inside MuJoCo).
+
+    MuJoCo's current limit (``saturation``) clamps the output torque, not the current state,
+    and ``actlimited``/``actrange`` compile but do not clamp the dcmotor current (measured,
+    mujoco 4.0.1), so neither represents our ideal current-limiting driver: a set
+    ``current_limit_a`` is refused with ParameterError.
+
+    Args:
+        params: robot parameters.
+    """
+
+    name = "native"
+
+    def __init__(self, params: RobotParams) -> None:
+        if params.current_limit_a is not None:
+            raise ParameterError(
+                "current_limit_a is set, but the native dcmotor backend cannot represent an "
+                "ideal current-limited driver exactly (its saturation clamps torque, not the "
+                "armature current); unset current_limit_a or use actuator 'python'")
+        self._params = params
+        self._supply = float(params.supply_voltage_v)
+        scale = []
+        for side in SIDES:
+            d = params.side(side)
+            k = math.sqrt(d.gear_efficiency * d.torque_constant_nm_per_a * d.ke_vs)
+            scale.append(k / d.ke_vs)
+        self._scale = (scale[0], scale[1])
+        self._u = [0.0, 0.0]
+        self._bound = False
+
+    def configure_spec(self, spec: mujoco.MjSpec) -> None:
+        """Turn the two wheel torque motors of ``spec`` into native dcmotors (same names)."""
+        for side, c in zip(SIDES, self._scale, strict=True):
+            d = self._params.side(side)
+            name = f"{side}_wheel_torque"
+            act = spec.actuator(name)
+            if act is None:
+                raise ModelError(f"MJCF model has no actuator named {name!r}")
+            act.set_to_dcmotor(
+                motorconst=[d.gear_efficiency * d.torque_constant_nm_per_a, d.ke_vs],
+                resistance=d.resistance_ohm,
+                inductance=[d.inductance_h, 0.0])
+            act.gear = [d.gear_ratio, 0.0, 0.0, 0.0, 0.0, 0.0]
+            act.damping = [d.gear_efficiency * d.viscous_friction_nms, 0.0, 0.0]
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.ctrlrange = [-c * self._supply, c * self._supply]
+            act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
+            act.actearly = True
+
+    def bind(self, model: mujoco.MjModel, data: mujoco.MjData, handles: RobotHandles) -> None:
+        """Attach to the compiled model; checks that the wheel actuators are dcmotors."""
+        self._model, self._data = model, data
+        self._act = handles.actuator
+        adr = []
+        for side, a in zip(SIDES, self._act, strict=True):
+            if (model.actuator_dyntype[a] != mujoco.mjtDyn.mjDYN_DCMOTOR
+                    or model.actuator_actnum[a] != 1):
+                raise ModelError(
+                    f"actuator {side}_wheel_torque is not a dcmotor with one current state; "
+                    "configure_spec must run before compilation")
+            adr.append(int(model.actuator_actadr[a]))
+        self._act_adr = (adr[0], adr[1])
+        self._bound = True
+
+    def reset(self) -> None:
+        """Zero the command; the currents (``data.act``) are zeroed by ``mj_resetData``."""
+        self._u = [0.0, 0.0]
+        if self._bound:
+            for a, adr in zip(self._act, self._act_adr, strict=True):
+                self._data.ctrl[a] = 0.0
+                self._data.act[adr] = 0.0
+
+    def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
+        """Hold terminal voltages [V] (supply-clipped); MuJoCo gets them scaled by c."""
+        self._u = [_clip(float(u_right_v), self._supply), _clip(float(u_left_v), self._supply)]
+        if self._bound:
+            self._data.ctrl[self._act[0]] = self._scale[0] * self._u[0]
+            self._data.ctrl[self._act[1]] = self._scale[1] * self._u[1]
+        return self._u[0], self._u[1]
+
+    def currents(self) -> tuple[float, float]:
+        """Armature currents (right, left) [A]: MuJoCo's current state divided by c."""
+        act = self._data.act
+        return (float(act[self._act_adr[0]]) / self._scale[0],
+                float(act[self._act_adr[1]]) / self._scale[1])
+
+    def advance(self, nstep: int) -> None:
+        """``nstep`` MuJoCo steps in one call (MuJoCo integrates the currents itself)."""
+        mujoco.mj_step(self._model, self._data, nstep=nstep)
+
+
+ACTUATORS: dict[str, type] = {"python": PythonDCMotor, "native": NativeDCMotor}
+"""Actuator backends by name (the names of :data:`ddwmr_twin.model.names.ACTUATOR_NAMES`)."""
+assert tuple(sorted(ACTUATORS)) == ACTUATOR_NAMES
+
+
+def make_actuator(name: str, params: RobotParams) -> ActuatorBackend:
+    """The actuator backend called ``name`` for ``params``."""
+    try:
+        cls = ACTUATORS[name]
+    except KeyError:
+        raise ParameterError(
+            f"actuator {name!r} is unknown; accepted: {', '.join(sorted(ACTUATORS))}") from None
+    return cls(params)

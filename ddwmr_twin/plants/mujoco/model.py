@@ -1,0 +1,185 @@
+"""The MuJoCo model of the robot: ``models/ddwmr.xml`` rebuilt through ``mujoco.MjSpec``.
+
+Everything is found by name; an element the twin relies on that is missing is a ModelError.
+:func:`build_model` writes every mass property, length and contact setting of
+:class:`~ddwmr_twin.model.params.RobotParams` into the spec, so the compiled model always equals
+the parameters (the XML holds the nominal values and is loadable on its own).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+
+from ddwmr_twin.errors import ModelError, ParameterError
+from ddwmr_twin.io.resources import model_path
+from ddwmr_twin.model.names import INTEGRATOR_NAMES, SIDES
+from ddwmr_twin.model.params import RobotParams
+
+__all__ = ["SIDES", "CHASSIS_INERTIA_RATIO", "INTEGRATORS", "build_spec", "compile_spec",
+           "build_model", "RobotHandles", "yaw_of"]
+
+CHASSIS_INERTIA_RATIO = 0.6
+"""Roll and pitch inertia of the chassis as a fraction of its yaw inertia about its centre of
+mass (a flat box); they do not enter the planar dynamics."""
+
+INTEGRATORS = {name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}")
+               for name in INTEGRATOR_NAMES}
+"""MuJoCo integrator enums by name (:data:`ddwmr_twin.model.names.INTEGRATOR_NAMES`)."""
+
+_BODIES = ("chassis", "right_wheel", "left_wheel")
+_JOINTS = ("chassis_free", "right_wheel", "left_wheel")
+_GEOMS = ("floor", "caster", "right_wheel_contact", "left_wheel_contact", "right_wheel_tyre",
+          "left_wheel_tyre", "right_wheel_spoke", "left_wheel_spoke")
+_ACTUATORS = ("right_wheel_torque", "left_wheel_torque")
+_SENSORS = ("chassis_pos", "chassis_quat", "chassis_linvel", "chassis_angvel",
+            "right_wheel_speed", "left_wheel_speed")
+
+
+def _need(found, kind: str, name: str):
+    if found is None:
+        raise ModelError(f"MJCF model {model_path().name} has no {kind} named {name!r}")
+    return found
+
+
+def build_spec(params: RobotParams, *, timestep_s: float = 2.5e-4,
+               integrator: str = "implicitfast") -> mujoco.MjSpec:
+    """The robot's MjSpec with ``params`` written in (not compiled).
+
+    Args:
+        params: robot parameters.
+        timestep_s: physics timestep [s], in (0, 0.01].
+        integrator: one of ``euler``, ``implicit``, ``implicitfast``, ``rk4``.
+    """
+    if not (isinstance(timestep_s, (int, float)) and math.isfinite(timestep_s)
+            and 0.0 < timestep_s <= 0.01):
+        raise ParameterError(f"timestep_s must be in (0, 0.01] s, got {timestep_s!r}")
+    if integrator not in INTEGRATORS:
+        raise ParameterError(
+            f"integrator {integrator!r} is unknown; accepted: {', '.join(INTEGRATORS)}")
+    spec = mujoco.MjSpec.from_file(str(model_path()))
+    spec.option.timestep = float(timestep_s)
+    spec.option.integrator = INTEGRATORS[integrator]
+    for name in _JOINTS:
+        _need(spec.joint(name), "joint", name)
+    for name in _ACTUATORS:
+        _need(spec.actuator(name), "actuator", name)
+    for name in _SENSORS:
+        _need(spec.sensor(name), "sensor", name)
+
+    r_mean = 0.5 * (params.right.wheel_radius_m + params.left.wheel_radius_m)
+    chassis = _need(spec.body("chassis"), "body", "chassis")
+    chassis.pos = [0.0, 0.0, r_mean]
+    chassis.mass = params.chassis_mass_kg
+    chassis.ipos = [params.com_offset_m, 0.0, 0.0]
+    chassis.iquat = [1.0, 0.0, 0.0, 0.0]
+    izz = params.chassis_yaw_inertia_kgm2 - params.chassis_mass_kg * params.com_offset_m**2
+    chassis.inertia = [CHASSIS_INERTIA_RATIO * izz, CHASSIS_INERTIA_RATIO * izz, izz]
+    chassis.explicitinertial = True
+
+    caster = _need(spec.geom("caster"), "geom", "caster")
+    caster.size = [params.caster_radius_m, 0.0, 0.0]
+    caster.pos = [params.caster_distance_m, 0.0, params.caster_radius_m - r_mean]
+
+    contact = params.contact
+    for side, y_sign in (("right", -1.0), ("left", 1.0)):
+        drive = params.side(side)
+        body = _need(spec.body(f"{side}_wheel"), "body", f"{side}_wheel")
+        body.pos = [0.0, y_sign * params.half_track_m, drive.wheel_radius_m - r_mean]
+        body.mass = drive.wheel_mass_kg
+        body.ipos = [0.0, 0.0, 0.0]
+        jd = drive.wheel_diametral_inertia_kgm2
+        body.inertia = [jd, drive.wheel_inertia_kgm2, jd]
+        body.explicitinertial = True
+        wheel = _need(spec.geom(f"{side}_wheel_contact"), "geom", f"{side}_wheel_contact")
+        wheel.size = [drive.wheel_radius_m, 0.0, 0.0]
+        wheel.friction = [contact.wheel_friction, wheel.friction[1], wheel.friction[2]]
+        wheel.solref = [contact.wheel_solref_timeconst_s, contact.wheel_solref_dampratio]
+        tyre = _need(spec.geom(f"{side}_wheel_tyre"), "geom", f"{side}_wheel_tyre")
+        tyre.size = [drive.wheel_radius_m, tyre.size[1], 0.0]
+        spoke = _need(spec.geom(f"{side}_wheel_spoke"), "geom", f"{side}_wheel_spoke")
+        spoke.size = [0.8 * drive.wheel_radius_m, spoke.size[1], spoke.size[2]]
+    return spec
+
+
+def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """Compile ``spec``; a compiler error becomes a one-line ModelError."""
+    try:
+        return spec.compile()
+    except ValueError as exc:  # mujoco reports compile errors as ValueError
+        raise ModelError(
+            f"MuJoCo could not compile the robot model: {exc}".replace("\n", " ")) from None
+
+
+def build_model(params: RobotParams, *, timestep_s: float = 2.5e-4,
+                integrator: str = "implicitfast") -> mujoco.MjModel:
+    """Compiled MjModel for ``params`` (see :func:`build_spec`)."""
+    return compile_spec(build_spec(params, timestep_s=timestep_s, integrator=integrator))
+
+
+@dataclass(frozen=True)
+class RobotHandles:
+    """Indices of the named elements in a compiled model, resolved once by name.
+
+    Attributes:
+        free_qpos: qpos address of the chassis free joint (7 values: pos, quat).
+        free_dof: dof address of the chassis free joint (6 values).
+        wheel_dof: dof address of the (right, left) wheel hinges.
+        wheel_qpos: qpos address of the (right, left) wheel hinges.
+        actuator: actuator ids of the (right, left) wheel drives.
+        pos_adr, quat_adr, linvel_adr, angvel_adr: sensordata addresses of the chassis sensors.
+        wheel_speed_adr: sensordata addresses of the (right, left) wheel-speed sensors.
+        chassis_body: body id of the chassis.
+    """
+
+    free_qpos: int
+    free_dof: int
+    wheel_dof: tuple[int, int]
+    wheel_qpos: tuple[int, int]
+    actuator: tuple[int, int]
+    pos_adr: int
+    quat_adr: int
+    linvel_adr: int
+    angvel_adr: int
+    wheel_speed_adr: tuple[int, int]
+    chassis_body: int
+
+    @classmethod
+    def resolve(cls, model: mujoco.MjModel) -> RobotHandles:
+        """Look every element up by name in ``model``; ModelError if one is missing."""
+
+        def ident(kind: mujoco.mjtObj, name: str) -> int:
+            i = mujoco.mj_name2id(model, kind, name)
+            if i < 0:
+                raise ModelError(f"compiled model has no {kind.name[6:].lower()} named {name!r}")
+            return i
+
+        def joint(name: str) -> int:
+            return ident(mujoco.mjtObj.mjOBJ_JOINT, name)
+
+        def sensor(name: str) -> int:
+            return int(model.sensor_adr[ident(mujoco.mjtObj.mjOBJ_SENSOR, name)])
+
+        free = joint("chassis_free")
+        wheels = tuple(joint(f"{s}_wheel") for s in SIDES)
+        return cls(
+            free_qpos=int(model.jnt_qposadr[free]),
+            free_dof=int(model.jnt_dofadr[free]),
+            wheel_dof=tuple(int(model.jnt_dofadr[j]) for j in wheels),
+            wheel_qpos=tuple(int(model.jnt_qposadr[j]) for j in wheels),
+            actuator=tuple(ident(mujoco.mjtObj.mjOBJ_ACTUATOR, f"{s}_wheel_torque")
+                           for s in SIDES),
+            pos_adr=sensor("chassis_pos"),
+            quat_adr=sensor("chassis_quat"),
+            linvel_adr=sensor("chassis_linvel"),
+            angvel_adr=sensor("chassis_angvel"),
+            wheel_speed_adr=tuple(sensor(f"{s}_wheel_speed") for s in SIDES),
+            chassis_body=ident(mujoco.mjtObj.mjOBJ_BODY, "chassis"),
+        )
+
+
+def yaw_of(w: float, x: float, y: float, z: float) -> float:
+    """Heading (rotation about world z) of the unit quaternion (w, x, y, z), in (-π, π] [rad]."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

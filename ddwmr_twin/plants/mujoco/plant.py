@@ -1,0 +1,264 @@
+"""The MuJoCo twin as a :class:`~ddwmr_twin.plants.base.Plant`.
+
+Besides the :class:`~ddwmr_twin.plants.base.Plant` interface it offers what the sensor chain and
+the fault layer need (:mod:`ddwmr_twin.sim.sensors`, :mod:`ddwmr_twin.sim.faults`): the wheel hinge
+angles (for encoder counts), a payload added at run time, an external wrench on the chassis,
+and hooks that edit the MjSpec before compilation (a low-friction floor patch).
+
+Divergence is caught at the end of every :meth:`MujocoPlant.advance` (one control period):
+MuJoCo's instability warnings (bad qpos / qvel / qacc / ctrl; MuJoCo then silently resets
+the data, so the warning is the only trace) and a chassis tipped over raise
+:class:`~ddwmr_twin.errors.SimulationError` with the time and the offending state.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import mujoco
+import numpy as np
+
+from ddwmr_twin.errors import ParameterError, SimulationError
+from ddwmr_twin.model.params import RobotParams
+from ddwmr_twin.plants.base import Pose, Reading
+from ddwmr_twin.plants.mujoco.actuators import make_actuator
+from ddwmr_twin.plants.mujoco.model import RobotHandles, build_spec, compile_spec, yaw_of
+
+__all__ = ["MujocoPlant", "SpecEdit", "TIP_OVER_TILT_RAD"]
+
+_TWO_PI = 2.0 * math.pi
+
+SpecEdit = Callable[[mujoco.MjSpec], None]
+"""A function that edits the robot's MjSpec before compilation (e.g. adds a floor patch)."""
+
+TIP_OVER_TILT_RAD = 0.5
+"""Tilt of the chassis (angle between its z axis and the vertical) beyond which the robot is
+declared tipped over [rad] (≈ 29°; in normal driving the tilt is a few mrad)."""
+
+_COS_TIP = math.cos(TIP_OVER_TILT_RAD)
+
+_INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+                mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL)
+
+_last_warning: list[str] = [""]
+
+
+def _warning_handler(message: str) -> None:
+    """MuJoCo warning callback: keep the text for the SimulationError (instead of MuJoCo's
+    default of printing it and appending it to MUJOCO_LOG.TXT in the working directory)."""
+    _last_warning[0] = str(message).strip()
+
+
+def _install_warning_handler() -> None:
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(_warning_handler)
+
+
+class MujocoPlant:
+    """The robot in MuJoCo, driven through an actuator backend by terminal voltage.
+
+    Args:
+        params: robot parameters (the model is rebuilt from them through MjSpec).
+        timestep_s: physics timestep [s].
+        integrator: MuJoCo integrator name (see :data:`ddwmr_twin.plants.mujoco.model.INTEGRATORS`).
+        actuator: actuator backend name (``"python"``, ours, or ``"native"``).
+        spec_edits: functions applied to the MjSpec after the actuator layer configured it
+            and before compilation (e.g. :mod:`ddwmr_twin.sim.faults` adds floor patches).
+    """
+
+    name = "mujoco"
+
+    def __init__(self, params: RobotParams, *, timestep_s: float = 2.5e-4,
+                 integrator: str = "implicitfast", actuator: str = "python",
+                 spec_edits: Sequence[SpecEdit] = ()) -> None:
+        _install_warning_handler()
+        self.params = params
+        self.actuator = make_actuator(actuator, params)
+        spec = build_spec(params, timestep_s=timestep_s, integrator=integrator)
+        self.actuator.configure_spec(spec)
+        for edit in spec_edits:
+            edit(spec)
+        self.spec = spec
+        self.model = compile_spec(spec)
+        self.data = mujoco.MjData(self.model)
+        self.handles = RobotHandles.resolve(self.model)
+        self.actuator.bind(self.model, self.data, self.handles)
+        self._warn_count = self.data.warning.number      # live view, one count per kind
+        self._warn_idx = tuple(int(k) for k in _INSTABILITY)
+        self.timestep_s = float(self.model.opt.timestep)
+        self._z0 = 0.5 * (params.right.wheel_radius_m + params.left.wheel_radius_m)
+        self._theta_prev = 0.0
+        self._theta_unwrapped = 0.0
+        self._mass0 = self._inertial()
+        self.time_s = 0.0
+        self.reset(Pose(0.0, 0.0, 0.0))
+
+    def reset(self, pose: Pose) -> None:
+        m, d, h = self.model, self.data, self.handles
+        _last_warning[0] = ""
+        self._restore_inertial()
+        mujoco.mj_resetData(m, d)
+        q = h.free_qpos
+        d.qpos[q:q + 3] = (pose.x_m, pose.y_m, self._z0)
+        half = 0.5 * pose.theta_rad
+        d.qpos[q + 3:q + 7] = (math.cos(half), 0.0, 0.0, math.sin(half))
+        self.actuator.reset()
+        mujoco.mj_forward(m, d)
+        self._theta_prev = math.remainder(pose.theta_rad, _TWO_PI)
+        self._theta_unwrapped = float(pose.theta_rad)
+        self.time_s = 0.0
+
+    def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
+        return self.actuator.set_voltage(u_right_v, u_left_v)
+
+    def steps_for(self, duration_s: float) -> int:
+        """Number of physics steps in ``duration_s``; it must be a whole multiple of dt."""
+        n = round(duration_s / self.timestep_s)
+        if n < 1 or abs(n * self.timestep_s - duration_s) > 1e-9 * max(1.0, duration_s):
+            raise ParameterError(
+                f"duration {duration_s!r} s is not a whole number of physics timesteps "
+                f"({self.timestep_s:g} s)")
+        return n
+
+    def advance(self, duration_s: float) -> None:
+        """Integrate ``duration_s`` [s]; SimulationError on MuJoCo instability or tip-over."""
+        n = self.steps_for(duration_s)
+        t_start = self.time_s
+        self.actuator.advance(n)
+        self.time_s = float(self.data.time)
+        count = self._warn_count
+        a, b, c, e = self._warn_idx
+        if count[a] or count[b] or count[c] or count[e]:
+            for kind in _INSTABILITY:
+                if count[int(kind)]:
+                    self._instability(kind, t_start, n)
+        q = self.data.qpos
+        a = self.handles.free_qpos + 3
+        qx, qy = q[a + 1], q[a + 2]
+        if not 1.0 - 2.0 * (qx * qx + qy * qy) >= _COS_TIP:   # also catches NaN
+            tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy)))) \
+                if math.isfinite(qx + qy) else math.nan
+            raise SimulationError(
+                f"the chassis tipped over at t = {self.time_s:.4f} s: tilt = {tilt:.3f} rad "
+                f"(limit {TIP_OVER_TILT_RAD:g} rad)", time_s=self.time_s, state="chassis tilt")
+
+    def _instability(self, kind: mujoco.mjtWarning, t_start: float, n: int) -> None:
+        t_end = t_start + n * self.timestep_s
+        info = int(self.data.warning[kind].lastinfo)
+        what = {mujoco.mjtWarning.mjWARN_BADCTRL: "actuator"}.get(kind, "DOF")
+        name = self._dof_name(info) if what == "DOF" else str(info)
+        self.time_s = t_end
+        detail = f"; MuJoCo: {_last_warning[0]}" if _last_warning[0] else ""
+        raise SimulationError(
+            f"MuJoCo reported {kind.name} (numerical instability, {what} {name}) between "
+            f"t = {t_start:.4f} s and {t_end:.4f} s{detail}", time_s=t_end,
+            state=f"{kind.name} ({what} {name})")
+
+    def _dof_name(self, dof: int) -> str:
+        m = self.model
+        if not 0 <= dof < m.nv:
+            return str(dof)
+        j = int(m.dof_jntid[dof])
+        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint {j}"
+        return f"{dof} = {name}"
+
+    def read(self) -> Reading:
+        s = self.data.sensordata
+        h = self.handles
+        pa, qa = h.pos_adr, h.quat_adr
+        yaw = yaw_of(s[qa], s[qa + 1], s[qa + 2], s[qa + 3])
+        step = math.remainder(yaw - self._theta_prev, _TWO_PI)
+        self._theta_prev = yaw
+        self._theta_unwrapped += step
+        i_r, i_l = self.actuator.currents()
+        return Reading(float(s[pa]), float(s[pa + 1]), self._theta_unwrapped,
+                       float(s[h.wheel_speed_adr[0]]), float(s[h.wheel_speed_adr[1]]), i_r, i_l)
+
+    def body_velocity(self) -> tuple[float, float]:
+        s = self.data.sensordata
+        h = self.handles
+        qa = h.quat_adr
+        yaw = yaw_of(s[qa], s[qa + 1], s[qa + 2], s[qa + 3])
+        c, sn = math.cos(yaw), math.sin(yaw)
+        la = h.linvel_adr
+        return (float(c * s[la] + sn * s[la + 1]), float(s[h.angvel_adr + 2]))
+
+    # ------------------------------------------------------ for the sensor and fault layers
+
+    def wheel_angles(self) -> tuple[float, float]:
+        """Angles of the (right, left) wheel hinges relative to the chassis [rad]
+        (unbounded: they accumulate over turns; 0 at reset)."""
+        q = self.data.qpos
+        jr, jl = self.handles.wheel_qpos
+        return float(q[jr]), float(q[jl])
+
+    def set_external_wrench(self, force_x_n: float, force_y_n: float,
+                            torque_z_nm: float = 0.0) -> None:
+        """Hold a horizontal force [N] (world frame) at the chassis centre of mass and a yaw
+        torque [N·m] on the chassis (``data.xfrc_applied``) until changed; zeros remove it."""
+        self.data.xfrc_applied[self.handles.chassis_body] = (
+            float(force_x_n), float(force_y_n), 0.0, 0.0, 0.0, float(torque_z_nm))
+
+    def add_payload(self, mass_kg: float, offset_m: tuple[float, float, float]) -> None:
+        """Rigidly add a point mass ``mass_kg`` [kg] to the chassis at ``offset_m`` [m] (chassis
+        frame: x forward from the axle midpoint, y left, z up from the wheel-centre height).
+
+        The chassis mass, centre of mass and inertia tensor (parallel-axis theorem, principal
+        axes re-derived) are changed in the compiled model; the derived constants are
+        recomputed with ``mj_setConst`` (which overwrites qpos, so the integration state is
+        saved and restored around it). Velocities are kept (the payload moves with the robot).
+        """
+        m = self.model
+        b = self.handles.chassis_body
+        m0 = float(m.body_mass[b])
+        c0 = np.array(m.body_ipos[b], dtype=float)
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, np.array(m.body_iquat[b], dtype=float))
+        r0 = rot.reshape(3, 3)
+        i0 = r0 @ np.diag(np.array(m.body_inertia[b], dtype=float)) @ r0.T
+        mp = float(mass_kg)
+        p = np.array(offset_m, dtype=float)
+        m1 = m0 + mp
+        c1 = (m0 * c0 + mp * p) / m1
+
+        def shift(mass: float, r: np.ndarray) -> np.ndarray:
+            return mass * (float(r @ r) * np.eye(3) - np.outer(r, r))
+
+        i1 = i0 + shift(m0, c0 - c1) + shift(mp, p - c1)
+        vals, vecs = np.linalg.eigh(0.5 * (i1 + i1.T))
+        if np.linalg.det(vecs) < 0.0:
+            vecs[:, 2] = -vecs[:, 2]
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, vecs.ravel())
+        m.body_mass[b] = m1
+        m.body_ipos[b] = c1
+        m.body_iquat[b] = quat
+        m.body_inertia[b] = vals
+        self._set_const()
+
+    def _inertial(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        m, b = self.model, self.handles.chassis_body
+        return (float(m.body_mass[b]), m.body_ipos[b].copy(), m.body_iquat[b].copy(),
+                m.body_inertia[b].copy())
+
+    def _restore_inertial(self) -> None:
+        """Undo payloads (reset puts the robot back to its parameters)."""
+        m, b = self.model, self.handles.chassis_body
+        mass, ipos, iquat, inertia = self._mass0
+        if (m.body_mass[b] == mass and np.array_equal(m.body_ipos[b], ipos)
+                and np.array_equal(m.body_iquat[b], iquat)
+                and np.array_equal(m.body_inertia[b], inertia)):
+            return
+        m.body_mass[b], m.body_ipos[b], m.body_iquat[b], m.body_inertia[b] = \
+            mass, ipos, iquat, inertia
+        self._set_const()
+
+    def _set_const(self) -> None:
+        m, d = self.model, self.data
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, state, spec)
+        mujoco.mj_setConst(m, d)
+        mujoco.mj_setState(m, d, state, spec)
+        mujoco.mj_forward(m, d)

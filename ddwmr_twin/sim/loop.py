@@ -1,0 +1,325 @@
+"""One simulation loop for both plants: scenario → (controller → actuator → plant) → result.
+
+The controller runs at ``scenario.controller.rate_hz``; between updates the plant integrates
+under the held voltages (the MuJoCo plant at its physics timestep, with the DC-motor layer
+updating the currents every step).
+
+With a sensor chain (``[sensors]``, :mod:`ddwmr_twin.sim.sensors`) or faults (``[[faults]]``,
+:mod:`ddwmr_twin.sim.faults`) each tick is::
+
+    true reading → divergence check → faults start/end → sensor chain → dropouts
+    → controller → latency → weakened drivers → plant voltages → advance one period
+
+and the result keeps the *true* pose, speeds and currents (the metrics are on the truth); the
+measured ones the controller saw are in ``result.info["measured"]``. Without either, the same
+loop runs with the measured reading equal to the true one.
+
+Divergence (a non-finite or runaway state) is caught at every control tick, so within one
+control period; the MuJoCo plant adds its own instability and tip-over checks at the end of
+every period. Samples are stored in NumPy blocks (about 100 bytes per control tick: one hour
+at 500 Hz holds ≈ 190 MB), not in a Python list per tick.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from ddwmr_twin.controllers.cascaded import CascadedController
+from ddwmr_twin.errors import ScenarioError, SimulationError
+from ddwmr_twin.model.params import RobotParams
+from ddwmr_twin.model.references import heading_of
+from ddwmr_twin.plants.analytic import AnalyticPlant
+from ddwmr_twin.plants.base import Plant, Reading
+from ddwmr_twin.sim.faults.schedule import FaultSchedule, faults_of
+from ddwmr_twin.sim.result import SimulationResult
+from ddwmr_twin.sim.scenario import PLANTS, Scenario
+from ddwmr_twin.sim.sensors import SensorChain, config_of
+
+__all__ = ["make_plant", "run", "reference_series", "RUNAWAY_WHEEL_SPEED_RAD_S",
+           "RUNAWAY_SPEED_M_S", "RUNAWAY_YAW_RATE_RAD_S"]
+
+RUNAWAY_WHEEL_SPEED_RAD_S = 500.0
+"""Wheel speed above which a run is declared diverged [rad/s] (≈ 34 m/s at r = 0.0675 m,
+far beyond what the supply voltage can reach)."""
+RUNAWAY_SPEED_M_S = 50.0
+"""Forward speed of the chassis above which a run is declared diverged [m/s]."""
+RUNAWAY_YAW_RATE_RAD_S = 200.0
+"""Yaw rate of the chassis above which a run is declared diverged [rad/s]."""
+
+_BLOCK = 4096
+"""Control ticks buffered as Python tuples before they are copied into the NumPy arrays."""
+
+_READING_NAMES = ("x_m", "y_m", "theta_rad", "wheel_speed_right_rad_s",
+                  "wheel_speed_left_rad_s", "current_right_a", "current_left_a")
+
+
+def make_plant(scenario: Scenario, *, plant: str | None = None,
+               params: RobotParams | None = None, spec_edits: Sequence[Any] = ()) -> Plant:
+    """The plant of ``scenario`` (or ``plant`` by name), built for ``params``.
+
+    ``spec_edits`` are MjSpec edits for the MuJoCo plant (ignored by the analytic one).
+    """
+    kind = plant or scenario.plant.type
+    if kind not in PLANTS:
+        raise ScenarioError(f"plant {kind!r} is unknown; accepted: {', '.join(PLANTS)}")
+    p = params if params is not None else scenario.params
+    if kind == "analytic":
+        return AnalyticPlant(p)
+    from ddwmr_twin.plants.mujoco.plant import MujocoPlant  # lazy: mujoco loads on first use
+
+    cfg = scenario.plant
+    return MujocoPlant(p, timestep_s=cfg.timestep_s, integrator=cfg.integrator,
+                       actuator=cfg.actuator, spec_edits=spec_edits)
+
+
+def reference_series(scenario: Scenario, t: np.ndarray,
+                     theta0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """X_ref, Y_ref [m] and θ_ref [rad] at times ``t``; θ_ref is unwrapped and shifted by a
+    whole number of turns to lie within π of the robot's initial heading ``theta0``."""
+    if scenario.reference is None:
+        nan = np.full(t.shape, np.nan)
+        return nan, nan.copy(), nan.copy()
+    x, y, dx, dy, _, _ = scenario.reference.evaluate(t)
+    th = heading_of(dx, dy)
+    th = th + 2.0 * math.pi * round((theta0 - th[0]) / (2.0 * math.pi))
+    return np.asarray(x, float), np.asarray(y, float), th
+
+
+def _profile_voltage(scenario: Scenario, t: float) -> tuple[float, float]:
+    for seg in scenario.voltage_profile:
+        if t < seg.until_s - 1e-12:
+            return seg.voltage_v
+    return (0.0, 0.0)
+
+
+class _Store:
+    """Samples of a run in preallocated arrays, filled a block of ticks at a time.
+
+    Row layout of a tick (13 values, then 7 measured ones with a sensor chain or faults): the true
+    reading (7), ν, ω, ν_ref, ω_ref, u_R, u_L.
+    """
+
+    def __init__(self, n_rows: int, measured: bool) -> None:
+        # x, y, θ, ν, ω, ν_ref, ω_ref (+ measured x, y, θ)
+        self.scalars = np.empty((7 + (3 if measured else 0), n_rows))
+        self.pairs = {name: np.empty((n_rows, 2)) for name in
+                      ("ws", "i", "u") + (("mws", "mi") if measured else ())}
+        self.measured = measured
+        self.k = 0
+
+    def flush(self, rows: list[tuple[float, ...]]) -> None:
+        if not rows:
+            return
+        blk = np.array(rows, dtype=float)
+        k0, k1 = self.k, self.k + len(rows)
+        s = self.scalars
+        s[0:3, k0:k1] = blk[:, 0:3].T
+        s[3:7, k0:k1] = blk[:, 7:11].T
+        p = self.pairs
+        p["ws"][k0:k1] = blk[:, 3:5]
+        p["i"][k0:k1] = blk[:, 5:7]
+        p["u"][k0:k1] = blk[:, 11:13]
+        if self.measured:
+            s[7:10, k0:k1] = blk[:, 13:16].T
+            p["mws"][k0:k1] = blk[:, 16:18]
+            p["mi"][k0:k1] = blk[:, 18:20]
+        self.k = k1
+        rows.clear()
+
+
+def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | None = None,
+        nominal: RobotParams | None = None, duration_s: float | None = None,
+        observer: Callable[[SimulationResult], None] | None = None,
+        observer_period_s: float = 0.2) -> SimulationResult:
+    """Simulate ``scenario`` and return its :class:`SimulationResult`.
+
+    Args:
+        scenario: what to simulate (with its sensor chain and faults, if any).
+        plant: override the scenario's plant (``"mujoco"`` or ``"analytic"``).
+        params: the plant's parameters (default: the scenario's); e.g. a Monte Carlo sample.
+        nominal: the parameters the controller is designed for (default: the scenario's, so a
+            sample in ``params`` leaves the controller nominal).
+        duration_s: override the scenario's duration [s] (whole control periods).
+        observer: called while the run goes on, every ``observer_period_s`` of simulated
+            time, with the result so far (a growing prefix of the final result, arrays as
+            views): the hook of live streaming. Not called when ``None`` (the hot loop then
+            flushes in large blocks).
+        observer_period_s: simulated time between observer calls [s].
+
+    Raises:
+        SimulationError: a non-finite or runaway state (or a MuJoCo instability, a robot
+            tipped over), with its time and name.
+        ScenarioError: a fault the chosen plant cannot represent.
+    """
+    cfg = scenario.controller
+    ts = cfg.period_s
+    duration = scenario.duration_s if duration_s is None else float(duration_s)
+    n = round(duration / ts) if math.isfinite(duration) else 0
+    if n < 1 or abs(n * ts - duration) > 1e-6 * ts * max(1, n):
+        raise ScenarioError(f"duration_s = {duration:g} must be a positive whole number of "
+                            f"control periods ({ts:g} s)")
+    kind = plant or scenario.plant.type
+    p = params if params is not None else scenario.params
+    ctrl_params = nominal if nominal is not None else scenario.params
+    sensor_cfg = config_of(scenario)
+    fault_list = faults_of(scenario)
+    schedule = None
+    if fault_list:
+        schedule = FaultSchedule(fault_list, period_s=ts, plant_kind=kind, params=p)
+    plant_obj = make_plant(scenario, plant=plant, params=params,
+                           spec_edits=schedule.spec_edits() if schedule else ())
+    controller = None
+    if scenario.mode == "tracking":
+        controller = CascadedController(ctrl_params, scenario.reference, cfg)
+        controller.reset()
+    plant_obj.reset(scenario.initial_pose)
+    chain = None
+    if not sensor_cfg.is_ideal:
+        chain = SensorChain(sensor_cfg, plant=plant_obj, params=p,
+                                        nominal=ctrl_params, period_s=ts,
+                                        theta0_rad=scenario.initial_pose.theta_rad)
+    if schedule is not None:
+        schedule.bind(plant_obj)
+    general = chain is not None or schedule is not None
+    store = _Store(n + 1, measured=general)
+    info: dict[str, Any] = {}
+    if not sensor_cfg.is_ideal:
+        info["sensors"] = sensor_cfg
+    if fault_list:
+        info["faults"] = fault_list
+    block = _BLOCK
+    on_flush = None
+    if observer is not None:
+        block = max(1, round(float(observer_period_s) / ts))
+
+        def on_flush(filled: int) -> None:
+            events_so_far = tuple(schedule.events) if schedule is not None else ()
+            observer(_result(scenario, plant_obj, store, filled - 1, ts, math.nan, ctrl_params,
+                             params, dict(info), events_so_far))
+
+    t0 = time.perf_counter()
+    _loop(scenario, plant_obj, controller, chain, schedule, n, ts, store, block, on_flush)
+    wall = time.perf_counter() - t0
+    events = tuple(schedule.events) if schedule is not None else ()
+    return _result(scenario, plant_obj, store, n, ts, wall, ctrl_params, params, info, events)
+
+
+def _diverged(t: float, name: str, value: float) -> SimulationError:
+    return SimulationError(f"simulation diverged at t = {t:.4f} s: {name} = {value!r}",
+                           time_s=t, state=name)
+
+
+def _check_reading(t: float, r: Reading, limit: float) -> None:
+    """Raise SimulationError naming the first non-finite or runaway value of ``r``."""
+    for name, value in zip(_READING_NAMES, r, strict=True):
+        if not math.isfinite(value):
+            raise _diverged(t, name, value)
+    for name, value in ((_READING_NAMES[3], r[3]), (_READING_NAMES[4], r[4])):
+        if abs(value) > limit:
+            raise SimulationError(
+                f"simulation diverged at t = {t:.4f} s: {name} = {value!r} (runaway: |value| > "
+                f"{limit:g})", time_s=t, state=name)
+    # all finite and within limits (only their sum overflowed): not a divergence
+
+
+def _check_body(t: float, v: float, w: float) -> None:
+    for name, value, limit in (("nu_m_s", v, RUNAWAY_SPEED_M_S),
+                               ("omega_rad_s", w, RUNAWAY_YAW_RATE_RAD_S)):
+        if not math.isfinite(value):
+            raise _diverged(t, name, value)
+        if abs(value) > limit:
+            raise SimulationError(
+                f"simulation diverged at t = {t:.4f} s: {name} = {value!r} (runaway: |value| > "
+                f"{limit:g})", time_s=t, state=name)
+
+
+def _loop(scenario: Scenario, plant: Plant, controller: CascadedController | None,
+          chain: SensorChain | None, schedule: FaultSchedule | None, n: int, ts: float,
+          store: _Store, block: int = _BLOCK,
+          on_flush: Callable[[int], None] | None = None) -> None:
+    """The control loop (see the module docstring for the order of a tick). Without a
+    sensor chain and faults the measured reading is the true one; names are bound once and
+    values are plain floats (the hot path)."""
+    read, set_voltage, advance = plant.read, plant.set_voltage, plant.advance
+    body_velocity = plant.body_velocity
+    lim = RUNAWAY_WHEEL_SPEED_RAD_S
+    vlim, wlim = RUNAWAY_SPEED_M_S, RUNAWAY_YAW_RATE_RAD_S
+    isfinite = math.isfinite
+    nan = math.nan
+    nu_ref = om_ref = nan
+    u = (0.0, 0.0)
+    update = controller.update if controller is not None else None
+    measure = chain.measure if chain is not None else None
+    delay = chain.delay if chain is not None else None
+    step = schedule.step if schedule is not None else None
+    corrupt = schedule.corrupt if schedule is not None and schedule.has_dropout else None
+    drive = schedule.voltage if schedule is not None else None
+    rows: list[tuple[float, ...]] = []
+    append = rows.append
+    measured = store.measured
+    for k0 in range(0, n + 1, block):
+        for k in range(k0, min(k0 + block, n + 1)):
+            t = k * ts
+            r = read()
+            if not (-lim <= r[3] <= lim and -lim <= r[4] <= lim
+                    and isfinite(r[0] + r[1] + r[2] + r[5] + r[6])):
+                _check_reading(t, r, lim)
+            if step is not None:
+                step(k, r)
+            m = measure(k, r) if measure is not None else r
+            if corrupt is not None:
+                m = corrupt(m)
+            if k < n:
+                if update is not None:
+                    u_cmd = update(t, m)
+                    nu_ref, om_ref = controller.nu_ref, controller.omega_ref  # type: ignore[union-attr]
+                else:
+                    u_cmd = _profile_voltage(scenario, t)
+                if delay is not None:
+                    u_cmd = delay(u_cmd)
+                if drive is not None:
+                    u_cmd = drive(u_cmd)
+                u = set_voltage(u_cmd[0], u_cmd[1])
+            v, w = body_velocity()
+            if not (-vlim <= v <= vlim and -wlim <= w <= wlim):
+                _check_body(t, v, w)
+            if measured:
+                append((*r, v, w, nu_ref, om_ref, u[0], u[1], *m))
+            else:
+                append((*r, v, w, nu_ref, om_ref, u[0], u[1]))
+            if k < n:
+                advance(ts)
+        store.flush(rows)
+        if on_flush is not None:
+            on_flush(store.k)
+
+
+def _result(scenario: Scenario, plant: Plant, store: _Store, n: int, ts: float, wall: float,
+            nominal: RobotParams, params: RobotParams | None, info: dict[str, Any],
+            events: tuple[Any, ...]) -> SimulationResult:
+    m = n + 1                      # samples 0 … n (a prefix while the run goes on)
+    t = np.arange(m, dtype=float) * ts
+    p = params if params is not None else scenario.params
+    x_ref, y_ref, th_ref = reference_series(scenario, t, scenario.initial_pose.theta_rad)
+    s = store.scalars[:, :m]
+    pr = {k: v[:m] for k, v in store.pairs.items()}
+    ws = pr["ws"]
+    ke = np.array([p.right.ke_vs * p.right.gear_ratio, p.left.ke_vs * p.left.gear_ratio])
+    if store.measured:
+        info["measured"] = {"x_m": s[7], "y_m": s[8], "theta_rad": s[9],
+                            "wheel_speed_rad_s": pr["mws"], "current_a": pr["mi"]}
+    return SimulationResult(
+        scenario=scenario.name, plant=plant.name, mode=scenario.mode, time_s=t,
+        x_m=s[0], y_m=s[1], theta_rad=s[2],
+        x_ref_m=x_ref, y_ref_m=y_ref, theta_ref_rad=th_ref,
+        nu_m_s=s[3], omega_rad_s=s[4], nu_ref_m_s=s[5], omega_ref_rad_s=s[6],
+        voltage_v=pr["u"], current_a=pr["i"],
+        wheel_speed_rad_s=ws, back_emf_v=ws * ke,
+        physics_timestep_s=float(getattr(plant, "timestep_s", math.nan)),
+        control_rate_hz=scenario.controller.rate_hz, wall_time_s=wall, events=events,
+        info={"params": p, "nominal": nominal, **info})

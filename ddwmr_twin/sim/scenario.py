@@ -1,0 +1,360 @@
+"""Scenarios: what to simulate, read from TOML files (schema in README) or built in code.
+
+A scenario declares its mode (closed-loop ``tracking`` or ``open_loop``), reference or voltage
+profile, duration, initial pose, controller settings, plant, timestep and parameter overrides.
+Every field is validated; unknown keys are refused, with the accepted ones in the message.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ddwmr_twin import validation
+from ddwmr_twin.controllers.config import ControllerConfig
+from ddwmr_twin.errors import ParameterError, ScenarioError
+from ddwmr_twin.io.resources import scenario_dir
+from ddwmr_twin.model import uncertainty
+from ddwmr_twin.model.names import (
+    ACTUATOR_NAMES,
+    INTEGRATOR_NAMES,
+    MODE_NAMES,
+    PLANT_NAMES,
+    REFERENCE_TYPES,
+)
+from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
+from ddwmr_twin.model.references import Lissajous, Reference, WaypointSpline, circle, eight
+from ddwmr_twin.plants.base import Pose
+from ddwmr_twin.sim import sensors
+from ddwmr_twin.sim.faults import schedule as fault_schedule
+
+__all__ = ["Scenario", "PlantConfig", "VoltageSegment", "MetricsConfig", "load_scenario",
+           "scenario_from_dict", "builtin_scenarios", "PLANTS", "MODES", "REFERENCE_TYPES"]
+
+PLANTS = PLANT_NAMES
+MODES = MODE_NAMES
+_ORIGIN = Pose(0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlantConfig:
+    """Which plant and how it integrates.
+
+    Attributes:
+        type: ``"mujoco"`` (the twin) or ``"analytic"`` (the paper's model).
+        timestep_s: MuJoCo physics timestep [s]; the control period must be a multiple.
+        integrator: MuJoCo integrator (``euler``, ``implicit``, ``implicitfast``, ``rk4``).
+        actuator: actuator layer of the MuJoCo plant (``python``: ours; ``native``: MuJoCo's
+            dcmotor).
+    """
+
+    type: str = "mujoco"
+    timestep_s: float = 2.5e-4
+    integrator: str = "implicitfast"
+    actuator: str = "python"
+
+
+@dataclass(frozen=True)
+class VoltageSegment:
+    """Open-loop voltages (right, left) [V] held until ``until_s`` [s]."""
+
+    until_s: float
+    voltage_v: tuple[float, float]
+
+
+@dataclass(frozen=True, kw_only=True)
+class MetricsConfig:
+    """Metric settings.
+
+    Attributes:
+        settling_time_s: start of the steady-state window of the steady-state RMSE [s].
+        settle_band_m: position-error band for the settling time [m].
+    """
+
+    settling_time_s: float = 5.0
+    settle_band_m: float = 0.01
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """A complete, validated description of one simulation.
+
+    Attributes:
+        name: short name (file stem for files).
+        description: one line for people.
+        mode: ``"tracking"`` or ``"open_loop"``.
+        duration_s: simulated time [s].
+        initial_pose: start pose (at rest).
+        reference: X, Y reference (tracking mode), else ``None``.
+        reference_spec: the reference table as given (for reports).
+        voltage_profile: open-loop voltage segments (open-loop mode), else empty.
+        controller: controller settings (its ``rate_hz`` is the sampling rate in both modes).
+        plant: plant settings.
+        params: robot parameters after overrides.
+        metrics: metric settings.
+        source: file the scenario came from, if any.
+        extra: validated tables of the extensions (``uncertainty``, ``sensors``, ``faults``),
+            see :data:`EXTENSIONS`.
+    """
+
+    name: str
+    description: str = ""
+    mode: str = "tracking"
+    duration_s: float = 30.0
+    initial_pose: Pose = _ORIGIN
+    reference: Reference | None = None
+    reference_spec: dict[str, Any] = field(default_factory=dict)
+    voltage_profile: tuple[VoltageSegment, ...] = ()
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    params: RobotParams = PAPER_PARAMS
+    metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    source: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def with_changes(self, **changes: Any) -> Scenario:
+        """A copy with fields replaced (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)
+
+
+# ----------------------------------------------------------------------------------- parsing
+
+_TOP_KEYS = ("name", "description", "mode", "duration_s", "initial_pose", "reference",
+             "open_loop", "controller", "plant", "parameters", "metrics")
+EXTENSIONS: dict[str, Callable[[Any], Any]] = {
+    "uncertainty": uncertainty.parse_table,
+    "sensors": sensors.parse_table,
+    "faults": fault_schedule.parse_table,
+}
+"""Top-level tables handled by extension modules: key → parser. The function
+takes the table as read from TOML and returns its validated form (stored in
+``Scenario.extra[key]``), raising ScenarioError on bad input."""
+
+
+def _where(ctx: str, key: str) -> str:
+    return f"{ctx}.{key}" if ctx else key
+
+
+def _check_keys(table: Any, accepted: tuple[str, ...] | list[str], ctx: str) -> dict[str, Any]:
+    return validation.table(table, accepted, ctx)
+
+
+_number = validation.number
+
+
+def _pair(value: Any, where: str) -> tuple[float, float]:
+    if not isinstance(value, list) or len(value) != 2:
+        raise ScenarioError(f"{where} must be a pair [a, b] of numbers, got {value!r}")
+    return (_number(value[0], f"{where}[0]"), _number(value[1], f"{where}[1]"))
+
+
+def _string(value: Any, where: str, choices: tuple[str, ...] | None = None) -> str:
+    validation.string(value, where)
+    return value if choices is None else validation.choice(value, where, choices)
+
+
+def _reference(table: Any) -> Reference:
+    ctx = "reference"
+    if not isinstance(table, dict) or "type" not in table:
+        raise ScenarioError(f"[reference] needs a 'type', one of {', '.join(REFERENCE_TYPES)}")
+    kind = _string(table["type"], "reference.type", REFERENCE_TYPES)
+    if kind == "circle":
+        t = _check_keys(table, ("type", "center_m", "radius_m", "period_s", "clockwise"), ctx)
+        cw = validation.boolean(t.get("clockwise", False), "reference.clockwise")
+        return circle(center_m=_pair(t.get("center_m", [0.5, 0.3]), "reference.center_m"),
+                      radius_m=_number(t.get("radius_m", 0.7), "reference.radius_m",
+                                       low=0.0, low_open=True),
+                      period_s=_number(t.get("period_s", 30.0), "reference.period_s",
+                                       low=0.0, low_open=True),
+                      clockwise=cw)
+    if kind == "eight":
+        t = _check_keys(table, ("type", "center_m", "amplitude_m", "period_s"), ctx)
+        return eight(center_m=_pair(t.get("center_m", [0.5, 0.3]), "reference.center_m"),
+                     amplitude_m=_pair(t.get("amplitude_m", [0.7, 0.7]),
+                                       "reference.amplitude_m"),
+                     period_s=_number(t.get("period_s", 30.0), "reference.period_s",
+                                      low=0.0, low_open=True))
+    if kind == "lissajous":
+        t = _check_keys(table, ("type", "center_m", "amplitude_m", "angular_rate_rad_s",
+                                "phase_rad"), ctx)
+        for key in ("center_m", "amplitude_m", "angular_rate_rad_s"):
+            if key not in t:
+                raise ScenarioError(f"reference.{key} is missing (lissajous needs center_m, "
+                                    "amplitude_m, angular_rate_rad_s; phase_rad optional)")
+        return Lissajous(center_m=_pair(t["center_m"], "reference.center_m"),
+                         amplitude_m=_pair(t["amplitude_m"], "reference.amplitude_m"),
+                         angular_rate_rad_s=_pair(t["angular_rate_rad_s"],
+                                                  "reference.angular_rate_rad_s"),
+                         phase_rad=_pair(t.get("phase_rad", [0.0, 0.0]), "reference.phase_rad"))
+    t = _check_keys(table, ("type", "times_s", "waypoints_m"), ctx)
+    if "times_s" not in t or "waypoints_m" not in t:
+        raise ScenarioError("reference.times_s and reference.waypoints_m are required for a "
+                            "spline")
+    times = t["times_s"]
+    pts = t["waypoints_m"]
+    if not isinstance(times, list) or not isinstance(pts, list):
+        raise ScenarioError("reference.times_s must be a list of numbers and "
+                            "reference.waypoints_m a list of [x, y] pairs")
+    tt = [_number(v, f"reference.times_s[{i}]") for i, v in enumerate(times)]
+    pp = [_pair(p, f"reference.waypoints_m[{i}]") for i, p in enumerate(pts)]
+    return WaypointSpline(np.array(tt), np.array(pp).reshape(-1, 2) if pp else np.zeros((0, 2)))
+
+
+def _open_loop(table: Any) -> tuple[VoltageSegment, ...]:
+    t = _check_keys(table, ("segments",), "open_loop")
+    segs = t.get("segments")
+    if not isinstance(segs, list) or not segs:
+        raise ScenarioError("open_loop.segments must be a non-empty list of "
+                            "{until_s = .., voltage_v = [right, left]}")
+    out: list[VoltageSegment] = []
+    last = 0.0
+    for i, seg in enumerate(segs):
+        ctx = f"open_loop.segments[{i}]"
+        s = _check_keys(seg, ("until_s", "voltage_v"), ctx)
+        if "until_s" not in s or "voltage_v" not in s:
+            raise ScenarioError(f"{ctx} needs until_s and voltage_v")
+        until = _number(s["until_s"], f"{ctx}.until_s", low=last, low_open=True)
+        volts = _pair(s["voltage_v"], f"{ctx}.voltage_v")
+        out.append(VoltageSegment(until, volts))
+        last = until
+    return tuple(out)
+
+
+def _controller(table: Any) -> ControllerConfig:
+    names = tuple(f.name for f in dataclasses.fields(ControllerConfig))
+    t = _check_keys(table, names, "controller")
+    values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in t.items()}
+    try:
+        return ControllerConfig(**values)
+    except ParameterError as exc:
+        raise ScenarioError(str(exc)) from None
+
+
+def _plant(table: Any) -> PlantConfig:
+    t = _check_keys(table, ("type", "timestep_s", "integrator", "actuator"), "plant")
+    return PlantConfig(
+        type=_string(t.get("type", "mujoco"), "plant.type", PLANTS),
+        timestep_s=_number(t.get("timestep_s", 2.5e-4), "plant.timestep_s", low=0.0,
+                           high=0.01, low_open=True),
+        integrator=_string(t.get("integrator", "implicitfast"), "plant.integrator",
+                           INTEGRATOR_NAMES),
+        actuator=_string(t.get("actuator", "python"), "plant.actuator",
+                         ACTUATOR_NAMES))
+
+
+def _metrics(table: Any) -> MetricsConfig:
+    t = _check_keys(table, ("settling_time_s", "settle_band_m"), "metrics")
+    return MetricsConfig(
+        settling_time_s=_number(t.get("settling_time_s", 5.0), "metrics.settling_time_s",
+                                low=0.0),
+        settle_band_m=_number(t.get("settle_band_m", 0.01), "metrics.settle_band_m",
+                              low=0.0, low_open=True))
+
+
+def _params(table: Any) -> RobotParams:
+    if not isinstance(table, dict):
+        raise ScenarioError(f"[parameters] must be a table, got {table!r}")
+    try:
+        return PAPER_PARAMS.with_overrides(table)
+    except ParameterError as exc:
+        raise ScenarioError(f"parameters: {exc}") from None
+
+
+def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
+                       source: str | None = None) -> Scenario:
+    """Validate a scenario table (as read from TOML) into a :class:`Scenario`."""
+    accepted = list(_TOP_KEYS) + list(EXTENSIONS)
+    _check_keys(data, accepted, "")
+    nm = _string(data.get("name", name or "scenario"), "name")
+    desc = _string(data.get("description", ""), "description")
+    mode = _string(data.get("mode", "tracking"), "mode", MODES)
+    duration = _number(data.get("duration_s", 30.0), "duration_s", low=0.0, high=1e6,
+                       low_open=True)
+    pose_t = _check_keys(data.get("initial_pose", {}), ("x_m", "y_m", "theta_rad"),
+                         "initial_pose")
+    pose = Pose(_number(pose_t.get("x_m", 0.0), "initial_pose.x_m", low=-1e4, high=1e4),
+                _number(pose_t.get("y_m", 0.0), "initial_pose.y_m", low=-1e4, high=1e4),
+                _number(pose_t.get("theta_rad", 0.0), "initial_pose.theta_rad",
+                        low=-1e3, high=1e3))
+    reference = None
+    ref_spec: dict[str, Any] = {}
+    profile: tuple[VoltageSegment, ...] = ()
+    if mode == "tracking":
+        if "reference" not in data:
+            raise ScenarioError("a tracking scenario needs a [reference] table "
+                                f"(type one of {', '.join(REFERENCE_TYPES)})")
+        if "open_loop" in data:
+            raise ScenarioError("[open_loop] is only for mode = \"open_loop\"")
+        reference = _reference(data["reference"])
+        ref_spec = dict(data["reference"])
+    else:
+        if "reference" in data:
+            raise ScenarioError("[reference] is only for mode = \"tracking\"")
+        if "open_loop" not in data:
+            raise ScenarioError("an open_loop scenario needs [open_loop] segments")
+        profile = _open_loop(data["open_loop"])
+    controller = _controller(data.get("controller", {}))
+    plant = _plant(data.get("plant", {}))
+    params = _params(data.get("parameters", {}))
+    metrics = _metrics(data.get("metrics", {}))
+    period = controller.period_s
+    if plant.type == "mujoco":
+        ratio = period / plant.timestep_s
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ScenarioError(
+                f"the control period 1/rate_hz = {period:g} s must be a whole multiple of "
+                f"plant.timestep_s = {plant.timestep_s:g} s")
+    ticks = duration / period
+    if abs(ticks - round(ticks)) > 1e-6:
+        raise ScenarioError(f"duration_s = {duration:g} must be a whole number of control "
+                            f"periods ({period:g} s)")
+    extra = {k: _extension(k, data[k]) for k in EXTENSIONS if k in data}
+    return Scenario(name=nm, description=desc, mode=mode, duration_s=duration,
+                    initial_pose=pose, reference=reference, reference_spec=ref_spec,
+                    voltage_profile=profile, controller=controller, plant=plant,
+                    params=params, metrics=metrics, source=source, extra=extra)
+
+
+def _extension(key: str, table: Any) -> Any:
+    try:
+        return EXTENSIONS[key](table)
+    except ParameterError as exc:
+        raise ScenarioError(f"{key}: {exc}") from None
+
+
+def builtin_scenarios() -> dict[str, Path]:
+    """Built-in scenario names and their files."""
+    return {p.stem: p for p in sorted(scenario_dir().glob("*.toml"))}
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name (``circle``, ``eight``, ``step``, …) or a TOML file."""
+    builtins = builtin_scenarios()
+    key = str(name_or_path)
+    if key in builtins:
+        path = builtins[key]
+    else:
+        path = Path(key)
+        if path.suffix != ".toml" and not path.exists():
+            raise ScenarioError(f"unknown scenario {key!r}; built-in: "
+                                f"{', '.join(builtins)}, or a path to a .toml file")
+        if not path.is_file():
+            raise ScenarioError(f"scenario file {key!r} does not exist")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"cannot read scenario file {str(path)!r}: {exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"scenario file {path.name!r} is not valid TOML: {exc}") from None
+    try:
+        return scenario_from_dict(data, name=path.stem, source=str(path))
+    except ScenarioError as exc:
+        raise ScenarioError(f"{path.name}: {exc}") from None

@@ -1,0 +1,106 @@
+"""The markdown documents of a recording: the metrics and the scenario that ran."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ddwmr_twin.io.format import format_number
+from ddwmr_twin.sim.result import SimulationResult
+from ddwmr_twin.sim.scenario import Scenario
+
+__all__ = ["metrics_markdown", "scenario_markdown"]
+
+
+def metrics_markdown(metrics: dict[str, Any] | None, results: Sequence[SimulationResult]) -> str:
+    """Markdown of the run's metrics: a short table, then the full JSON."""
+    lines = ["# Metrics", ""]
+    if not metrics:
+        return "\n".join([*lines, "No metrics were given."])
+    per_plant = [metrics]
+    if isinstance(metrics.get("analytic"), dict):
+        per_plant.append(metrics["analytic"])
+    head = "| | " + " | ".join(str(m.get("plant", "?")) for m in per_plant) + " |"
+    lines += [head, "|---" * (len(per_plant) + 1) + "|"]
+
+    def row(label: str, get) -> None:
+        vals = []
+        for m in per_plant:
+            try:
+                vals.append(format_number(get(m)))
+            except (KeyError, TypeError):
+                vals.append("n/a")
+        lines.append(f"| {label} | " + " | ".join(vals) + " |")
+
+    if "rrmse_percent" in metrics:
+        row("RRMSE X [%]", lambda m: m["rrmse_percent"]["x"])
+        row("RRMSE Y [%]", lambda m: m["rrmse_percent"]["y"])
+        row("RRMSE θ [%]", lambda m: m["rrmse_percent"]["theta"])
+        row("RMSE position [m]", lambda m: m["rmse"]["position_m"])
+        row("RMSE θ [rad]", lambda m: m["rmse"]["theta_rad"])
+        row("steady RMSE position [m]", lambda m: m["steady_rmse"]["position_m"])
+        row("settling time (band) [s]", lambda m: m["settling_time_s"])
+    if "step_response" in metrics:
+        row("step voltage [V]", lambda m: m["step_response"]["step_voltage_v"])
+        row("ν peak [m/s per V]", lambda m: m["step_response"]["v_peak"])
+        row("ν final [m/s per V]", lambda m: m["step_response"]["v_final"])
+        row("ω peak [rad/s per V]", lambda m: m["step_response"]["omega_peak"])
+        row("ω final [rad/s per V]", lambda m: m["step_response"]["omega_final"])
+    row("max abs u [V]", lambda m: m["max_abs_voltage_v"])
+    row("max abs i [A]", lambda m: m["max_abs_current_a"])
+    row("electrical energy [J]", lambda m: m["electrical_energy_j"])
+    row("wall time [s]", lambda m: m["wall_time_s"])
+    if isinstance(metrics.get("agreement"), dict):
+        a = metrics["agreement"]
+        f = format_number
+        lines += ["", "**Twin vs analytic:** position RMS "
+                  f"{f(a.get('position_rms_m'))} m (max {f(a.get('position_max_m'))} m), "
+                  f"heading RMS {f(a.get('theta_rms_rad'))} rad"]
+    events = [e for r in results for e in r.events]
+    if events:
+        lines += ["", "**Events:**"]
+        lines += [f"- t = {e.time_s:g} s: {e.kind}: {e.description}" for e in events]
+    lines += ["", "## All metrics (JSON)", "", "```json",
+              json.dumps(metrics, indent=2, default=str), "```"]
+    return "\n".join(lines)
+
+def scenario_markdown(scenario: Scenario, results: Sequence[SimulationResult],
+                       log_stride_hz: float) -> str:
+    """Markdown of the scenario: what ran, then its TOML text (or a summary if built in code)."""
+    r0 = results[0]
+    lines = [f"# Scenario `{scenario.name}`", ""]
+    if scenario.description:
+        lines += [scenario.description, ""]
+    lines += ["| what ran | |", "|---|---|",
+              f"| mode | {scenario.mode} |",
+              f"| plants | {', '.join(r.plant for r in results)} |",
+              f"| simulated time [s] | {r0.time_s[-1]:g} |",
+              f"| control rate [Hz] | {r0.control_rate_hz:g} |",
+              f"| physics timestep [s] | {format_number(r0.physics_timestep_s)} |",
+              f"| MuJoCo integrator / actuator | {scenario.plant.integrator} / "
+              f"{scenario.plant.actuator} |",
+              f"| logging rate [Hz] | {log_stride_hz:g} |", ""]
+    text = None
+    if scenario.source:
+        try:
+            text = Path(scenario.source).read_text(encoding="utf-8")
+        except OSError:
+            text = None
+    if text is not None:
+        lines += [f"Source: `{scenario.source}` (values given on the command line, such as "
+                  "the duration, override the file; the table above is what ran).", "",
+                  "```toml", text.rstrip("\n"), "```"]
+    else:
+        p = scenario.initial_pose
+        lines += ["Built in code (no file). Summary:", "", "```text",
+                  f"duration_s    = {scenario.duration_s:g}",
+                  f"initial_pose  = x {p.x_m:g} m, y {p.y_m:g} m, θ {p.theta_rad:g} rad",
+                  f"reference     = {json.dumps(scenario.reference_spec, default=str)}",
+                  "voltage_profile = "
+                  f"{[(v.until_s, v.voltage_v) for v in scenario.voltage_profile]}",
+                  f"controller    = {scenario.controller}",
+                  f"plant         = {scenario.plant}",
+                  "```"]
+    return "\n".join(lines)

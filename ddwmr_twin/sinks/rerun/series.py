@@ -1,0 +1,86 @@
+"""The time series of a recording: pose vs reference, errors, speeds, drives (batched)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import rerun as rr
+
+from ddwmr_twin.sim.result import SimulationResult
+from ddwmr_twin.sinks.rerun.style import (
+    REF_COLOR,
+    TIMELINE,
+    plant_color,
+    plant_path,
+    side_colors,
+)
+
+__all__ = ["tracking_errors", "send_series", "log_series", "log_reference_series"]
+
+
+def tracking_errors(result: SimulationResult) -> np.ndarray:
+    """Tracking errors (e_x [m], e_y [m], e_θ [rad]) = reference − measured, shape (N, 3),
+    the sign of the paper's Fig. 7 and 10 (NaN in open loop)."""
+    return np.column_stack([result.x_ref_m - result.x_m, result.y_ref_m - result.y_m,
+                            result.theta_ref_rad - result.theta_rad])
+
+def send_series(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.ndarray,
+                 names: Sequence[str], colors: Sequence[tuple[int, int, int]]) -> None:
+    """One time-series entity: the columns of ``values`` (n, k) as k named lines."""
+
+    rec.log(path, rr.SeriesLines(names=list(names), colors=list(colors), widths=1.5),
+            static=True)
+    vals = np.asarray(values, float)
+    if vals.ndim == 1:
+        vals = vals[:, None]
+    rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+                     columns=rr.Scalars.columns(scalars=vals))
+
+def log_series(rec: rr.RecordingStream, result: SimulationResult, idx: np.ndarray,
+                k: int, multi: bool) -> None:
+    """The time-series groups of one plant under ``/plants/<plant>/series/...``."""
+    base = f"{plant_path(result.plant)}/series"
+    t = result.time_s[idx]
+    p = result.plant
+    sfx = f" · {p}" if multi else ""
+    c = plant_color(p, k)
+    cr, cl = side_colors(k)
+    tracking = result.mode == "tracking"
+    for key, arr, label in (("x", result.x_m, "x [m]"), ("y", result.y_m, "y [m]"),
+                            ("theta", result.theta_rad, "θ [rad]")):
+        send_series(rec, f"{base}/{key}", t, arr[idx], [label + sfx], [c])
+    if tracking:
+        e = tracking_errors(result)[idx]
+        send_series(rec, f"{base}/error_position", t, e[:, :2],
+                     [f"e_x = x_ref − x [m]{sfx}", f"e_y = y_ref − y [m]{sfx}"], [cr, cl])
+        send_series(rec, f"{base}/error_heading", t, e[:, 2], [f"e_θ = θ_ref − θ [rad]{sfx}"],
+                     [c])
+    ref_col = tuple(min(255, v + 90) for v in c) if multi else REF_COLOR
+    if tracking and np.all(np.isfinite(result.nu_ref_m_s)):
+        send_series(rec, f"{base}/nu", t, np.column_stack([result.nu_m_s, result.nu_ref_m_s])[idx],
+                     [f"ν [m/s]{sfx}", f"ν_ref [m/s]{sfx}"], [c, ref_col])
+        send_series(rec, f"{base}/omega", t,
+                     np.column_stack([result.omega_rad_s, result.omega_ref_rad_s])[idx],
+                     [f"ω [rad/s]{sfx}", f"ω_ref [rad/s]{sfx}"], [c, ref_col])
+    else:
+        send_series(rec, f"{base}/nu", t, result.nu_m_s[idx], [f"ν [m/s]{sfx}"], [c])
+        send_series(rec, f"{base}/omega", t, result.omega_rad_s[idx], [f"ω [rad/s]{sfx}"], [c])
+    pairs = (("voltage", result.voltage_v, "u", "V"), ("current", result.current_a, "i", "A"),
+             ("wheel_speed", result.wheel_speed_rad_s, "ω_wheel", "rad/s"),
+             ("back_emf", result.back_emf_v, "e_b", "V"),
+             ("power", result.electrical_power_w, "P = u·i", "W"))
+    for key, arr, sym, unit in pairs:
+        send_series(rec, f"{base}/{key}", t, arr[idx],
+                     [f"{sym} right [{unit}]{sfx}", f"{sym} left [{unit}]{sfx}"], [cr, cl])
+
+def log_reference_series(rec: rr.RecordingStream, result: SimulationResult,
+                          idx: np.ndarray) -> None:
+    """The pose reference (shared by all plants) under ``/reference/series``."""
+    if result.mode != "tracking" or not np.all(np.isfinite(result.x_ref_m)):
+        return
+    t = result.time_s[idx]
+    for key, arr, label in (("x", result.x_ref_m, "x_ref [m]"), ("y", result.y_ref_m,
+                                                                   "y_ref [m]"),
+                            ("theta", result.theta_ref_rad, "θ_ref [rad]")):
+        send_series(rec, f"/reference/series/{key}", t, arr[idx], [label], [REF_COLOR])

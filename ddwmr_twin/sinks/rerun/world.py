@@ -1,0 +1,289 @@
+"""The spatial part of a recording: the floor and the reference in 3D and in the top view,
+the robot's MJCF geometry (through rerun-loader-mjcf) and body poses, trails, event markers."""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from typing import Any
+
+import mujoco
+import numpy as np
+import rerun as rr
+from rerun_loader_mjcf import MJCFLogger
+
+from ddwmr_twin.errors import TwinError
+from ddwmr_twin.model.names import SIDES
+from ddwmr_twin.model.params import RobotParams
+from ddwmr_twin.plants.mujoco.model import build_spec, compile_spec
+from ddwmr_twin.sim.result import SimulationResult
+from ddwmr_twin.sim.scenario import Scenario
+from ddwmr_twin.sinks.rerun.style import (
+    EVENT_COLOR,
+    EVENT_MARKER_HEIGHT_M,
+    EVENT_MERGE_M,
+    GRID_COLOR,
+    GRID_SPACING_M,
+    PATH_LIFT_M,
+    REF_BAND_COLOR,
+    REF_COLOR,
+    TIMELINE,
+    plant_color,
+    plant_path,
+    scene_center,
+)
+
+__all__ = ["wheel_angles", "planar_qpos", "log_world", "log_robot", "log_robot_geometry",
+           "log_robot_poses", "log_paths", "log_events"]
+
+
+def wheel_angles(result: SimulationResult) -> np.ndarray:
+    """Wheel angles (right, left) [rad], shape (N, 2): the cumulative trapezoidal integral of
+    the wheel speeds over time, zero at the first sample (the result has no angles)."""
+    w = result.wheel_speed_rad_s
+    dt = np.diff(result.time_s)[:, None]
+    out = np.zeros_like(w, dtype=float)
+    out[1:] = np.cumsum(0.5 * (w[1:] + w[:-1]) * dt, axis=0)
+    return out
+
+def _visual_spec(params: RobotParams) -> mujoco.MjSpec:
+    """The twin's MjSpec made for drawing: the caster becomes visual-only so the MJCF loader
+    draws it (the loader draws collision geoms only for bodies that have no visual geom)."""
+
+    spec = build_spec(params)
+    caster = spec.geom("caster")
+    if caster is not None:
+        caster.contype = 0
+        caster.conaffinity = 0
+    return spec
+
+def planar_qpos(model: mujoco.MjModel, result: SimulationResult,
+                idx: np.ndarray) -> np.ndarray:
+    """Joint positions of ``model`` at the samples ``idx`` of ``result``, shape (len(idx), nq).
+
+    The 3D pose is the planar pose of the result: the chassis free joint gets (x, y, z0) and
+    the heading θ about z, with z0 its rest height (the wheel radius) and no roll or pitch;
+    the wheel hinges get :func:`wheel_angles`. Joints are found by name.
+    """
+
+    def qadr(name: str) -> int:
+        j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if j < 0:
+            raise TwinError(f"the robot model has no joint named {name!r}")
+        return int(model.jnt_qposadr[j])
+
+    free = qadr("chassis_free")
+    wheels = [qadr(f"{s}_wheel") for s in SIDES]
+    chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "chassis")
+    z0 = float(model.body_pos[chassis][2])
+    phi = wheel_angles(result)[idx]
+    half = 0.5 * result.theta_rad[idx]
+    qpos = np.tile(model.qpos0, (idx.size, 1))
+    qpos[:, free] = result.x_m[idx]
+    qpos[:, free + 1] = result.y_m[idx]
+    qpos[:, free + 2] = z0
+    qpos[:, free + 3] = np.cos(half)
+    qpos[:, free + 4:free + 6] = 0.0
+    qpos[:, free + 6] = np.sin(half)
+    for k, adr in enumerate(wheels):
+        qpos[:, adr] = phi[:, k]
+    return qpos
+
+def _robot_params(result: SimulationResult, scenario: Scenario) -> RobotParams:
+
+    p = result.info.get("params") if isinstance(result.info, dict) else None
+    return p if isinstance(p, RobotParams) else scenario.params
+
+def _grid_lines(center: np.ndarray, half: float) -> list[np.ndarray]:
+    """Lines of a square grid of :data:`GRID_SPACING_M` covering the scene [m]."""
+    g = GRID_SPACING_M
+    lo = np.floor((center - 1.3 * half) / g) * g
+    hi = np.ceil((center + 1.3 * half) / g) * g
+    xs = np.arange(lo[0], hi[0] + 0.5 * g, g)
+    ys = np.arange(lo[1], hi[1] + 0.5 * g, g)
+    lines = [np.array([[x, ys[0]], [x, ys[-1]]]) for x in xs]
+    lines += [np.array([[xs[0], y], [xs[-1], y]]) for y in ys]
+    return lines
+
+def log_world(rec: rr.RecordingStream, scenario: Scenario, results: Sequence[SimulationResult],
+               idx: np.ndarray) -> None:
+    """Static scene: the floor (from the MJCF), world axes, the top view's grid, the
+    reference path, and the moving reference pose (target)."""
+    import rerun as rr
+
+
+    model = compile_spec(_visual_spec(_robot_params(results[0], scenario)))
+    floor = MJCFLogger(model, entity_path_prefix="/world")
+    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    if gid >= 0:
+        floor.log_geom("/world/floor", model.geom(gid), recording=rec)
+    axes = 0.3 * np.eye(3)
+    rgb = [(220, 50, 50), (50, 170, 50), (50, 90, 220)]
+    rec.log("/world/axes", rr.Arrows3D(origins=np.full((3, 3), [0.0, 0.0, 0.003]),
+                                       vectors=axes, colors=rgb, radii=0.006,
+                                       labels=["x", "y", "z"]), static=True)
+    center, half = scene_center(results)
+    rec.log("/top/grid", rr.LineStrips2D(_grid_lines(center, half), colors=[GRID_COLOR],
+                                         radii=0.003, draw_order=0.0), static=True)
+    rec.log("/top/axes", rr.Arrows2D(origins=np.zeros((2, 2)), vectors=0.3 * np.eye(2),
+                                     colors=rgb[:2], radii=0.008, labels=["x", "y"],
+                                     draw_order=1.0), static=True)
+    r0 = results[0]
+    if r0.mode != "tracking" or not np.all(np.isfinite(r0.x_ref_m)):
+        return
+    t = r0.time_s[idx]
+    ref3 = np.column_stack([r0.x_ref_m, r0.y_ref_m, np.full(r0.n_samples, PATH_LIFT_M)])
+    rec.log("/world/reference/path", rr.LineStrips3D([ref3], colors=[REF_BAND_COLOR],
+                                                     radii=0.013), static=True)
+    rec.log("/top/reference/path", rr.LineStrips2D([ref3[:, :2]], colors=[REF_BAND_COLOR],
+                                                   radii=0.016, draw_order=2.0), static=True)
+    th = r0.theta_ref_rad[idx]
+    pts = ref3[idx] + np.array([0.0, 0.0, 0.01])
+    vec = 0.2 * np.column_stack([np.cos(th), np.sin(th), np.zeros_like(th)])
+    times = [rr.TimeColumn(TIMELINE, duration=t)]
+    rec.log("/world/reference/target", rr.Points3D.from_fields(colors=[REF_COLOR], radii=0.02),
+            rr.Arrows3D.from_fields(colors=[REF_COLOR], radii=0.008), static=True)
+    rec.send_columns("/world/reference/target", indexes=times,
+                     columns=[*rr.Points3D.columns(positions=pts),
+                              *rr.Arrows3D.columns(origins=pts, vectors=vec)])
+    rec.log("/top/reference/target",
+            rr.Points2D.from_fields(colors=[REF_COLOR], radii=0.025, draw_order=[8.0]),
+            rr.Arrows2D.from_fields(colors=[REF_COLOR], radii=0.01, draw_order=8.0),
+            static=True)
+    rec.send_columns("/top/reference/target", indexes=times,
+                     columns=[*rr.Points2D.columns(positions=pts[:, :2]),
+                              *rr.Arrows2D.columns(origins=pts[:, :2], vectors=vec[:, :2])])
+
+def log_robot(rec: rr.RecordingStream, scenario: Scenario, result: SimulationResult,
+               idx: np.ndarray, opacity: float | None) -> None:
+    """The MJCF geometry of the robot (static, through rerun-loader-mjcf) and its body poses
+    over time (the loader's ``MJCFRecorder``: ``send_columns`` of ``Transform3D`` per body)."""
+    model, logger = log_robot_geometry(rec, scenario, result, opacity)
+    log_robot_poses(rec, model, logger, result, idx)
+
+def log_robot_geometry(rec: rr.RecordingStream, scenario: Scenario, result: SimulationResult,
+                        opacity: float | None) -> tuple[Any, Any]:
+    """Static robot geometry and heading arrow; returns (visual model, loader) for the poses."""
+
+
+    spec = _visual_spec(_robot_params(result, scenario))
+    floor = spec.geom("floor")
+    if floor is not None:
+        spec.delete(floor)  # the floor is drawn once, under /world
+    model = compile_spec(spec)
+    base = plant_path(result.plant)
+    logger = _geometry_logger(model, entity_path_prefix=f"{base}/robot", opacity=opacity)
+    rec.set_time(TIMELINE, duration=0.0)  # the loader logs primitive geoms on the timeline
+    logger.log_model(recording=rec)
+    rec.reset_time()
+    # heading arrow, fixed in the chassis frame: it moves with the chassis transform
+    color = plant_color(result.plant, 0)
+    rec.log(f"{base}/heading", rr.CoordinateFrame(logger.paths.body_frame("chassis")),
+            rr.Arrows3D(origins=[[0.0, 0.0, 0.09]], vectors=[[0.42, 0.0, 0.0]], colors=[color],
+                        radii=0.012), static=True)
+    return model, logger
+
+def log_robot_poses(rec: rr.RecordingStream, model: Any, logger: Any,
+                     result: SimulationResult, idx: np.ndarray) -> None:
+    """Body poses at the samples ``idx`` by MuJoCo's forward kinematics, batched by the
+    loader's MJCFRecorder (one send_columns of Transform3D per body)."""
+    from rerun_loader_mjcf import MJCFRecorder
+
+    if idx.size == 0:
+        return
+    data = mujoco.MjData(model)
+    t = result.time_s[idx]
+    with MJCFRecorder(logger, timeline_name=TIMELINE, recording=rec) as recorder:
+        for i, q in enumerate(planar_qpos(model, result, idx)):
+            data.qpos[:] = q
+            mujoco.mj_kinematics(model, data)
+            recorder.record(data, duration=float(t[i]))
+
+def _geometry_logger(model: mujoco.MjModel, **kwargs: Any) -> Any:
+    """An ``MJCFLogger`` whose ``log_model`` logs the geometry only: the body transforms are
+    sent afterwards, for all samples at once, with ``send_columns`` (``log_model`` would
+    otherwise also log the poses of a default ``MjData`` at the current time)."""
+
+    class GeometryLogger(MJCFLogger):
+        def log_data(self, data: Any, recording: Any = None) -> None:
+            del data, recording
+
+    return GeometryLogger(model, **kwargs)
+
+def log_paths(rec: rr.RecordingStream, result: SimulationResult, idx: np.ndarray,
+               k: int) -> None:
+    """Travelled path (one segment per logged sample, shown as a growing trail) and the
+    robot's position and heading in the top view."""
+
+    base = plant_path(result.plant)
+    color = plant_color(result.plant, k)
+    xy = np.column_stack([result.x_m, result.y_m])
+    t = result.time_s[idx]
+    # segment j joins logged samples j-1 and j through every full-rate sample in between
+    seg2 = [xy[a:b + 1] for a, b in itertools.pairwise(idx)]
+    if seg2:
+        seg_times = [rr.TimeColumn(TIMELINE, duration=t[1:])]
+        lift = PATH_LIFT_M * (2 + k)
+        seg3 = [np.column_stack([s, np.full(len(s), lift)]) for s in seg2]
+        rec.log(f"{base}/trail", rr.LineStrips3D.from_fields(colors=[color], radii=0.005),
+                static=True)
+        rec.send_columns(f"{base}/trail", indexes=seg_times,
+                         columns=rr.LineStrips3D.columns(strips=seg3))
+        rec.log(f"/top/{result.plant}/trail",
+                rr.LineStrips2D.from_fields(colors=[color], radii=0.006, draw_order=5.0 + k),
+                static=True)
+        rec.send_columns(f"/top/{result.plant}/trail", indexes=seg_times,
+                         columns=rr.LineStrips2D.columns(strips=seg2))
+    th = result.theta_rad[idx]
+    pts = xy[idx]
+    vec = 0.25 * np.column_stack([np.cos(th), np.sin(th)])
+    rec.log(f"/top/{result.plant}/robot",
+            rr.Points2D.from_fields(colors=[color], radii=0.035, labels=[result.plant],
+                                    show_labels=False, draw_order=[10.0 + k]),
+            rr.Arrows2D.from_fields(colors=[color], radii=0.012, draw_order=10.0 + k),
+            static=True)
+    rec.send_columns(f"/top/{result.plant}/robot", indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+                     columns=[*rr.Points2D.columns(positions=pts),
+                              *rr.Arrows2D.columns(origins=pts, vectors=vec)])
+
+def log_events(rec: rr.RecordingStream, results: Sequence[SimulationResult]) -> None:
+    """Events as text-log entries at their times, and as labelled markers at the robot's
+    position in the 3D and top views."""
+
+    for r in results:
+        if not r.events:
+            continue
+        te = np.array([e.time_s for e in r.events], float)
+        texts = [f"[{r.plant}] {e.kind}: {e.description} (t = {e.time_s:g} s)" for e in r.events]
+        times = [rr.TimeColumn(TIMELINE, duration=te)]
+        rec.send_columns("/events", indexes=times,
+                         columns=rr.TextLog.columns(text=texts, level=["WARN"] * len(texts)))
+        # markers: events closer than EVENT_MERGE_M to the previous marker share it
+        j = np.clip(np.searchsorted(r.time_s, te), 0, r.n_samples - 1)
+        spots = np.column_stack([r.x_m[j], r.y_m[j]])
+        m_t: list[float] = []
+        m_xy: list[np.ndarray] = []
+        m_lab: list[str] = []
+        for e, xy in zip(r.events, spots, strict=True):
+            label = f"{e.kind} ({e.time_s:g} s)"
+            if m_xy and float(np.hypot(*(xy - m_xy[-1]))) < EVENT_MERGE_M:
+                m_lab[-1] += f", {label}"
+                continue
+            m_t.append(e.time_s)
+            m_xy.append(xy)
+            m_lab.append(label)
+        mtimes = [rr.TimeColumn(TIMELINE, duration=np.array(m_t))]
+        pos2 = np.array(m_xy)
+        rec.log(f"/top/{r.plant}/events", rr.Points2D.from_fields(colors=[EVENT_COLOR],
+                                                                  radii=0.03,
+                                                                  show_labels=True,
+                                                                  draw_order=[20.0]),
+                static=True)
+        rec.send_columns(f"/top/{r.plant}/events", indexes=mtimes,
+                         columns=rr.Points2D.columns(positions=pos2, labels=m_lab))
+        rec.log(f"{plant_path(r.plant)}/events",
+                rr.Points3D.from_fields(colors=[EVENT_COLOR], radii=0.03, show_labels=True),
+                static=True)
+        pos3 = np.column_stack([pos2, np.full(len(m_t), EVENT_MARKER_HEIGHT_M)])
+        rec.send_columns(f"{plant_path(r.plant)}/events", indexes=mtimes,
+                         columns=rr.Points3D.columns(positions=pos3, labels=m_lab))
