@@ -77,7 +77,7 @@ def test_unwritable_dir_is_an_output_error(tmp_path, circle):
     _, res, m = circle
     blocker = tmp_path / "afile"
     blocker.write_text("x")
-    with pytest.raises(OutputError, match="--plots"):
+    with pytest.raises(OutputError, match="plots folder"):
         write_plots([res], blocker / "sub", metrics=m)
     with pytest.raises(ValueError):
         write_plots([], tmp_path)

@@ -23,8 +23,8 @@ from ddwmr_twin.sim.sensors import (
     PoseSensorConfig,
     SensorChain,
     SensorConfig,
-    apply_cli_choice,
     parse_table,
+    preset_keeping_seed,
 )
 
 PAPER = {"circle": (7.2, 7.46, 3.61), "eight": (5.25, 8.19, 4.5)}
@@ -96,14 +96,11 @@ def test_scenario_table_and_cli_choice():
     assert sc.extra["sensors"] == SensorConfig.preset("realistic", seed=11)
     with pytest.raises(ScenarioError, match=r"sensors\.pose\.rate_hz"):
         scenario_from_dict({**base, "sensors": {"pose": {"rate_hz": -1}}})
-    changes = apply_cli_choice(sc, "ideal", {"duration_s": 0.2})
-    assert changes["duration_s"] == 0.2
-    assert changes["extra"]["sensors"] == SensorConfig.preset("ideal", seed=11)
+    assert preset_keeping_seed(sc, "ideal") == SensorConfig.preset("ideal", seed=11)
     plain = scenario_from_dict(base)
-    ch = apply_cli_choice(plain, "realistic", {})
-    assert ch["extra"]["sensors"] == REALISTIC and plain.extra == {}
-    with pytest.raises(ScenarioError, match="--sensors 'noisy'"):
-        apply_cli_choice(plain, "noisy", {})
+    assert preset_keeping_seed(plain, "realistic") == REALISTIC and plain.extra == {}
+    with pytest.raises(ScenarioError, match=r"sensors\.mode 'noisy' is unknown"):
+        preset_keeping_seed(plain, "noisy")
 
 
 def test_config_validates_in_code():

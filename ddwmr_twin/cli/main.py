@@ -152,7 +152,8 @@ def _scenario(args: argparse.Namespace):
     if args.sensors:
         from ddwmr_twin.sim import sensors  # lazy: start-up
 
-        changes = sensors.apply_cli_choice(sc, args.sensors, changes)
+        changes["extra"] = {**sc.extra,
+                            "sensors": sensors.preset_keeping_seed(sc, args.sensors)}
     return sc.with_changes(**changes) if changes else sc
 
 

@@ -10,6 +10,7 @@ from typing import Any
 
 from ddwmr_twin.cli.report import print_summary_table
 from ddwmr_twin.errors import ScenarioError
+from ddwmr_twin.io.format import format_number
 from ddwmr_twin.io.json_out import write_json
 from ddwmr_twin.model.uncertainty import UncertaintySpec
 from ddwmr_twin.sim.metrics import scenario_metrics
@@ -44,7 +45,7 @@ def _cli_spec(args: argparse.Namespace, scenario: Scenario) -> UncertaintySpec:
 
 
 def _pct(v: Any) -> str:
-    return "n/a" if v is None else f"{v:.2f}"
+    return format_number(v, 2, fixed=True)
 
 
 def _print_study(s: dict[str, Any]) -> None:

@@ -59,7 +59,7 @@ from ddwmr_twin.plants.base import Plant, Reading
 
 __all__ = ["SENSOR_MODES", "ENCODER_LOCATIONS", "EncoderConfig", "PoseSensorConfig",
            "CurrentSensorConfig", "SensorConfig", "SensorChain", "parse_table",
-           "apply_cli_choice", "config_of", "IDEAL", "REALISTIC"]
+           "preset_keeping_seed", "config_of", "IDEAL", "REALISTIC"]
 
 SENSOR_MODES = ("ideal", "realistic")
 ENCODER_LOCATIONS = ("motor", "wheel")
@@ -268,22 +268,13 @@ def parse_table(table: Any) -> SensorConfig:
         raise ScenarioError(str(exc)) from None
 
 
-def apply_cli_choice(scenario: Any, choice: str, changes: dict[str, Any]) -> dict[str, Any]:
-    """Apply ``--sensors ideal|realistic`` to the Scenario field ``changes`` of the CLI.
-
-    The scenario's sensor chain is replaced by the documented preset of ``choice``; the
-    scenario's seed is kept. Returns the updated ``changes`` (a new dict).
-    """
-    if choice not in SENSOR_MODES:
-        raise ScenarioError(f"--sensors {choice!r} is unknown; accepted: "
-                            f"{', '.join(SENSOR_MODES)}")
-    extra = changes.get("extra", scenario.extra)
-    current = extra.get("sensors") if isinstance(extra, dict) else None
+def preset_keeping_seed(scenario: Any, mode: str) -> SensorConfig:
+    """The documented preset ``mode`` (``ideal`` or ``realistic``) with the scenario's sensor
+    seed (0 when it has no sensor chain): what choosing a preset over a file's table means."""
+    validation.choice(mode, "sensors.mode", SENSOR_MODES)
+    current = scenario.extra.get("sensors") if isinstance(scenario.extra, dict) else None
     seed = current.seed if isinstance(current, SensorConfig) else 0
-    out = dict(changes)
-    out["extra"] = {**(extra if isinstance(extra, dict) else {}),
-                    "sensors": SensorConfig.preset(choice, seed=seed)}
-    return out
+    return SensorConfig.preset(mode, seed=seed)
 
 
 def config_of(scenario: Any) -> SensorConfig:

@@ -220,7 +220,7 @@ def write_plots(results: Sequence[SimulationResult], directory: Path,
     try:
         directory.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputError(f"--plots {str(directory)!r}: cannot make the folder: {exc}") from None
+        raise OutputError(f"plots folder {str(directory)!r} cannot be made: {exc}") from None
     r0 = results[0]
     if r0.mode == "tracking":
         figs = [_trajectory(results, metrics), _pose(results), _errors(results),
@@ -233,6 +233,6 @@ def write_plots(results: Sequence[SimulationResult], directory: Path,
         try:
             out.append(_save(fig, directory / name))
         except OSError as exc:
-            raise OutputError(f"--plots: cannot write {str(directory / name)!r}: {exc}") \
+            raise OutputError(f"plot {str(directory / name)!r} cannot be written: {exc}") \
                 from None
     return out

@@ -31,7 +31,7 @@ def _save(fig: Any, path: Path) -> Path:
         with atomic_path(path) as tmp:
             fig.savefig(tmp, format="png", dpi=110)
     except OSError as exc:
-        raise OutputError(f"--plots: cannot write {str(path)!r}: {exc}") from None
+        raise OutputError(f"plot {str(path)!r} cannot be written: {exc}") from None
     return path
 
 def _rrmse_chart(study: StudyResult, s: dict[str, Any], path: Path) -> Path:
@@ -125,7 +125,7 @@ def write_study_plots(study: StudyResult, directory: Path, *,
     try:
         d.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputError(f"--plots {str(d)!r}: {exc}") from None
+        raise OutputError(f"plots folder {str(d)!r}: {exc}") from None
     written: list[Path] = []
     has_series = bool(with_series(study)) or study.nominal.series is not None
     volts = (("u_R [V]", "u_R", lambda x: x.voltage_v[:, 0], None),
