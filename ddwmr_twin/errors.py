@@ -38,3 +38,13 @@ class SimulationError(TwinError, RuntimeError):
 
 class OutputError(TwinError, OSError):
     """An output path (JSON, recording, plots) cannot be written."""
+
+
+class JournalError(TwinError, ValueError):
+    """A study journal cannot be used: it belongs to another study, is malformed, is in use
+    by another running study, or is missing (``--resume``) or already there (a new study)."""
+
+
+class StudyError(TwinError, RuntimeError):
+    """A study cannot go on: its worker processes keep dying, or its executor broke and
+    cannot be replaced. The finished samples are kept in the journal, if any."""

@@ -345,7 +345,7 @@ def _options(workdir: Path):
         st.tuples(st.just("--workers"), st.sampled_from(["1", "0", "-1", "x"])),
         st.tuples(st.just("--sample"), st.sampled_from(["0", "1", "-1", "x"])),
         st.tuples(st.sampled_from(["--quiet", "--compare", "--no-progress", "--list", "--help",
-                                   "--bogus", "-z", "--", "--dur"])),
+                                   "--resume", "--bogus", "-z", "--", "--dur"])),
         st.tuples(st.text(max_size=6)),
     )
 

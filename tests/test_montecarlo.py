@@ -44,7 +44,7 @@ def sequential(eight5):
 
 def test_one_and_two_workers_give_identical_statistics(eight5, sequential):
     with mc.process_executor(2) as pool:
-        assert isinstance(pool, cf.ProcessPoolExecutor)
+        assert isinstance(pool, mc.ProcessPool)
         parallel = mc.run_study(eight5, samples=4, seed=11, executor=pool, workers=2)
     a, b = _strip(sequential.summary()), _strip(parallel.summary())
     assert a == b

@@ -15,7 +15,14 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from ddwmr_twin.cli.report import print_agreement, print_summary_table
-from ddwmr_twin.errors import OutputError, ParameterError, ScenarioError, SimulationError, TwinError
+from ddwmr_twin.errors import (
+    JournalError,
+    OutputError,
+    ParameterError,
+    ScenarioError,
+    SimulationError,
+    TwinError,
+)
 from ddwmr_twin.io.json_out import write_json
 from ddwmr_twin.io.outputs import check_output_dir, check_output_file
 
@@ -99,7 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes (default 1)")
     m.add_argument("--sample", type=_nonneg_int, metavar="K",
                    help="replay sample K of the study alone (with its recording)")
-    m.add_argument("--no-progress", action="store_true", help="no progress bar")
+    m.add_argument("--resume", action="store_true", help="continue an interrupted study from "
+                   "its journal (PATH.samples.jsonl beside its --json, --record or --plots "
+                   "PATH): give the same options; only the samples not in it run")
+    m.add_argument("--no-progress", action="store_true", help="no progress bar or lines")
     s = p.add_argument_group("Sensors")
     s.add_argument("--sensors", choices=("ideal", "realistic"),
                    help="sensor chain (default: the scenario's, normally ideal)")
@@ -233,11 +243,15 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(2, "a scenario is required: a built-in name (see --list) or a .toml path")
     if args.compare and args.plant:
         return _fail(2, "--compare runs both plants; drop --plant")
+    args.argv = argv  # for the command that resumes an interrupted study
     try:
         _check_outputs(args)
         scenario = _scenario(args)
         if args.samples is not None or args.sample is not None:
             return _study(args, scenario)
+        if args.resume:
+            return _fail(2, "--resume continues a Monte Carlo study: give its --samples N and "
+                            "its other options")
         live = _live(args, scenario)
         metrics, results = _single(args, scenario, live)
         if args.json:
@@ -249,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
                 print_summary_table(metrics["analytic"])
                 print_agreement(metrics["agreement"])
         return 0
-    except (ScenarioError, ParameterError, OutputError) as exc:
+    except (ScenarioError, ParameterError, OutputError, JournalError) as exc:
         return _fail(2, str(exc))
     except SimulationError as exc:
         return _fail(1, f"simulation failed: {exc}")

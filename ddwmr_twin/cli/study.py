@@ -1,16 +1,23 @@
-"""The study commands of the CLI: ``--samples N`` runs a Monte Carlo study, ``--sample K``
-replays sample K alone (with its recording, plots and JSON)."""
+"""The study commands of the CLI: ``--samples N`` runs a Monte Carlo study (journaled,
+``--resume`` continues it), ``--sample K`` replays sample K alone (with its recording, plots
+and JSON)."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import shlex
+import signal
 import sys
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from ddwmr_twin.cli.report import print_summary_table
-from ddwmr_twin.errors import ScenarioError
+from ddwmr_twin.errors import OutputError, ScenarioError, StudyError
 from ddwmr_twin.io.json_out import write_json
+from ddwmr_twin.io.outputs import check_output_file
 from ddwmr_twin.model.uncertainty import UncertaintySpec
 from ddwmr_twin.sim.metrics import scenario_metrics
 from ddwmr_twin.sim.scenario import Scenario
@@ -18,7 +25,8 @@ from ddwmr_twin.sinks.plots.run import write_plots
 from ddwmr_twin.sinks.plots.study import write_study_plots
 from ddwmr_twin.sinks.rerun.record import record_results
 from ddwmr_twin.sinks.rerun.study import record_study
-from ddwmr_twin.studies.runner import process_executor, run_study
+from ddwmr_twin.studies.journal import Journal, journal_path
+from ddwmr_twin.studies.runner import StudyInterrupted, process_executor, run_study
 from ddwmr_twin.studies.sample import (
     AXES,
     DEFAULT_SERIES_RATE_HZ,
@@ -128,29 +136,138 @@ def _replay(args: argparse.Namespace, scenario: Scenario, spec: UncertaintySpec,
     return 0
 
 
+def _print_failed(s: dict[str, Any]) -> None:
+    """The runs that could not finish (their worker processes kept dying), by index and seed."""
+    rows = {r["sample"]: r for r in s.get("per_sample", [])}
+    if s.get("nominal_failed"):
+        print("  the nominal run failed: its worker processes kept dying")
+    failed = s.get("failed_samples") or []
+    if failed:
+        print(f"  failed: {len(failed)}/{s['samples']} samples could not finish (counted as "
+              f"not stable)")
+    for k in failed[:20]:
+        why = rows.get(k, {}).get("error", "its worker processes kept dying")
+        print(f"    sample {k} (seed {s['seed']}): {why}; replay it alone with --sample {k} "
+              f"--samples {s['samples']} --seed {s['seed']}")
+
+
+def _journal_of(args: argparse.Namespace) -> Path | None:
+    """The study's journal: beside its first file output (--json, else --record, else
+    --plots); ``None`` without file outputs."""
+    first = args.json or args.record or args.plots
+    return journal_path(first) if first else None
+
+
+def _resume_command(args: argparse.Namespace) -> str:
+    argv = getattr(args, "argv", None)
+    if argv is None:
+        return "the same command with --resume"
+    return "python -m ddwmr_twin " + shlex.join([*argv, *([] if args.resume else ["--resume"])])
+
+
+@contextlib.contextmanager
+def _interrupts() -> Iterator[dict[str, int]]:
+    """SIGINT and SIGTERM raise KeyboardInterrupt once (a second signal during the clean-up
+    is ignored); yields ``{"signal": number}`` of the one received."""
+    got: dict[str, int] = {}
+    if threading.current_thread() is not threading.main_thread():
+        yield got
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        if not got:
+            got["signal"] = signum
+            raise KeyboardInterrupt
+
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(sig) is not signal.SIG_IGN:  # an ignored signal stays ignored
+            previous[sig] = signal.signal(sig, handler)
+    try:
+        yield got
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def _kept(args: argparse.Namespace, jr: Journal | None, finished: int, total: int) -> str:
+    if jr is None:
+        return (f"{finished} of {total} runs had finished; nothing was kept (a study with "
+                f"--json, --record or --plots keeps a journal of its finished runs)")
+    return (f"{jr.records} of {total} runs are kept in {str(jr.path)!r}; resume with: "
+            f"{_resume_command(args)}")
+
+
 def cli_study(args: argparse.Namespace, scenario: Scenario, *, print_summary: bool = True) -> int:
     """The CLI's study: ``--samples N`` runs a study, ``--sample K`` replays sample K alone.
 
     Options used: ``--samples --spread --distribution --sampler --seed --workers --sample
-    --no-progress --plant --json --record --spawn --connect --log-rate --plots``; CLI values
-    override the scenario's ``[uncertainty]`` table. Returns the exit code (0: the study ran,
-    whatever the share of unstable samples). Bad values raise ScenarioError/ParameterError.
+    --resume --no-progress --plant --json --record --spawn --connect --log-rate --plots``;
+    CLI values override the scenario's ``[uncertainty]`` table. A study with file outputs
+    keeps a journal of its finished runs (``PATH.samples.jsonl``), removed once its outputs
+    are written; on SIGINT or SIGTERM it is kept and the line printed says how to resume.
+    Returns the exit code (0: the study ran, whatever the share of unstable or failed
+    samples; 130/143: interrupted by SIGINT/SIGTERM). Bad values raise
+    ScenarioError/ParameterError/JournalError.
     """
     if getattr(args, "compare", False):
         raise ScenarioError("--compare cannot be combined with --samples or --sample")
+    resume = bool(getattr(args, "resume", False))
+    if resume and args.sample is not None:
+        raise ScenarioError("--resume continues a whole study; --sample replays one sample "
+                            "(drop one of them)")
     spec = _cli_spec(args, scenario)
     if args.sample is not None:
         return _replay(args, scenario, spec, print_summary=print_summary)
+    jpath = _journal_of(args)
+    if resume and jpath is None:
+        raise ScenarioError("--resume continues a study from its journal, kept beside the "
+                            "study's --json, --record or --plots output: give the same "
+                            "outputs as the interrupted study")
+    if jpath is not None:
+        check_output_file(jpath, "the study's journal")
     want_series = bool(args.record or args.spawn or args.connect is not None or args.plots)
     rate = float(args.log_rate) if args.log_rate else DEFAULT_SERIES_RATE_HZ
     if scenario.mode != "tracking":  # a step transient lasts ~0.1 s: keep it visible
         rate = max(rate, OPEN_LOOP_SERIES_RATE_HZ)
-    show = not args.no_progress and sys.stderr.isatty()
-    with process_executor(args.workers) as pool:
-        study = run_study(scenario, spec=spec, executor=pool, plant=args.plant,
-                          series_rate_hz=rate if want_series else None, progress=show,
-                          workers=args.workers)
-    summary = study.summary()
+    series_rate = rate if want_series else None
+    progress = None if args.no_progress else ("bar" if sys.stderr.isatty() else "lines")
+    plant = args.plant or scenario.plant.type
+    total = spec.samples + 1
+    with _interrupts() as got:
+        jr = None
+        try:
+            if jpath is not None:
+                jr = Journal.open(jpath, scenario=scenario, spec=spec, plant=plant,
+                                  series_rate_hz=series_rate, resume=resume)
+            with process_executor(args.workers) as pool:
+                study = run_study(scenario, spec=spec, executor=pool, plant=args.plant,
+                                  series_rate_hz=series_rate, progress=progress,
+                                  workers=args.workers, journal=jr)
+            summary = study.summary()
+            _write_outputs(args, study, summary)
+            if jr is not None:
+                jr.remove()
+        except KeyboardInterrupt as exc:
+            sig = got.get("signal", signal.SIGINT)
+            finished = exc.finished if isinstance(exc, StudyInterrupted) else total
+            print(f"ddwmr-twin: interrupted ({signal.Signals(sig).name}); "
+                  f"{_kept(args, jr, finished, total)}", file=sys.stderr)
+            return 128 + int(sig)
+        except (StudyError, OutputError) as exc:
+            if jr is None or not jr.path.exists():
+                raise
+            raise type(exc)(f"{exc}; {_kept(args, jr, jr.records, total)}") from None
+        finally:
+            if jr is not None:
+                jr.close()
+    if print_summary:
+        _print_study(summary)
+        _print_failed(summary)
+    return 0
+
+
+def _write_outputs(args: argparse.Namespace, study: Any, summary: dict[str, Any]) -> None:
     if args.record or args.spawn or args.connect is not None:
         record_study(study, path=Path(args.record) if args.record else None,
                      spawn=args.spawn, connect=args.connect, summary=summary)
@@ -158,6 +275,3 @@ def cli_study(args: argparse.Namespace, scenario: Scenario, *, print_summary: bo
         write_study_plots(study, Path(args.plots), summary=summary)
     if args.json:
         write_json(args.json, summary)
-    if print_summary:
-        _print_study(summary)
-    return 0

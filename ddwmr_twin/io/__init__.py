@@ -9,6 +9,7 @@ from ddwmr_twin._lazy import exports
 __all__, __getattr__, __dir__ = exports(__name__, {
     "outputs": ("check_output_file", "check_output_dir", "atomic_path", "atomic_write_text"),
     "json_out": ("jsonable", "dumps", "write_json"),
+    "exact_json": ("encode", "decode"),
     "format": ("format_number",),
     "resources": ("model_path", "scenario_dir"),
 })

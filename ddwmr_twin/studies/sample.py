@@ -80,7 +80,9 @@ class SampleOutcome:
         metrics: ``api.scenario_metrics`` of the run without ``wall_time_s`` (deterministic:
             equal bit for bit to a replay); ``None`` if it diverged.
         series: decimated time series, ``None`` if it diverged or none were asked for.
-        wall_time_s: wall-clock time of the run in its worker [s].
+        wall_time_s: wall-clock time of the run in its worker [s] (NaN if it failed).
+        failed: the run never finished: every worker process that ran it died (it was
+            rerun twice; ``error`` says why); not stable, no metrics.
     """
 
     index: int | None
@@ -91,6 +93,7 @@ class SampleOutcome:
     metrics: dict[str, Any] | None
     series: SampleSeries | None
     wall_time_s: float
+    failed: bool = False
 
 
 

@@ -102,7 +102,7 @@ def summarize(study: StudyLike, *, per_sample: bool = True) -> dict[str, Any]:
     outs = study.outcomes
     n = len(outs)
     stable = [o for o in outs if o.stable]
-    ok = [o for o in outs if not o.diverged]
+    ok = [o for o in outs if o.metrics is not None]  # neither diverged nor failed
     nm = study.nominal.metrics or {}
     names = sp.dimension_names
     out: dict[str, Any] = {
@@ -119,9 +119,11 @@ def summarize(study: StudyLike, *, per_sample: bool = True) -> dict[str, Any]:
         "payload_kg": sp.payload_kg,
         "max_final_error_m": sp.max_final_error_m,
         "nominal_stable": study.nominal.stable,
+        "nominal_failed": study.nominal.failed,
         "stable_fraction": len(stable) / n if n else None,
-        "unstable_samples": [o.index for o in outs if not o.stable],
+        "unstable_samples": [o.index for o in outs if not o.stable and not o.failed],
         "diverged_samples": [o.index for o in outs if o.diverged],
+        "failed_samples": [o.index for o in outs if o.failed],
     }
     fac = np.array([[o.factors[d] for d in names] for o in ok], float).reshape(len(ok),
                                                                                 len(names))
@@ -175,7 +177,8 @@ def summarize(study: StudyLike, *, per_sample: bool = True) -> dict[str, Any]:
 
 
 def _sample_row(o: SampleOutcome, tracking: bool) -> dict[str, Any]:
-    row: dict[str, Any] = {"sample": o.index, "stable": o.stable, "diverged": o.diverged}
+    row: dict[str, Any] = {"sample": o.index, "stable": o.stable, "diverged": o.diverged,
+                           "failed": o.failed}
     if o.error is not None:
         row["error"] = o.error
     if o.metrics is not None:

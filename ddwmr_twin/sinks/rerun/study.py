@@ -58,8 +58,10 @@ def study_markdown(summary: dict[str, Any]) -> str:
              f"{s['sampler']} sampler, seed {s['seed']}, plant {s['plant']}; "
              f"wall time {format_number(s['wall_time_s'], 3)} s.", "",
              f"**Stable fraction:** {format_number(s['stable_fraction'])} "
-             f"(unstable: {s['unstable_samples'] or 'none'}); "
-             f"**worst sample:** {s['worst_sample']}", ""]
+             f"(unstable: {s['unstable_samples'] or 'none'}"
+             + (f"; failed, their workers kept dying: {s['failed_samples']}"
+                if s.get("failed_samples") else "")
+             + f"); **worst sample:** {s['worst_sample']}", ""]
     paper = s.get("paper") or {}
     if "rrmse_percent" in s:
         pr = paper.get("rrmse_percent")
