@@ -461,6 +461,65 @@ def test_sigterm_keeps_the_journal_and_resume_finishes_the_study(tmp_path, capsy
     capsys.readouterr()
 
 
+@pytest.mark.skipif(not Path(f"/proc/{os.getpid()}/task/{os.getpid()}/children").exists(),
+                    reason="needs Linux /proc children lists")
+def test_a_study_killed_outright_leaves_no_workers_and_resumes(tmp_path, capsys):
+    """SIGKILL of the study itself: its workers exit by themselves, the journal resumes."""
+    env = {**os.environ, "PYTHONPATH": str(REPO), "OPENBLAS_NUM_THREADS": "1"}
+    args = ["eight", "--plant", "analytic", "--duration", "2", "--samples", "20", "--seed", "3",
+            "--workers", "2", "--quiet", "--no-progress", "--json", str(tmp_path / "s.json")]
+    journal = tmp_path / "s.json.samples.jsonl"
+    proc = subprocess.Popen([sys.executable, "-m", "ddwmr_twin", *args], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if journal.exists() and journal.read_text().count("\n") >= 3:
+            break
+        time.sleep(0.01)
+    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+    workers = [int(c) for c in children if "multiprocessing" not in
+               Path(f"/proc/{c}/cmdline").read_bytes().decode(errors="replace")]
+    assert len(workers) == 2, children
+    proc.kill()
+    proc.wait(timeout=30)
+    deadline = time.monotonic() + 10 * mc.ORPHAN_CHECK_INTERVAL_S + 10
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [w for w in alive if Path(f"/proc/{w}").exists()
+                 and "Z" not in Path(f"/proc/{w}/stat").read_text().split()[2]]
+    assert alive == []
+    assert main([*args, "--resume"]) == 0
+    assert main([*args[:-1], str(tmp_path / "ref.json")]) == 0
+    assert _strip(json.loads((tmp_path / "s.json").read_text())) == \
+        _strip(json.loads((tmp_path / "ref.json").read_text()))
+    capsys.readouterr()
+
+
+def test_interrupted_while_writing_outputs_resumes_without_running(tmp_path, monkeypatch,
+                                                                   capsys):
+    import ddwmr_twin.cli.study as cli_study
+
+    argv = ["eight", "--plant", "analytic", "--duration", "2", "--samples", "3", "--seed", "1",
+            "--no-progress", "--quiet", "--json", str(tmp_path / "s.json"), "--plots",
+            str(tmp_path / "figs")]
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli_study, "write_study_plots", interrupted)
+    assert main(argv) == 130
+    assert "4 of 4 runs are kept" in capsys.readouterr().err
+    assert not (tmp_path / "s.json").exists()
+    monkeypatch.undo()
+    ran: list = []
+    monkeypatch.setattr(mc, "run_sample", functools.partial(_count, ran))
+    assert main([*argv, "--resume"]) == 0
+    assert ran == [] and (tmp_path / "s.json").exists()
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir())[0] == "mc_paths.png"
+    assert not (tmp_path / "s.json.samples.jsonl").exists()
+
+
 def test_progress_lines_show_done_total_failures_and_time_left(eight2, tmp_path, monkeypatch,
                                                                capsys):
     monkeypatch.setattr(mc, "PROGRESS_LINE_INTERVAL_S", 0.0)

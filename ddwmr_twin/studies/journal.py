@@ -203,7 +203,6 @@ class Journal:
         done: the runs already in it when it was opened (sample index → outcome; ``None``:
             the nominal), empty for a new journal.
         elapsed_s: the study's wall time over the earlier sessions [s] (0 for a new one).
-        records: the runs in the journal now (the nominal counted).
     """
 
     def __init__(self, path: Path, fh: Any, header: dict[str, Any], spec: UncertaintySpec,
@@ -214,7 +213,6 @@ class Journal:
         self._spec = spec
         self.done = done
         self.elapsed_s = elapsed_s
-        self.records = len(done)
 
     def check(self, *, scenario: Scenario, spec: UncertaintySpec, plant: str,
               series_rate_hz: float | None) -> None:
@@ -268,10 +266,22 @@ class Journal:
             self._fh.write(_encode_line(_record(outcome, seed=self._spec.seed,
                                                 elapsed_s=elapsed_s)))
             _sync(self._fh)
-            self.records += 1
         except OSError as exc:
             raise OutputError(f"journal {str(self.path)!r}: cannot write: "
                               f"{exc.strerror or exc}") from None
+
+    @property
+    def records(self) -> int:
+        """The runs in the journal file now (the nominal counted), read from the file: exact
+        even when a signal came between a write and its bookkeeping."""
+        if not self._fh.closed:
+            self._fh.flush()
+        try:
+            with open(self.path, "rb") as f:
+                lines = sum(block.count(b"\n") for block in iter(lambda: f.read(1 << 20), b""))
+        except FileNotFoundError:
+            return 0
+        return max(0, lines - 1)
 
     def close(self) -> None:
         """Release the journal (it stays on disk)."""

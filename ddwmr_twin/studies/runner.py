@@ -119,20 +119,34 @@ class StudyInterrupted(KeyboardInterrupt):
         self.journal = journal
 
 
+ORPHAN_CHECK_INTERVAL_S = 1.0
+"""How often a worker checks that the process that started it is still there [s]."""
+
+
+def _exit_when_orphaned(parent: int) -> None:
+    while True:
+        time.sleep(ORPHAN_CHECK_INTERVAL_S)
+        if os.getppid() != parent:  # the study was killed outright: its runs are lost anyway
+            os._exit(1)
+
+
 def _worker_init() -> None:
-    """Worker initializer: Ctrl-C is handled by the parent (which stops the study) and
-    SIGTERM ends the worker (a forked worker must not inherit the parent's handler)."""
+    """Worker initializer: Ctrl-C is handled by the parent (which stops the study), SIGTERM
+    ends the worker (a forked worker must not inherit the parent's handler), and a worker
+    whose parent was killed outright (SIGKILL) exits instead of waiting forever."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=_exit_when_orphaned, args=(os.getppid(),), daemon=True,
+                     name="ddwmr-twin orphan check").start()
 
 
 class ProcessPool(cf.Executor):
     """A local process pool of ``workers`` processes that can be replaced when one dies.
 
-    Start method: ``fork`` when this process has a single thread (workers start at once with
-    the twin already imported; the CLI's case), else ``forkserver`` with the twin preloaded
-    (forking a multi-threaded process is unsafe), else ``spawn``; chosen again at each
-    replacement.
+    Start method: ``fork`` when this process has a single thread when the pool is made
+    (workers start at once with the twin already imported; the CLI's case), else
+    ``forkserver`` with the twin preloaded (forking a multi-threaded process is unsafe), else
+    ``spawn``; a replacement pool uses the same.
 
     Attributes:
         workers: the number of worker processes.
@@ -142,19 +156,20 @@ class ProcessPool(cf.Executor):
     def __init__(self, workers: int) -> None:
         self.workers = workers
         self.replacements = 0
-        self._pool = self._start()
-
-    def _start(self) -> cf.ProcessPoolExecutor:
         methods = multiprocessing.get_all_start_methods()
         if "fork" in methods and threading.active_count() == 1:
             method = "fork"
         else:
             method = "forkserver" if "forkserver" in methods else "spawn"
-        ctx = multiprocessing.get_context(method)
+        self._ctx = multiprocessing.get_context(method)
         if method == "forkserver":
-            ctx.set_forkserver_preload(["ddwmr_twin.studies.runner", "ddwmr_twin.sim.loop",
-                                        "ddwmr_twin.plants.mujoco.plant"])
-        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
+            self._ctx.set_forkserver_preload(["ddwmr_twin.studies.runner",
+                                              "ddwmr_twin.sim.loop",
+                                              "ddwmr_twin.plants.mujoco.plant"])
+        self._pool = self._start()
+
+    def _start(self) -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx,
                                       initializer=_worker_init)
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> cf.Future:
@@ -435,8 +450,8 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
     except KeyboardInterrupt:
         if isinstance(executor, ProcessPool):
             executor.terminate()
-        raise StudyInterrupted(finished=len(done), total=n + 1,
-                               journal=jr.path if jr is not None else None) from None
+        raise StudyInterrupted(finished=jr.records if jr is not None else len(done),
+                               total=n + 1, journal=jr.path if jr is not None else None) from None
     finally:
         bar.close()
         if owned and jr is not None:
