@@ -30,6 +30,7 @@ from ddwmr_twin.io import exact_json
 from ddwmr_twin.model.uncertainty import UncertaintySpec
 from ddwmr_twin.sim.scenario import load_scenario
 from ddwmr_twin.studies import journal as jn
+from ddwmr_twin.studies import progress
 from ddwmr_twin.studies import runner as mc
 from ddwmr_twin.studies.sample import SampleSeries, run_sample
 
@@ -267,6 +268,18 @@ def test_a_killed_worker_is_replaced_and_its_sample_rerun(eight2, clean, tmp_pat
     assert re.search(r"a worker process died running [^;]*\bsample 2\b[^;]*; pool replaced, "
                      r"rerunning them alone", err), err
     assert "Traceback" not in err
+
+
+def test_a_worker_killed_while_idle_is_replaced_before_the_next_run(eight2, clean):
+    from concurrent.futures.process import BrokenProcessPool
+
+    with mc.process_executor(2) as pool:
+        os.kill(pool.submit(os.getpid).result(timeout=60), signal.SIGKILL)  # an idle worker
+        with pytest.raises(BrokenProcessPool):
+            pool.submit(time.sleep, 5.0).result(timeout=60)
+        study = mc.run_study(eight2, samples=N, seed=SEED, executor=pool, series_rate_hz=50.0)
+        assert pool.replacements == 1
+    _same_study(study, clean)
 
 
 def test_a_sample_that_always_kills_its_worker_fails_alone(eight2, clean, tmp_path,
@@ -522,7 +535,7 @@ def test_interrupted_while_writing_outputs_resumes_without_running(tmp_path, mon
 
 def test_progress_lines_show_done_total_failures_and_time_left(eight2, tmp_path, monkeypatch,
                                                                capsys):
-    monkeypatch.setattr(mc, "PROGRESS_LINE_INTERVAL_S", 0.0)
+    monkeypatch.setattr(progress, "LINE_INTERVAL_S", 0.0)
     mc.run_study(eight2, samples=3, seed=0, series_rate_hz=None, progress="lines")
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 3                  # after runs 1..3 of 4 (none once the study is done)
@@ -533,10 +546,10 @@ def test_progress_lines_show_done_total_failures_and_time_left(eight2, tmp_path,
 
 def test_time_left_is_the_rate_of_this_session_times_what_is_left(capsys):
     now = [100.0]
-    bar = mc._Progress("lines", total=104, initial=4, desc="d", clock=lambda: now[0])
+    bar = progress.Progress("lines", total=104, initial=4, desc="d", clock=lambda: now[0])
     now[0] += 10.0
     bar.update()                              # the first line is due only after the interval
-    now[0] += mc.PROGRESS_LINE_INTERVAL_S
+    now[0] += progress.LINE_INTERVAL_S
     bar.update(failed=True)                   # 2 runs in 10 + 30 s: 20 s each, 98 left
     assert capsys.readouterr().err == ("d: 6/104 runs done, 1 failed, 40 s so far, about "
                                        "32 min 40 s left\n")

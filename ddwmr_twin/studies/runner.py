@@ -42,7 +42,6 @@ import math
 import multiprocessing
 import os
 import signal
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -55,6 +54,7 @@ from ddwmr_twin.errors import ScenarioError, StudyError
 from ddwmr_twin.model.uncertainty import UncertaintySpec
 from ddwmr_twin.sim.scenario import Scenario
 from ddwmr_twin.studies.journal import Journal
+from ddwmr_twin.studies.progress import Progress
 from ddwmr_twin.studies.sample import DEFAULT_SERIES_RATE_HZ, SampleOutcome, run_sample, spec_for
 from ddwmr_twin.studies.summary import summarize
 
@@ -66,8 +66,6 @@ MAX_RERUNS = 2
 MAX_LOSSES_IN_A_ROW = 10
 """Worker deaths with no run finished in between after which the study stops
 (:class:`~ddwmr_twin.errors.StudyError`): the workers die whatever they run."""
-PROGRESS_LINE_INTERVAL_S = 30.0
-"""Least time between two progress lines when stderr is not a terminal [s]."""
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -213,62 +211,6 @@ def process_executor(workers: int) -> Iterator[ProcessPool | None]:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _duration(seconds: float) -> str:
-    s = round(seconds)
-    if s < 60:
-        return f"{s} s"
-    if s < 3600:
-        return f"{s // 60} min {s % 60:02d} s"
-    return f"{s // 3600} h {s % 3600 // 60:02d} min"
-
-
-class _Progress:
-    """Runs done / total, failures and the time left: a tqdm bar (``"bar"``), a line at most
-    every :data:`PROGRESS_LINE_INTERVAL_S` for logs (``"lines"``), or nothing (``None``)."""
-
-    def __init__(self, mode: str | None, *, total: int, initial: int, desc: str,
-                 clock: Callable[[], float] = time.perf_counter) -> None:
-        self.mode, self.total, self.done, self.initial = mode, total, initial, initial
-        self.failed = 0
-        self.desc = desc
-        self._clock = clock
-        self.t0 = self._last = clock()
-        self._bar = None
-        if mode == "bar":
-            from tqdm import tqdm  # lazy: start-up
-
-            self._bar = tqdm(total=total, initial=initial, desc=desc, unit="run",
-                             file=sys.stderr, dynamic_ncols=True, leave=False)
-            self._bar.set_postfix(failed=0)
-
-    def update(self, *, failed: bool = False) -> None:
-        self.done += 1
-        self.failed += failed
-        if self._bar is not None:
-            if failed:
-                self._bar.set_postfix(failed=self.failed, refresh=False)
-            self._bar.update(1)
-        elif self.mode == "lines":
-            now = self._clock()
-            if now - self._last >= PROGRESS_LINE_INTERVAL_S and self.done < self.total:
-                self._last = now
-                ran = self.done - self.initial
-                left = (now - self.t0) / ran * (self.total - self.done)
-                print(f"{self.desc}: {self.done}/{self.total} runs done, {self.failed} failed, "
-                      f"{_duration(now - self.t0)} so far, about {_duration(left)} left",
-                      file=sys.stderr, flush=True)
-
-    def note(self, text: str) -> None:
-        if self._bar is not None:
-            self._bar.write(text, file=sys.stderr)
-        elif self.mode == "lines":
-            print(text, file=sys.stderr, flush=True)
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
-
-
 def _name(k: int | None) -> str:
     return "the nominal run" if k is None else f"sample {k}"
 
@@ -313,19 +255,31 @@ def _run_on(executor: cf.Executor, jobs: list[int | None],
         else:
             raise exc
 
+    def launch(k: int | None, source: collections.deque[int | None]) -> bool:
+        try:
+            inflight[submit(k)] = k
+            return True
+        except BrokenProcessPool:  # the pool broke (a worker died) since the last wait
+            if pool is None:
+                raise StudyError("a worker process died and this executor cannot replace "
+                                 "it; use process_executor() or --workers for a pool that "
+                                 "survives lost workers") from None
+            source.appendleft(k)
+            return False
+
     try:
         while queue or alone or inflight:
+            usable = True
             if alone and not inflight:
-                k = alone.popleft()
-                inflight[submit(k)] = k
-            while not alone and queue and len(inflight) < limit:
-                k = queue.popleft()
-                inflight[submit(k)] = k
-            ready, _ = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
+                usable = launch(alone.popleft(), alone)
+            while usable and not alone and queue and len(inflight) < limit:
+                usable = launch(queue.popleft(), queue)
             lost: list[int | None] = []
-            for fut in ready:
-                settle(fut, inflight.pop(fut), lost)
-            if not lost:
+            if inflight:
+                ready, _ = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
+                for fut in ready:
+                    settle(fut, inflight.pop(fut), lost)
+            if not lost and usable:
                 continue
             if pool is None:
                 raise StudyError(f"a worker process died running {_name(lost[0])} and this "
@@ -337,13 +291,14 @@ def _run_on(executor: cf.Executor, jobs: list[int | None],
             inflight.clear()
             losses_in_a_row += 1
             lost.sort(key=lambda k: -1 if k is None else k)
-            runs = ", ".join(_name(k) for k in lost)
+            runs = ", ".join(_name(k) for k in lost) or "no run"
             if losses_in_a_row > MAX_LOSSES_IN_A_ROW:
                 raise StudyError(f"worker processes died {losses_in_a_row} times in a row with "
                                  f"no run finished in between (last running {runs}); the "
                                  f"study stops")
-            note(f"a worker process died running {runs}; pool replaced, rerunning "
-                 f"{'it' if len(lost) == 1 else 'them'} alone")
+            again = "" if not lost else \
+                f", rerunning {'it' if len(lost) == 1 else 'them'} alone"
+            note(f"a worker process died running {runs}; pool replaced{again}")
             for k in lost:
                 deaths[k] += 1
                 if deaths[k] > MAX_RERUNS:
@@ -383,7 +338,8 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
         series_rate_hz: rate of the decimated per-sample series [Hz] (``None``: none; saves
             memory when no recording or chart is wanted).
         progress: ``True`` or ``"bar"``: a tqdm bar on stderr; ``"lines"``: a line on stderr
-            at most every :data:`PROGRESS_LINE_INTERVAL_S` (logs); ``False``/``None``: none.
+            at most every :data:`~ddwmr_twin.studies.progress.LINE_INTERVAL_S` (logs);
+            ``False``/``None``: none.
         workers: the executor's worker count, for the report only.
         journal: a path: write every finished run to this journal
             (:mod:`~ddwmr_twin.studies.journal`; it is left in place, the caller removes it
@@ -423,7 +379,7 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
     jobs = [k for k in [None, *range(n)] if k not in done]
     t0 = time.perf_counter()
     mode = "bar" if progress is True else (progress or None)
-    bar = _Progress(mode, total=n + 1, initial=n + 1 - len(jobs),
+    bar = Progress(mode, total=n + 1, initial=n + 1 - len(jobs),
                     desc=f"{scenario.name}: nominal + {n} samples")
 
     def finish(k: int | None, outcome: SampleOutcome) -> None:
