@@ -443,11 +443,24 @@ def test_cli_resume_refuses_what_it_cannot_do(tmp_path, capsys):
         assert len(err.splitlines()) == 1 and word in err and "Traceback" not in err, err
 
 
-def test_sigterm_keeps_the_journal_and_resume_finishes_the_study(tmp_path, capsys):
+SUBPROCESS_STUDY = ["eight", "--plant", "analytic", "--duration", "2", "--samples", "24",
+                    "--seed", "2", "--workers", "2", "--quiet", "--no-progress"]
+"""The study that the tests below interrupt in a real process (25 runs)."""
+
+
+@pytest.fixture(scope="module")
+def subprocess_reference(tmp_path_factory):
+    """The uninterrupted SUBPROCESS_STUDY's JSON, wall times stripped."""
+    out = tmp_path_factory.mktemp("reference") / "ref.json"
+    assert main([*SUBPROCESS_STUDY, "--json", str(out)]) == 0
+    return _strip(json.loads(out.read_text()))
+
+
+def test_sigterm_keeps_the_journal_and_resume_finishes_the_study(tmp_path, capsys,
+                                                                 subprocess_reference):
     """A real SIGTERM to a real command; the resumed outputs equal an uninterrupted run's."""
     env = {**os.environ, "PYTHONPATH": str(REPO), "OPENBLAS_NUM_THREADS": "1"}
-    args = ["eight", "--plant", "analytic", "--duration", "2", "--samples", "30", "--seed", "2",
-            "--workers", "2", "--quiet", "--no-progress"]
+    args = SUBPROCESS_STUDY
     out = tmp_path / "s.json"
     journal = jn.journal_path(out)
     proc = subprocess.Popen([sys.executable, "-m", "ddwmr_twin", *args, "--json", str(out)],
@@ -462,25 +475,23 @@ def test_sigterm_keeps_the_journal_and_resume_finishes_the_study(tmp_path, capsy
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143, err
     kept = journal.read_text().count("\n") - 1
-    assert err.strip() == (f"ddwmr-twin: interrupted (SIGTERM); {kept} of 31 runs are kept in "
+    assert err.strip() == (f"ddwmr-twin: interrupted (SIGTERM); {kept} of 25 runs are kept in "
                            f"{str(out) + '.samples.jsonl'!r}; resume with: python -m ddwmr_twin "
                            + shlex.join([*args, "--json", str(out), "--resume"]))
-    assert 3 <= kept < 31 and not out.exists()
+    assert 3 <= kept < 25 and not out.exists()
     assert main([*args, "--json", str(out), "--resume"]) == 0
-    assert main([*args, "--json", str(tmp_path / "ref.json")]) == 0
     assert not journal.exists()
-    assert _strip(json.loads(out.read_text())) == \
-        _strip(json.loads((tmp_path / "ref.json").read_text()))
+    assert _strip(json.loads(out.read_text())) == subprocess_reference
     capsys.readouterr()
 
 
 @pytest.mark.skipif(not Path(f"/proc/{os.getpid()}/task/{os.getpid()}/children").exists(),
                     reason="needs Linux /proc children lists")
-def test_a_study_killed_outright_leaves_no_workers_and_resumes(tmp_path, capsys):
+def test_a_study_killed_outright_leaves_no_workers_and_resumes(tmp_path, capsys,
+                                                               subprocess_reference):
     """SIGKILL of the study itself: its workers exit by themselves, the journal resumes."""
     env = {**os.environ, "PYTHONPATH": str(REPO), "OPENBLAS_NUM_THREADS": "1"}
-    args = ["eight", "--plant", "analytic", "--duration", "2", "--samples", "20", "--seed", "3",
-            "--workers", "2", "--quiet", "--no-progress", "--json", str(tmp_path / "s.json")]
+    args = [*SUBPROCESS_STUDY, "--json", str(tmp_path / "s.json")]
     journal = tmp_path / "s.json.samples.jsonl"
     proc = subprocess.Popen([sys.executable, "-m", "ddwmr_twin", *args], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -503,9 +514,7 @@ def test_a_study_killed_outright_leaves_no_workers_and_resumes(tmp_path, capsys)
                  and "Z" not in Path(f"/proc/{w}/stat").read_text().split()[2]]
     assert alive == []
     assert main([*args, "--resume"]) == 0
-    assert main([*args[:-1], str(tmp_path / "ref.json")]) == 0
-    assert _strip(json.loads((tmp_path / "s.json").read_text())) == \
-        _strip(json.loads((tmp_path / "ref.json").read_text()))
+    assert _strip(json.loads((tmp_path / "s.json").read_text())) == subprocess_reference
     capsys.readouterr()
 
 
