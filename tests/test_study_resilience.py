@@ -231,7 +231,7 @@ def test_new_study_over_a_journal_resume_without_one_and_a_busy_journal(eight2, 
         mc.run_study(eight2, samples=1, seed=0, series_rate_hz=None, journal=path, resume=True)
     assert not path.exists()
     mc.run_study(eight2, samples=1, seed=0, series_rate_hz=None, journal=path)
-    with pytest.raises(JournalError, match="add --resume to continue it"):
+    with pytest.raises(JournalError, match=re.escape("add --resume (resume=True) to continue")):
         mc.run_study(eight2, samples=1, seed=0, series_rate_hz=None, journal=path)
     sp = UncertaintySpec(samples=1, seed=0)
     held = jn.Journal.open(path, scenario=eight2, spec=sp, plant="analytic",
@@ -417,7 +417,7 @@ def test_cli_interrupt_then_resume_equals_an_uninterrupted_run(tmp_path, monkeyp
     assert main([*other_seed, "--resume"]) == 2         # another study: refused, not mixed
     assert "belongs to another study: seed 4 there, 5 here" in capsys.readouterr().err
     assert main(argv) == 2                               # starting over would lose it: refused
-    assert "add --resume to continue it" in capsys.readouterr().err
+    assert "add --resume (resume=True) to continue it" in capsys.readouterr().err
     assert journal.read_bytes() == before
     assert main([*argv, "--resume"]) == 0
     assert not journal.exists()
@@ -427,6 +427,20 @@ def test_cli_interrupt_then_resume_equals_an_uninterrupted_run(tmp_path, monkeyp
         assert (ref / "figs" / name).read_bytes() == (cut / "figs" / name).read_bytes(), name
     assert _rrd_content(ref / "s.rrd") == _rrd_content(cut / "s.rrd")
     capsys.readouterr()
+
+
+def test_cli_interrupt_without_file_outputs_says_nothing_was_kept(monkeypatch, capsys):
+    def interrupted_at_1(scenario, spec, k, **kwargs):
+        if k == 1:
+            raise KeyboardInterrupt
+        return run_sample(scenario, spec, k, **kwargs)
+
+    monkeypatch.setattr(mc, "run_sample", interrupted_at_1)
+    assert main(["eight", "--plant", "analytic", "--duration", "1", "--samples", "3",
+                 "--no-progress"]) == 130
+    assert capsys.readouterr().err.strip() == (
+        "ddwmr-twin: interrupted (SIGINT); 2 of 4 runs had finished; nothing was kept (a study "
+        "with --json, --record or --plots keeps a journal of its finished runs)")
 
 
 def test_cli_resume_refuses_what_it_cannot_do(tmp_path, capsys):

@@ -235,7 +235,7 @@ def cli_study(args: argparse.Namespace, scenario: Scenario, *, print_summary: bo
     plant = args.plant or scenario.plant.type
     total = spec.samples + 1
     with _interrupts() as got:
-        jr = None
+        jr = study = None
         try:
             if jpath is not None:
                 jr = Journal.open(jpath, scenario=scenario, spec=spec, plant=plant,
@@ -250,7 +250,8 @@ def cli_study(args: argparse.Namespace, scenario: Scenario, *, print_summary: bo
                 jr.remove()
         except KeyboardInterrupt as exc:
             sig = got.get("signal", signal.SIGINT)
-            finished = exc.finished if isinstance(exc, StudyInterrupted) else total
+            finished = exc.finished if isinstance(exc, StudyInterrupted) else \
+                (total if study is not None else 0)
             print(f"ddwmr-twin: interrupted ({signal.Signals(sig).name}); "
                   f"{_kept(args, jr, finished, total)}", file=sys.stderr)
             return 128 + int(sig)

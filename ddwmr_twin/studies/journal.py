@@ -237,11 +237,12 @@ class Journal:
             fh = open(p, "r+b" if resume else "xb")  # held open until close()
         except FileExistsError:
             raise JournalError(f"journal {str(p)!r} of an unfinished study is there: add "
-                               f"--resume to continue it, or delete it to start over") from None
+                               f"--resume (resume=True) to continue it, or delete it to start "
+                               f"over") from None
         except FileNotFoundError:
             raise JournalError(f"nothing to resume: no journal {str(p)!r} (a study removes "
                                f"its journal once its outputs are written); run without "
-                               f"--resume to start the study") from None
+                               f"--resume (resume=False) to start the study") from None
         except OSError as exc:
             raise OutputError(f"journal {str(p)!r}: {exc.strerror or exc}") from None
         try:
