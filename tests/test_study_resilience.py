@@ -309,6 +309,23 @@ def test_workers_that_die_whatever_they_run_stop_the_study(eight2, tmp_path, mon
         mc.run_study(eight2, samples=2, seed=0, executor=pool, series_rate_hz=None)
 
 
+def test_cli_study_stopped_by_dying_workers_exits_1_and_says_how_to_resume(tmp_path,
+                                                                           monkeypatch,
+                                                                           capsys):
+    monkeypatch.setattr(mc, "MAX_LOSSES_IN_A_ROW", 1)
+    out = tmp_path / "s.json"
+    argv = ["eight", "--plant", "analytic", "--duration", "1", "--samples", "2", "--workers",
+            "2", "--no-progress", "--quiet", "--json", str(out)]
+    monkeypatch.setattr(mc, "run_sample", functools.partial(_die_on, str(tmp_path), "all", 99))
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith("ddwmr-twin: error: worker processes died 2 times in a row")
+    assert err.endswith(f"0 of 3 runs are kept in {str(out) + '.samples.jsonl'!r}; resume "
+                        f"with: python -m ddwmr_twin {shlex.join([*argv, '--resume'])}")
+    assert not out.exists() and jn.journal_path(out).exists()
+
+
 def test_an_executor_that_cannot_replace_its_worker_says_so(eight2, tmp_path, monkeypatch):
     monkeypatch.setattr(mc, "run_sample", functools.partial(_die_on, str(tmp_path), 0, 1))
     with cf.ProcessPoolExecutor(2) as ex, \
