@@ -474,6 +474,20 @@ def test_cli_resume_refuses_what_it_cannot_do(tmp_path, capsys):
         assert len(err.splitlines()) == 1 and word in err and "Traceback" not in err, err
 
 
+def _workers_of(pid: int) -> list[int]:
+    """The worker processes of the study ``pid`` (not multiprocessing's helpers); Linux."""
+    children = Path(f"/proc/{pid}/task/{pid}/children")
+    if not children.exists():
+        return []
+    return [int(c) for c in children.read_text().split() if "multiprocessing" not in
+            Path(f"/proc/{c}/cmdline").read_bytes().decode(errors="replace")]
+
+
+def _alive(pids: list[int]) -> list[int]:
+    return [p for p in pids if Path(f"/proc/{p}").exists()
+            and Path(f"/proc/{p}/stat").read_text().split()[2] != "Z"]
+
+
 SUBPROCESS_STUDY = ["eight", "--plant", "analytic", "--duration", "2", "--samples", "24",
                     "--seed", "2", "--workers", "2", "--quiet", "--no-progress"]
 """The study that the tests below interrupt in a real process (25 runs)."""
@@ -502,9 +516,12 @@ def test_sigterm_keeps_the_journal_and_resume_finishes_the_study(tmp_path, capsy
         if journal.exists() and journal.read_text().count("\n") >= 4:  # header + 3 runs
             break
         time.sleep(0.01)
+    workers = _workers_of(proc.pid)
+    assert len(workers) == 2 or not Path("/proc/self/task").exists(), workers
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143, err
+    assert _alive(workers) == []            # stopped with the study, not left running
     kept = journal.read_text().count("\n") - 1
     assert err.strip() == (f"ddwmr-twin: interrupted (SIGTERM); {kept} of 25 runs are kept in "
                            f"{str(out) + '.samples.jsonl'!r}; resume with: python -m ddwmr_twin "
@@ -531,18 +548,15 @@ def test_a_study_killed_outright_leaves_no_workers_and_resumes(tmp_path, capsys,
         if journal.exists() and journal.read_text().count("\n") >= 3:
             break
         time.sleep(0.01)
-    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
-    workers = [int(c) for c in children if "multiprocessing" not in
-               Path(f"/proc/{c}/cmdline").read_bytes().decode(errors="replace")]
-    assert len(workers) == 2, children
+    workers = _workers_of(proc.pid)
+    assert len(workers) == 2, workers
     proc.kill()
     proc.wait(timeout=30)
     deadline = time.monotonic() + 10 * mc.ORPHAN_CHECK_INTERVAL_S + 10
     alive = workers
     while alive and time.monotonic() < deadline:
         time.sleep(0.1)
-        alive = [w for w in alive if Path(f"/proc/{w}").exists()
-                 and "Z" not in Path(f"/proc/{w}/stat").read_text().split()[2]]
+        alive = _alive(alive)
     assert alive == []
     assert main([*args, "--resume"]) == 0
     assert _strip(json.loads((tmp_path / "s.json").read_text())) == subprocess_reference
