@@ -1,8 +1,10 @@
 """Command line: ``python -m ddwmr_twin SCENARIO [options]`` (also ``ddwmr-twin``).
 
 The only module that parses arguments and does I/O. Exit codes: 0 success; 2 bad input (one
-line on stderr naming the problem, nothing written); 1 the simulation failed (diverged: the
-time and the offending state are said).
+line on stderr naming the problem, nothing written); 1 the simulation failed: it diverged
+(the time and the offending state are said; nothing written), or the robot did not track its
+reference (``"tracking": false``: final position error above ``metrics.max_final_error_m``;
+the outputs are written, so the run can be looked at).
 """
 
 from __future__ import annotations
@@ -248,6 +250,12 @@ def main(argv: list[str] | None = None) -> int:
             if "agreement" in metrics:
                 print_summary_table(metrics["analytic"])
                 print_agreement(metrics["agreement"])
+        lost = [m for m in (metrics, metrics.get("analytic")) if m and m.get("tracking") is False]
+        if lost:
+            m = lost[0]
+            return _fail(1, f"the robot did not track its reference on the {m['plant']} plant: "
+                            f"final position error {m['final_error']['position_m']:.4g} m > "
+                            f"metrics.max_final_error_m = {m['max_final_error_m']:g} m")
         return 0
     except (ScenarioError, ParameterError, OutputError) as exc:
         return _fail(2, str(exc))

@@ -1,20 +1,27 @@
-"""The paper's cascaded tracking controller (§3), sampled at a fixed rate.
+"""The paper's cascaded tracking controller (§3), sampled at a fixed rate and designed for it.
 
 - **Outer loop** (§3.1): feedback linearisation of the flat outputs X, Y with the dynamic
   extension ν (a controller state integrated from ν̇), reference feed-forward Ẍ_ref, Ÿ_ref
-  and gains K_FL of eq. (15) by pole placement, per axis, on the double integrators of eq. (9).
-- **Inner loop** (§3.2): state feedback with integral action on the augmented system of
-  eq. (21), gains [K1 K2] by pole placement (or LQR) on the *nominal* linear model, tracking
-  [ν_ref, ω_ref]; u = -K1 ∫e dt - K2 x (eq. 23), with voltage saturation and anti-windup.
+  and gains K_FL of eq. (15) placed, per axis, on the zero-order-hold sampled double
+  integrator of eq. (9) (:mod:`ddwmr_twin.controllers.design`).
+- **Inner loop** (§3.2): state feedback with integral action, eq. (21)–(23) sampled, gains
+  [K1 K2] by pole placement (or discrete LQR) on the design model's ZOH discretisation,
+  tracking [ν_ref, ω_ref]; u = −K1 ξ − K2 x with ξ the integrated tracking error, voltage
+  saturation and anti-windup. With a known loop latency of d periods the state fed back is
+  the model's prediction d periods ahead from the commands already sent, so the designed
+  poles hold (:class:`InnerLoop`).
 
-**Start from rest (F singular at ν = 0).** F⁻¹ of eq. (8) divides the normal component of the
-commanded acceleration by ν. The controller (i) divides by max(ν, ν_min) instead of ν,
-(ii) bounds the commanded yaw rate to ±ω_max (a rate the motors can follow), (iii) keeps ν ≥ 0
-unless reversing is allowed and, when the commanded acceleration points behind a robot at
-rest, turns it on the spot toward it, and (iv) bounds ν̇ and ν to the robot's acceleration and
-speed limits. Near rest this makes the robot turn toward the commanded acceleration while it
-starts to roll, instead of the spin a bare clamp on ν gives; once |ν| ≥ ν_min and |ω| < ω_max
-the law is exactly eq. (8) and (16). See docs/controller.md.
+**Where eq. (8) is singular or asks too much.** F⁻¹ of eq. (8) divides the normal component
+of the commanded acceleration by ν. The controller (i) divides by max(ν, ν_min) instead of ν;
+(ii) bounds the commanded yaw rate to ±ω_max; (iii) bounds the commanded ν̇ and ω̇ together
+by what the design model's motors and contacts can deliver at the commanded speed
+(:class:`~ddwmr_twin.controllers.limits.DriveLimits`: the request is scaled down along its own
+direction), and ν to the speed bound; (iv) keeps ν ≥ 0 unless reversing is allowed; when the
+commanded acceleration then points behind a robot at rest, it turns on the spot toward it only
+if the reference asks for it (the reference moves away behind the robot, or is at rest out of
+reach), and otherwise waits for the reference, without turning; (v) holds a resting reference:
+within ``stop_radius_m`` of it the robot comes to rest and turns to the reference's last
+heading. Elsewhere the law is exactly eq. (8) and (16) (sampled). See docs/controller.md.
 
 The controller never sees the plant: it reads a :class:`~ddwmr_twin.plants.base.Reading`.
 """
@@ -22,47 +29,44 @@ The controller never sees the plant: it reads a :class:`~ddwmr_twin.plants.base.
 from __future__ import annotations
 
 import math
-import warnings
 
-import control
 import numpy as np
 
 from ddwmr_twin.controllers.config import ControllerConfig
+from ddwmr_twin.controllers.design import inner_design, outer_gains
+from ddwmr_twin.controllers.limits import CapLimits, DriveLimits
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.model.linear_model import state_matrices
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.model.references import Reference
 from ddwmr_twin.plants.base import Reading
 
-__all__ = ["ControllerConfig", "OuterLoop", "InnerLoop", "CascadedController"]
+__all__ = ["ControllerConfig", "OuterLoop", "InnerLoop", "CascadedController",
+           "REST_SPEED_M_S"]
 
-def _place(a: np.ndarray, b: np.ndarray, poles: tuple[float, ...]) -> np.ndarray:
-    """Pole placement with python-control: ``acker`` for one input, else ``place`` (its
-    occasional 'Convergence was not reached' warning is replaced by a check of the closed-loop
-    eigenvalues: the poles are then placed exactly all the same)."""
-    try:
-        if b.shape[1] == 1:    # single input: Ackermann's formula also takes repeated poles
-            k = np.asarray(control.acker(a, b, list(poles)), dtype=float).reshape(1, -1)
-        else:
-            with warnings.catch_warnings():
-                warnings.filterwarnings("ignore", message=".*Convergence was not reached.*")
-                k = np.asarray(control.place(a, b, list(poles)), dtype=float)
-    except ValueError as exc:   # e.g. a pole repeated more often than there are inputs
-        raise ParameterError(f"pole placement failed for {list(poles)}: "
-                             f"{' '.join(str(exc).split())}") from None
-    got = np.sort_complex(np.linalg.eigvals(a - b @ k))
-    want = np.sort_complex(np.asarray(poles, dtype=complex))
-    if not np.allclose(got, want, rtol=1e-6, atol=1e-6 * max(1.0, np.abs(want).max())):
-        raise ParameterError(f"pole placement failed: asked {want.real.tolist()}, "
-                             f"got {np.round(got, 6).tolist()}")
-    return k
+REST_SPEED_M_S = 1e-3
+"""A reference slower than this is at rest [m/s]."""
+
+_TWO_PI = 2.0 * math.pi
 
 
 class OuterLoop:
     """Feedback linearisation on X, Y (eq. 8, 14–16) with the dynamic extension ν.
 
+    Args:
+        config: controller settings.
+        reference: the X, Y reference.
+        limits: the bounds on the commanded ν̇, ω̇ (default: only ``config``'s caps, as for
+            a robot with unlimited traction and supply).
+        inner_pole_rad_s: dominant (slowest) closed-loop pole of the inner loop, for
+            ``velocity_feedback = "model"`` (default: the slowest of ``config.inner_poles``).
+
     Attributes:
-        k_fl: gain matrix K_FL of eq. (15), shape (2, 4), on z = [X, Ẋ, Y, Ẏ].
+        k_fl: gain matrix K_FL of eq. (15), shape (2, 4), on z = [X, Ẋ, Y, Ẏ]
+            [1/s², 1/s].
+        nu: the dynamic-extension state ν, the next forward-speed reference [m/s].
+        omega: the last yaw-rate reference [rad/s].
+        holding: the robot is holding a resting reference.
     """
 
     A_FL = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0],
@@ -70,36 +74,39 @@ class OuterLoop:
     B_FL = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
 
     def __init__(self, config: ControllerConfig, reference: Reference, *,
+                 limits: DriveLimits | CapLimits | None = None,
                  inner_pole_rad_s: float | None = None) -> None:
-        """``inner_pole_rad_s``: dominant (slowest) closed-loop pole of the inner loop, for
-        ``velocity_feedback = "model"`` (default: the slowest of ``config.inner_poles``)."""
         self.config = config
         self.reference = reference
-        poles = config.outer_poles
-        px, py = (poles, poles) if len(poles) == 2 else (poles[:2], poles[2:])
-        a2 = np.array([[0.0, 1.0], [0.0, 0.0]])
-        b2 = np.array([[0.0], [1.0]])
-        kx = _place(a2, b2, px).ravel()
-        ky = _place(a2, b2, py).ravel()
-        self.k_fl = np.array([[kx[0], kx[1], 0.0, 0.0], [0.0, 0.0, ky[0], ky[1]]])
-        self._kx1, self._kx2, self._ky1, self._ky2 = (float(kx[0]), float(kx[1]),
-                                                      float(ky[0]), float(ky[1]))
+        self.k_fl = outer_gains(config)
+        k = self.k_fl
+        self._kx1, self._kx2, self._ky1, self._ky2 = (float(k[0, 0]), float(k[0, 1]),
+                                                      float(k[1, 2]), float(k[1, 3]))
         self._ts = config.period_s
         self._mode = config.velocity_feedback
-        self._nu_model = 0.0
         pole = max(config.inner_poles) if inner_pole_rad_s is None else inner_pole_rad_s
         self._alpha = 1.0 - math.exp(-abs(pole) * config.period_s)
         self._stop2 = config.stop_radius_m**2
-        self._wmax, self._amax = config.omega_max_rad_s, config.accel_max_m_s2
+        self._leave2 = (2.0 * config.stop_radius_m) ** 2
+        self._rest2 = REST_SPEED_M_S**2
+        # heading alignment at a resting reference: the outer loop's slower pole
+        self._k_align = min(abs(p) for p in config.outer_poles)
+        self._wmax = config.omega_max_rad_s
         self._nmin, self._reverse = config.nu_min_m_s, config.allow_reverse
         self._vmax = config.speed_max_m_s
         self._vmin = -config.speed_max_m_s if config.allow_reverse else 0.0
-        self.nu = 0.0
+        self._limits = limits if limits is not None else CapLimits(
+            accel_max_m_s2=config.accel_max_m_s2,
+            yaw_accel_max_rad_s2=config.yaw_accel_max_rad_s2)
+        self.reset()
 
     def reset(self, nu_m_s: float = 0.0) -> None:
-        """Set the dynamic-extension state ν [m/s]."""
+        """Set the dynamic-extension state ν [m/s]; yaw rate 0, nothing held."""
         self.nu = float(nu_m_s)
         self._nu_model = float(nu_m_s)
+        self.omega = 0.0
+        self.holding = False
+        self._heading: float | None = None      # the reference's last heading [rad]
 
     def update(self, t: float, x: float, y: float, theta: float,
                nu_measured: float) -> tuple[float, float]:
@@ -123,71 +130,99 @@ class OuterLoop:
         uy = self._ky1 * (ry - y) + self._ky2 * (rdy - vfb * s) + rddy
         a_along = c * ux + s * uy              # ν̇ of eq. (8)
         a_normal = -s * ux + c * uy            # ν·ω of eq. (8)
-        wmax, amax = self._wmax, self._amax
-        if rdx * rdx + rdy * rdy < 1e-6 and (rx - x) ** 2 + (ry - y) ** 2 < self._stop2:
-            # Reference at rest and reached: come to rest, do not turn.
-            step = amax * self._ts
-            self.nu = nu - step if nu > step else (nu + step if nu < -step else 0.0)
-            return nu, 0.0
-        if not self._reverse and nu <= 0.0 and a_along < 0.0:
-            # Acceleration commanded behind a robot at rest: turn on the spot toward it.
-            omega = wmax if a_normal >= 0.0 else -wmax
+        ts = self._ts
+        moving = rdx * rdx + rdy * rdy >= self._rest2
+        if moving:
+            self._heading = math.atan2(rdy, rdx)
+        d2 = (rx - x) ** 2 + (ry - y) ** 2
+        self.holding = not moving and d2 < (self._leave2 if self.holding else self._stop2)
+        if self.holding:
+            # Reference at rest and reached: come to rest, turn to its last heading.
+            a_des = -nu / ts
+            err = 0.0 if self._heading is None else math.remainder(self._heading - theta,
+                                                                   _TWO_PI)
+            w_des = self._k_align * err
+        elif not self._reverse and nu <= 0.0 and a_along < 0.0:
+            # The commanded acceleration points behind a robot at rest.
+            a_des = -nu / ts
+            if moving and c * rdx + s * rdy > 0.0 and (x - rx) * rdx + (y - ry) * rdy > 0.0:
+                w_des = 0.0
+                # the reference comes toward the robot, along its heading: wait for it
+            else:
+                # the reference asks for a turn (at rest out of reach, moving away, or
+                # against the robot's heading): turn on the spot toward the acceleration
+                w_des = self._wmax if a_normal >= 0.0 else -self._wmax
         else:
             nmin = self._nmin
             den = nu if abs(nu) >= nmin else (nmin if (nu >= 0.0) else -nmin)
-            omega = a_normal / den
-            omega = wmax if omega > wmax else (-wmax if omega < -wmax else omega)
-        nu_dot = amax if a_along > amax else (-amax if a_along < -amax else a_along)
+            w_des = a_normal / den
+            a_des = a_along
+        wmax = self._wmax
+        w_des = wmax if w_des > wmax else (-wmax if w_des < -wmax else w_des)
+        omega = self.omega
+        al_des = (w_des - omega) / ts
+        # the forward acceleration first, the yaw acceleration within what is left
+        a, al = self._limits.bound(a_des, al_des, nu, omega)
+        omega += al * ts
+        self.omega = omega
+        nxt = nu + a * ts
         vmax, vmin = self._vmax, self._vmin
-        nxt = nu + nu_dot * self._ts
         self.nu = vmax if nxt > vmax else (vmin if nxt < vmin else nxt)
         return nu, omega
 
 
 class InnerLoop:
-    """State feedback with integral action (eq. 21–23) on the nominal linear model.
+    """State feedback with integral action (eq. 21–23), sampled, on the design model.
+
+    Args:
+        config: controller settings.
+        nominal: the design model's parameters.
+        latency_periods: control periods between a reading and the period its voltage is
+            applied in beyond the zero-order hold (0: applied at once). With d > 0 the state
+            fed back is predicted d periods ahead through the design model from the last d
+            commands (a state predictor), so the closed loop keeps the designed poles.
 
     Attributes:
-        k1: gain on the integrated tracking error, shape (2, 2).
-        k2: gain on the motor state x = [i_R, ω_R, i_L, ω_L], shape (2, 4).
-        augmented: (A_a, B_a) of eq. (21).
+        k1: gain on the integrated tracking error ξ, shape (2, 2) [V/m, V/rad].
+        k2: gain on the motor state x = [i_R, ω_R, i_L, ω_L] (motor speeds), shape (2, 4)
+            [V/A, V·s/rad].
+        augmented: (Φ, Γ), the discrete augmented system the gains are placed on.
+        design: the full :class:`~ddwmr_twin.controllers.design.InnerDesign`.
         dominant_pole_rad_s: real part of the slowest closed-loop pole [rad/s].
+        saturated: the last update clipped a voltage.
     """
 
-    def __init__(self, config: ControllerConfig, nominal: RobotParams) -> None:
+    def __init__(self, config: ControllerConfig, nominal: RobotParams, *,
+                 latency_periods: int = 0) -> None:
+        if isinstance(latency_periods, bool) or not isinstance(latency_periods, int) \
+                or latency_periods < 0:
+            raise ParameterError(f"latency_periods must be a whole number >= 0, got "
+                                 f"{latency_periods!r}")
         self.config = config
-        a, b, c = state_matrices(nominal)
-        aa = np.zeros((6, 6))
-        aa[:2, 2:] = -c
-        aa[2:, 2:] = a
-        ba = np.zeros((6, 2))
-        ba[2:] = b
-        self.augmented = (aa, ba)
-        if config.inner_design == "place":
-            k = _place(aa, ba, config.inner_poles)
-        else:
-            k, _, _ = control.lqr(aa, ba, np.diag(config.lqr_q), config.lqr_r * np.eye(2))
-            k = np.asarray(k, dtype=float)
-        closed = np.linalg.eigvals(aa - ba @ k)
-        self.dominant_pole_rad_s = float(closed.real.max())
-        self.k1 = k[:, :2].copy()
-        self.k2 = k[:, 2:].copy()
+        _, _, c = state_matrices(nominal)
+        self.design = d = inner_design(config, nominal)
+        self.augmented = (d.phi, d.gamma)
+        self.dominant_pole_rad_s = d.dominant_pole_rad_s
+        self.k1 = d.k1
+        self.k2 = d.k2
         self._k1inv = np.linalg.inv(self.k1)
-        self._c = c
         self._ratio = (nominal.right.gear_ratio, nominal.left.gear_ratio)
         self._umax = float(nominal.supply_voltage_v)
         self._ts = config.period_s
         self._k1 = tuple(tuple(float(v) for v in row) for row in self.k1)
-        self._k2 = tuple(tuple(float(v) for v in row) for row in self.k2)
         self._k1i = tuple(tuple(float(v) for v in row) for row in self._k1inv)
         self._cm = (float(c[0, 1]), float(c[0, 3]), float(c[1, 1]), float(c[1, 3]))
-        self.xi = [0.0, 0.0]
-        self.saturated = False
+        self.latency_periods = latency_periods
+        self._predict = _predictor(d, config.period_s, latency_periods)
+        k2 = self.k2 if self._predict is None else self._predict[0]
+        self._k2 = tuple(tuple(float(v) for v in row) for row in k2)
+        self.reset()
 
     def reset(self) -> None:
-        """Zero the integrator state."""
+        """Zero the integrator state and the command history."""
         self.xi = [0.0, 0.0]
         self.saturated = False
+        self._sent = [np.zeros(2) for _ in range(self.latency_periods)]
 
     def measured_speed(self, reading: Reading) -> float:
         """Forward speed ν = C[0]·x from the measured wheel speeds [m/s]."""
@@ -206,8 +241,17 @@ class InnerLoop:
         (a11, a12), (a21, a22) = self._k1
         k2a, k2b = self._k2
         xi0, xi1 = self.xi
+        # the voltage's part that does not depend on ξ (state, and with latency the
+        # predictor's terms in the commands sent and the reference)
         ux2 = k2a[0] * ir + k2a[1] * wr + k2a[2] * il + k2a[3] * wl
         uy2 = k2b[0] * ir + k2b[1] * wr + k2b[2] * il + k2b[3] * wl
+        if self._predict is not None:
+            _, g_sent, h_ref = self._predict
+            rest = h_ref @ (nu_ref, omega_ref)
+            for g, u_old in zip(g_sent, self._sent, strict=True):
+                rest = rest + g @ u_old
+            ux2 += float(rest[0])
+            uy2 += float(rest[1])
         u_r = -(a11 * xi0 + a12 * xi1) - ux2
         u_l = -(a21 * xi0 + a22 * xi1) - uy2
         lim = self._umax
@@ -215,37 +259,66 @@ class InnerLoop:
             self.saturated = False
             ts = self._ts
             self.xi = [xi0 + ts * e_nu, xi1 + ts * e_om]
-            return u_r, u_l
-        # Anti-windup: hold the integrator where it reproduces the saturated voltage.
-        self.saturated = True
-        u_r = -lim if u_r < -lim else (lim if u_r > lim else u_r)
-        u_l = -lim if u_l < -lim else (lim if u_l > lim else u_l)
-        (b11, b12), (b21, b22) = self._k1i
-        vr, vl = -(u_r + ux2), -(u_l + uy2)
-        self.xi = [b11 * vr + b12 * vl, b21 * vr + b22 * vl]
+        else:
+            # Anti-windup: hold the integrator where it reproduces the saturated voltage.
+            self.saturated = True
+            u_r = -lim if u_r < -lim else (lim if u_r > lim else u_r)
+            u_l = -lim if u_l < -lim else (lim if u_l > lim else u_l)
+            (b11, b12), (b21, b22) = self._k1i
+            vr, vl = -(u_r + ux2), -(u_l + uy2)
+            self.xi = [b11 * vr + b12 * vl, b21 * vr + b22 * vl]
+        if self._predict is not None:
+            self._sent = [*self._sent[1:], np.array((u_r, u_l))]
         return u_r, u_l
+
+
+def _predictor(d, ts: float, periods: int):
+    """Gains of u[k] = −K s[k+n] with s[k+n] predicted from s[k] = [ξ; x][k], the commands
+    u[k−n] … u[k−1] already sent and the reference r[k] held: returns
+    (K2', [G_0 … G_{n−1}], H) with u = −K1 ξ − K2' x − Σ G_j u[k−n+j] − H r, or ``None`` for
+    n = 0. Φ's ξ block is the identity, so ξ keeps its gain K1 (the anti-windup stays)."""
+    if periods == 0:
+        return None
+    phi, gam = d.phi, d.gamma
+    k = np.hstack([d.k1, d.k2])
+    e = np.zeros((6, 2))
+    e[:2] = ts * np.eye(2)                     # the reference's entry: ξ += T r
+    powers = [np.eye(6)]
+    for _ in range(periods):
+        powers.append(phi @ powers[-1])
+    k2p = (k @ powers[periods])[:, 2:]
+    g_sent = [k @ powers[periods - 1 - j] @ gam for j in range(periods)]
+    h_ref = k @ sum(powers[j] for j in range(periods)) @ e
+    return k2p, g_sent, h_ref
 
 
 class CascadedController:
     """Outer loop → inner loop, one update per control period.
 
     Args:
-        nominal: the parameters the controller is designed for (never the plant's sample).
+        nominal: the parameters the controller is designed on (the design model: a
+            scenario's ``controller_params``, never a Monte Carlo sample of the plant).
         reference: the X, Y reference.
         config: controller settings.
+        latency_periods: the loop's latency in control periods (a sensor chain's
+            ``latency_periods``), compensated by the inner loop's state predictor.
     """
 
     def __init__(self, nominal: RobotParams, reference: Reference,
-                 config: ControllerConfig | None = None) -> None:
-        self.config = config or ControllerConfig()
-        self.inner = InnerLoop(self.config, nominal)
-        self.outer = OuterLoop(self.config, reference,
+                 config: ControllerConfig | None = None, *, latency_periods: int = 0) -> None:
+        self.config = cfg = config or ControllerConfig()
+        self.inner = InnerLoop(cfg, nominal, latency_periods=latency_periods)
+        self.limits = DriveLimits(nominal, traction_fraction=cfg.traction_fraction,
+                                  voltage_fraction=cfg.voltage_fraction,
+                                  accel_max_m_s2=cfg.accel_max_m_s2,
+                                  yaw_accel_max_rad_s2=cfg.yaw_accel_max_rad_s2)
+        self.outer = OuterLoop(cfg, reference, limits=self.limits,
                                inner_pole_rad_s=self.inner.dominant_pole_rad_s)
         self.nu_ref = 0.0
         self.omega_ref = 0.0
 
     def reset(self) -> None:
-        """Robot at rest: ν = 0, integrators zero."""
+        """Robot at rest: ν = 0, ω = 0, integrators and command history zero."""
         self.outer.reset(0.0)
         self.inner.reset()
         self.nu_ref = 0.0

@@ -13,9 +13,38 @@ from ddwmr_twin import validation
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.model.names import INNER_DESIGNS, VELOCITY_FEEDBACKS
 
-__all__ = ["ControllerConfig", "DESIGNS"]
+__all__ = ["ControllerConfig", "DESIGNS", "MAX_POLE_PERIOD_PRODUCT", "min_rate_hz", "check_rate"]
 
 DESIGNS = INNER_DESIGNS
+
+
+MAX_POLE_PERIOD_PRODUCT = math.pi
+"""Largest |s|·T of a closed-loop pole s at control period T: the Nyquist bound |s| ≤ π/T,
+i.e. a sampling rate of at least twice each closed-loop pole's frequency. A faster pole has
+no sampled counterpart with its meaning: z = e^{sT} < e^{−π} ≈ 0.04 settles within one
+period (dead-beat), the response between samples is the open-loop plant's, and the loop
+leans on an exact model (docs/controller.md has the measured table)."""
+
+
+def min_rate_hz(poles_rad_s: tuple[complex, ...] | list[complex]) -> float:
+    """Lowest control rate [Hz] at which every pole s satisfies |s|·T ≤
+    :data:`MAX_POLE_PERIOD_PRODUCT` (|s|/π for the fastest pole)."""
+    return max(abs(p) for p in poles_rad_s) / MAX_POLE_PERIOD_PRODUCT
+
+
+def check_rate(rate_hz: float, poles_rad_s: tuple[complex, ...] | list[complex], *,
+               what: str = "poles") -> None:
+    """Raise ParameterError naming the rate and the poles if ``rate_hz`` is below
+    :func:`min_rate_hz` of ``poles_rad_s`` [rad/s]."""
+    low = min_rate_hz(poles_rad_s)
+    if rate_hz < low * (1.0 - 1e-12):
+        shown = ", ".join(f"{complex(p).real:g}" if complex(p).imag == 0 else
+                          f"{complex(p):.4g}" for p in poles_rad_s)
+        fastest = max(abs(p) for p in poles_rad_s)
+        raise ParameterError(
+            f"controller.rate_hz = {rate_hz:g} Hz is too slow for the {what} [{shown}] "
+            f"rad/s: the fastest ({fastest:g} rad/s) needs a rate of at least "
+            f"{fastest:g}/pi = {low:.4g} Hz (twice its frequency, Nyquist)")
 
 
 def _poles(name: str, values: tuple[float, ...], count: tuple[int, ...]) -> tuple[float, ...]:
@@ -52,13 +81,24 @@ class ControllerConfig:
         lqr_r: input weight of the LQR design (same for both voltages) [1/V²].
         nu_min_m_s: speed below which 1/ν is regularised [m/s].
         omega_max_rad_s: bound on the commanded yaw rate [rad/s].
-        accel_max_m_s2: bound on the commanded forward acceleration ν̇ [m/s²].
-        speed_max_m_s: bound on the commanded forward speed ν [m/s].
+        traction_fraction: share of the wheels' friction (and of the acceleration at which
+            the caster would lift) the commanded ν̇, ω̇ may use, in (0, 1]
+            (:mod:`ddwmr_twin.controllers.limits`).
+        voltage_fraction: share of the supply voltage the commanded motion may need in
+            steady state, in (0, 1]; the rest is the inner loop's headroom.
+        accel_max_m_s2: optional further bound on |ν̇| [m/s²]; ``None``: only the derived
+            bounds.
+        yaw_accel_max_rad_s2: optional further bound on |ω̇| [rad/s²]; ``None``: only the
+            derived bounds.
+        speed_max_m_s: bound on the commanded forward speed ν [m/s] (the supply's own bound,
+            ``voltage_fraction`` of the top speed, also applies).
         allow_reverse: let the outer loop command ν < 0 (drive backwards).
         stop_radius_m: when the reference is at rest (speed < 1 mm/s) and the robot is within
-            this distance of it, the outer loop brings the robot to rest (ν → 0 at the
-            acceleration bound, ω = 0) instead of chasing millimetres, which at ν ≈ 0 would
-            mean turning on the spot (Brockett: no smooth static law stabilises a pose) [m].
+            this distance of it, the outer loop brings the robot to rest and turns it to the
+            reference's last heading instead of chasing millimetres, which at ν ≈ 0 would
+            mean turning on the spot (Brockett: no smooth static law stabilises a pose); it
+            resumes tracking when the reference moves or the robot is pushed beyond twice
+            this distance [m].
         velocity_feedback: speed used for Ẋ = ν cos θ, Ẏ = ν sin θ in the outer loop:
             ``"model"`` (default: the dynamic-extension state ν passed through the nominal
             inner loop's dominant pole, i.e. the speed the robot is expected to have while
@@ -75,7 +115,10 @@ class ControllerConfig:
     lqr_r: float = 1.0e-2
     nu_min_m_s: float = 0.05
     omega_max_rad_s: float = 4.0
-    accel_max_m_s2: float = 5.0
+    traction_fraction: float = 0.8
+    voltage_fraction: float = 0.9
+    accel_max_m_s2: float | None = None
+    yaw_accel_max_rad_s2: float | None = None
     speed_max_m_s: float = 1.2
     allow_reverse: bool = False
     stop_radius_m: float = 0.005
@@ -99,9 +142,21 @@ class ControllerConfig:
         _positive("controller.lqr_r", self.lqr_r, high=1e12)
         _positive("controller.nu_min_m_s", self.nu_min_m_s, high=10.0)
         _positive("controller.omega_max_rad_s", self.omega_max_rad_s, high=1e3)
-        _positive("controller.accel_max_m_s2", self.accel_max_m_s2, high=1e3)
+        validation.number(self.traction_fraction, "controller.traction_fraction", low=0.0,
+                          high=1.0, low_open=True, error=ParameterError)
+        validation.number(self.voltage_fraction, "controller.voltage_fraction", low=0.0,
+                          high=1.0, low_open=True, error=ParameterError)
+        if self.accel_max_m_s2 is not None:
+            _positive("controller.accel_max_m_s2", self.accel_max_m_s2, high=1e3)
+        if self.yaw_accel_max_rad_s2 is not None:
+            _positive("controller.yaw_accel_max_rad_s2", self.yaw_accel_max_rad_s2, high=1e5)
         _positive("controller.speed_max_m_s", self.speed_max_m_s, high=100.0)
         _positive("controller.stop_radius_m", self.stop_radius_m, high=10.0)
+        if self.inner_design == "place":
+            check_rate(self.rate_hz, self.outer_poles + self.inner_poles,
+                       what="closed-loop poles")
+        else:
+            check_rate(self.rate_hz, self.outer_poles, what="outer-loop poles")
         if self.velocity_feedback not in VELOCITY_FEEDBACKS:
             raise ParameterError(f"controller.velocity_feedback {self.velocity_feedback!r} is "
                                  "unknown; accepted: model, command, measured")

@@ -197,31 +197,33 @@ class RobotParams:
         """A copy with fields replaced by a (possibly nested) mapping.
 
         Keys are field names; ``right``/``left``/``contact`` take mappings of their own fields,
-        and ``drive`` a mapping applied to both sides. Unknown names raise ParameterError.
+        and ``drive`` a mapping applied to both sides; a side's own value wins over
+        ``drive``'s. Unknown names raise ParameterError.
         """
         if not isinstance(overrides, dict):
             raise ParameterError(f"parameter overrides must be a table, got {overrides!r}")
         top = {f.name for f in dataclasses.fields(self)}
-        changes: dict[str, Any] = {}
-        both = overrides.get("drive")
-        for key, value in overrides.items():
-            if key == "drive":
-                continue
-            if key not in top:
+        for key in overrides:
+            if key != "drive" and key not in top:
                 raise ParameterError(
                     f"unknown parameter {key!r}; accepted: drive, {', '.join(sorted(top))}")
-            if key in ("right", "left", "contact"):
-                if not isinstance(value, dict):
-                    raise ParameterError(f"parameter {key!r} must be a table, got {value!r}")
-                changes[key] = _replace(getattr(self, key), value, key)
-            else:
-                changes[key] = value
+        changes: dict[str, Any] = {}
+        both = overrides.get("drive")
         if both is not None:
             if not isinstance(both, dict):
                 raise ParameterError(f"parameter 'drive' must be a table, got {both!r}")
             for side in ("right", "left"):
-                base = changes.get(side, getattr(self, side))
-                changes[side] = _replace(base, both, "drive")
+                changes[side] = _replace(getattr(self, side), both, "drive")
+        for key, value in overrides.items():
+            if key == "drive":
+                continue
+            if key in ("right", "left", "contact"):
+                if not isinstance(value, dict):
+                    raise ParameterError(f"parameter {key!r} must be a table, got {value!r}")
+                # a side's own values win over the ones given to both sides in ``drive``
+                changes[key] = _replace(changes.get(key, getattr(self, key)), value, key)
+            else:
+                changes[key] = value
         return dataclasses.replace(self, **changes)
 
 

@@ -100,15 +100,15 @@ def _profile_voltage(scenario: Scenario, t: float) -> tuple[float, float]:
 class _Store:
     """Samples of a run in preallocated arrays, filled a block of ticks at a time.
 
-    Row layout of a tick (13 values, then 7 measured ones with a sensor chain or faults): the true
-    reading (7), ν, ω, ν_ref, ω_ref, u_R, u_L.
+    Row layout of a tick (15 values, then 7 measured ones with a sensor chain or faults): the
+    true reading (7), ν, ω, ν_ref, ω_ref, u_R, u_L, wheel slip (right, left).
     """
 
     def __init__(self, n_rows: int, measured: bool) -> None:
         # x, y, θ, ν, ω, ν_ref, ω_ref (+ measured x, y, θ)
         self.scalars = np.empty((7 + (3 if measured else 0), n_rows))
         self.pairs = {name: np.empty((n_rows, 2)) for name in
-                      ("ws", "i", "u") + (("mws", "mi") if measured else ())}
+                      ("ws", "i", "u", "slip") + (("mws", "mi") if measured else ())}
         self.measured = measured
         self.k = 0
 
@@ -124,10 +124,11 @@ class _Store:
         p["ws"][k0:k1] = blk[:, 3:5]
         p["i"][k0:k1] = blk[:, 5:7]
         p["u"][k0:k1] = blk[:, 11:13]
+        p["slip"][k0:k1] = blk[:, 13:15]
         if self.measured:
-            s[7:10, k0:k1] = blk[:, 13:16].T
-            p["mws"][k0:k1] = blk[:, 16:18]
-            p["mi"][k0:k1] = blk[:, 18:20]
+            s[7:10, k0:k1] = blk[:, 15:18].T
+            p["mws"][k0:k1] = blk[:, 18:20]
+            p["mi"][k0:k1] = blk[:, 20:22]
         self.k = k1
         rows.clear()
 
@@ -142,8 +143,9 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
         scenario: what to simulate (with its sensor chain and faults, if any).
         plant: override the scenario's plant (``"mujoco"`` or ``"analytic"``).
         params: the plant's parameters (default: the scenario's); e.g. a Monte Carlo sample.
-        nominal: the parameters the controller is designed for (default: the scenario's, so a
-            sample in ``params`` leaves the controller nominal).
+        nominal: the parameters the controller is designed on (default: the scenario's design
+            model, ``scenario.controller_params``: a sample in ``params`` leaves it
+            unchanged).
         duration_s: override the scenario's duration [s] (whole control periods).
         observer: called while the run goes on, every ``observer_period_s`` of simulated
             time, with the result so far (a growing prefix of the final result, arrays as
@@ -165,7 +167,7 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
                             f"control periods ({ts:g} s)")
     kind = plant or scenario.plant.type
     p = params if params is not None else scenario.params
-    ctrl_params = nominal if nominal is not None else scenario.params
+    ctrl_params = nominal if nominal is not None else scenario.controller_params
     sensor_cfg = config_of(scenario)
     fault_list = faults_of(scenario)
     schedule = None
@@ -175,7 +177,8 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
                            spec_edits=schedule.spec_edits() if schedule else ())
     controller = None
     if scenario.mode == "tracking":
-        controller = CascadedController(ctrl_params, scenario.reference, cfg)
+        controller = CascadedController(ctrl_params, scenario.reference, cfg,
+                                        latency_periods=sensor_cfg.latency_periods)
         controller.reset()
     plant_obj.reset(scenario.initial_pose)
     chain = None
@@ -247,11 +250,12 @@ def _loop(scenario: Scenario, plant: Plant, controller: CascadedController | Non
     values are plain floats (the hot path)."""
     read, set_voltage, advance = plant.read, plant.set_voltage, plant.advance
     body_velocity = plant.body_velocity
+    nan_pair = (math.nan, math.nan)
+    wheel_slip = getattr(plant, "wheel_slip", None) or (lambda: nan_pair)
     lim = RUNAWAY_WHEEL_SPEED_RAD_S
     vlim, wlim = RUNAWAY_SPEED_M_S, RUNAWAY_YAW_RATE_RAD_S
     isfinite = math.isfinite
-    nan = math.nan
-    nu_ref = om_ref = nan
+    nu_ref = om_ref = math.nan
     u = (0.0, 0.0)
     update = controller.update if controller is not None else None
     measure = chain.measure if chain is not None else None
@@ -288,10 +292,11 @@ def _loop(scenario: Scenario, plant: Plant, controller: CascadedController | Non
             v, w = body_velocity()
             if not (-vlim <= v <= vlim and -wlim <= w <= wlim):
                 _check_body(t, v, w)
+            sl = wheel_slip()
             if measured:
-                append((*r, v, w, nu_ref, om_ref, u[0], u[1], *m))
+                append((*r, v, w, nu_ref, om_ref, u[0], u[1], sl[0], sl[1], *m))
             else:
-                append((*r, v, w, nu_ref, om_ref, u[0], u[1]))
+                append((*r, v, w, nu_ref, om_ref, u[0], u[1], sl[0], sl[1]))
             if k < n:
                 advance(ts)
         store.flush(rows)
@@ -320,6 +325,7 @@ def _result(scenario: Scenario, plant: Plant, store: _Store, n: int, ts: float, 
         nu_m_s=s[3], omega_rad_s=s[4], nu_ref_m_s=s[5], omega_ref_rad_s=s[6],
         voltage_v=pr["u"], current_a=pr["i"],
         wheel_speed_rad_s=ws, back_emf_v=ws * ke,
+        wheel_slip_m_s=pr["slip"],
         physics_timestep_s=float(getattr(plant, "timestep_s", math.nan)),
         control_rate_hz=scenario.controller.rate_hz, wall_time_s=wall, events=events,
         info={"params": p, "nominal": nominal, **info})

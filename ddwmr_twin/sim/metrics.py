@@ -2,10 +2,18 @@
 
 Normalisation of eq. (25): RRMSE = 100 · RMS(y_ref − y) / RMS(y_ref), over all samples of the
 run, on the raw signals (not mean-removed): X and Y in the world frame [m], θ the unwrapped
-heading [rad] with θ_ref = atan2(Ẏ_ref, Ẋ_ref) unwrapped and shifted by whole turns to start
-within π of the robot's initial heading. The heading error is taken modulo whole turns,
-wrap(θ − θ_ref) ∈ [−π, π): a robot that turned the other way round to face the same direction
-has no heading error (for the paper's runs this equals the plain unwrapped difference).
+heading [rad] with θ_ref = atan2(Ẏ_ref, Ẋ_ref) unwrapped. The heading error is taken modulo
+whole turns, wrap(θ − θ_ref) ∈ [−π, π): a robot that turned the other way round to face the
+same direction has no heading error (for the paper's runs this equals the plain unwrapped
+difference).
+
+**Which 2π branch.** The RMS of θ_ref (the denominator) depends on the branch θ_ref is
+written in, so it is fixed first: the robot's initial heading θ0 is normalised to [−π, π)
+and θ_ref is shifted by whole turns to start within π of that normalised θ0. A start written
+θ0 = 0 or θ0 = 2π gives the same figure. θ RRMSE remains a ratio to how far θ_ref strays from
+0 on the way (a path that winds up to 9 rad gets a small figure for the same error); the
+heading RMSE [rad] is the comparable figure and comes first wherever heading error is
+reported.
 """
 
 from __future__ import annotations
@@ -20,7 +28,7 @@ from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import Scenario
 
 __all__ = ["rrmse_percent", "wrap_angle", "tracking_metrics", "step_response", "agreement",
-           "metrics", "scenario_metrics"]
+           "metrics", "scenario_metrics", "fault_free_run"]
 
 
 def rrmse_percent(reference: np.ndarray, actual: np.ndarray, *,
@@ -52,21 +60,31 @@ def _nan_to_none(v: float) -> float | None:
 
 
 def tracking_metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
-                     settle_band_m: float = 0.01) -> dict[str, Any]:
+                     settle_band_m: float = 0.01,
+                     max_final_error_m: float = 0.1) -> dict[str, Any]:
     """Tracking figures of a closed-loop run.
 
     Args:
         result: the run.
         settling_time_s: start of the steady-state window [s].
         settle_band_m: band of the settling time on the position error [m].
+        max_final_error_m: the largest final position error of a run that tracked [m].
 
-    Returns a dictionary with ``rrmse_percent`` {x, y, theta}, ``rmse`` {x_m, y_m,
-    position_m, theta_rad}, ``steady_rmse`` {position_m, theta_rad, window_start_s},
-    ``steady_max`` {position_m, theta_rad}, ``settling_time_s`` (time after which the position
-    error stays within the band; ``None`` if it never does) and ``final_error``
-    {position_m, theta_rad}.
+    Returns a dictionary with ``tracking`` (the run tracked its reference: its final
+    position error is at most ``max_final_error_m`` and every RRMSE is finite, the
+    criterion of the studies' "stable"), ``max_final_error_m``, ``rmse`` {theta_rad, x_m,
+    y_m, position_m}, ``rrmse_percent`` {x, y, theta}, ``steady_rmse`` {theta_rad,
+    position_m, window_start_s}, ``steady_max`` {theta_rad, position_m}, ``settling_time_s``
+    (time after which the position error stays within the band; ``None`` if it never does)
+    and ``final_error`` {theta_rad, position_m}.
     """
     t = result.time_s
+    # the 2π branch of θ_ref for the RRMSE: within π of θ0 normalised to [−π, π)
+    turn = 2.0 * math.pi
+    th0 = float(result.theta_rad[0])
+    th0n = float(wrap_angle(th0))
+    theta = result.theta_rad - (th0 - th0n)
+    theta_ref = result.theta_ref_rad - turn * round((result.theta_ref_rad[0] - th0n) / turn)
     ex = result.x_m - result.x_ref_m
     ey = result.y_m - result.y_ref_m
     et = wrap_angle(result.theta_rad - result.theta_ref_rad)
@@ -79,21 +97,26 @@ def tracking_metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
         settle = math.nan
     else:
         settle = float(t[outside[-1] + 1])
+    rr = {"x": rrmse_percent(result.x_ref_m, result.x_m),
+          "y": rrmse_percent(result.y_ref_m, result.y_m),
+          "theta": rrmse_percent(theta_ref, theta, angular=True)}
+    final = float(ep[-1])
+    tracking = bool(math.isfinite(final) and final <= max_final_error_m
+                    and all(math.isfinite(v) for v in rr.values()))
     return {
-        "rrmse_percent": {"x": rrmse_percent(result.x_ref_m, result.x_m),
-                          "y": rrmse_percent(result.y_ref_m, result.y_m),
-                          "theta": rrmse_percent(result.theta_ref_rad, result.theta_rad,
-                                                 angular=True)},
-        "rmse": {"x_m": _rms(ex), "y_m": _rms(ey), "position_m": _rms(ep),
-                 "theta_rad": _rms(et)},
-        "steady_rmse": {"position_m": _nan_to_none(_rms(ep[ss])),
-                        "theta_rad": _nan_to_none(_rms(et[ss])),
+        "tracking": tracking,
+        "max_final_error_m": float(max_final_error_m),
+        "rmse": {"theta_rad": _rms(et), "x_m": _rms(ex), "y_m": _rms(ey),
+                 "position_m": _rms(ep)},
+        "rrmse_percent": rr,
+        "steady_rmse": {"theta_rad": _nan_to_none(_rms(et[ss])),
+                        "position_m": _nan_to_none(_rms(ep[ss])),
                         "window_start_s": float(settling_time_s)},
-        "steady_max": {"position_m": _nan_to_none(float(ep[ss].max()) if ss.any() else math.nan),
-                       "theta_rad": _nan_to_none(float(np.abs(et[ss]).max())
-                                                 if ss.any() else math.nan)},
+        "steady_max": {"theta_rad": _nan_to_none(float(np.abs(et[ss]).max())
+                                                 if ss.any() else math.nan),
+                       "position_m": _nan_to_none(float(ep[ss].max()) if ss.any() else math.nan)},
         "settling_time_s": _nan_to_none(settle),
-        "final_error": {"position_m": float(ep[-1]), "theta_rad": float(et[-1])},
+        "final_error": {"theta_rad": float(et[-1]), "position_m": final},
     }
 
 
@@ -126,8 +149,13 @@ def agreement(a: SimulationResult, b: SimulationResult) -> dict[str, float]:
 
 
 def metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
-            settle_band_m: float = 0.01) -> dict[str, Any]:
-    """All metrics of one run, JSON-ready (keys documented in README)."""
+            settle_band_m: float = 0.01, max_final_error_m: float = 0.1) -> dict[str, Any]:
+    """All metrics of one run, JSON-ready (keys documented in README).
+
+    ``max_wheel_slip_m_s`` is the largest sliding speed of a drive wheel's contact point
+    over the run (``result.wheel_slip_m_s``, MuJoCo twin) [m/s]; ``None`` for a plant
+    without contacts (the analytic one).
+    """
     # The voltage of sample k is held over [t_k, t_k+1); the current changes within the
     # period: trapezoid on the current, u_k · (i_k + i_k+1)/2 · Δt, per side.
     dt = np.diff(result.time_s)
@@ -140,13 +168,17 @@ def metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
     }
     if result.mode == "tracking":
         out.update(tracking_metrics(result, settling_time_s=settling_time_s,
-                                    settle_band_m=settle_band_m))
+                                    settle_band_m=settle_band_m,
+                                    max_final_error_m=max_final_error_m))
     else:
         out["step_response"] = step_response(result)
     out.update({
         "max_abs_voltage_v": float(np.abs(result.voltage_v).max()),
         "max_abs_current_a": float(np.abs(result.current_a).max()),
         "electrical_energy_j": energy,
+        "max_wheel_slip_m_s": _nan_to_none(float(np.max(result.wheel_slip_m_s))
+                                           if np.isfinite(result.wheel_slip_m_s).all()
+                                           else math.nan),
         "physics_timestep_s": _nan_to_none(result.physics_timestep_s),
         "control_rate_hz": float(result.control_rate_hz),
         "sim_time_s": float(result.time_s[-1]),
@@ -155,11 +187,33 @@ def metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
     return out
 
 
-def scenario_metrics(scenario: Scenario, result: SimulationResult) -> dict[str, Any]:
+def fault_free_run(scenario: Scenario, result: SimulationResult) -> SimulationResult:
+    """The run ``result`` again without the scenario's faults: same plant, parameters, design
+    model, duration and sensor seed (the baseline of
+    :func:`~ddwmr_twin.sim.faults.metrics.fault_metrics`)."""
+    from ddwmr_twin.sim.loop import run  # lazy: the loop is needed only with faults
+
+    extra = {k: v for k, v in scenario.extra.items() if k != "faults"}
+    return run(scenario.with_changes(extra=extra), plant=result.plant,
+               params=result.info.get("params"), nominal=result.info.get("nominal"),
+               duration_s=float(result.time_s[-1]))
+
+
+def scenario_metrics(scenario: Scenario, result: SimulationResult, *,
+                     baseline: SimulationResult | None = None) -> dict[str, Any]:
     """All metrics of ``result`` with the scenario's metric settings (JSON-ready), and the
-    per-fault figures when faults took place."""
+    per-fault figures when faults took place.
+
+    The fault figures count only what the faults caused: they compare ``result`` with the
+    same run without its faults, ``baseline``; when it is not given and faults took place in
+    closed loop, it is simulated here (:func:`fault_free_run`, one more run).
+    """
     m = metrics(result, settling_time_s=scenario.metrics.settling_time_s,
-                settle_band_m=scenario.metrics.settle_band_m)
+                settle_band_m=scenario.metrics.settle_band_m,
+                max_final_error_m=scenario.metrics.max_final_error_m)
     if result.events:
-        m["faults"] = fault_metrics(result, band_m=scenario.metrics.settle_band_m)
+        if baseline is None and result.mode == "tracking":
+            baseline = fault_free_run(scenario, result)
+        m["faults"] = fault_metrics(result, baseline=baseline,
+                                    band_m=scenario.metrics.settle_band_m)
     return m

@@ -39,21 +39,26 @@ class SimulationResult:
         plant: plant name (``"mujoco"`` or ``"analytic"``).
         mode: ``"tracking"`` (closed loop) or ``"open_loop"``.
         time_s: sample times, shape (N,) [s].
-        x_m, y_m: measured position of the axle midpoint, shape (N,) [m].
-        theta_rad: measured heading, unwrapped, shape (N,) [rad].
+        x_m, y_m: true position of the axle midpoint (the plant's state, not what the
+            sensors reported: that is ``info["measured"]``), shape (N,) [m].
+        theta_rad: true heading, unwrapped, shape (N,) [rad].
         x_ref_m, y_ref_m, theta_ref_rad: reference pose, shape (N,) (NaN in open loop).
         nu_m_s, omega_rad_s: true forward speed [m/s] and yaw rate [rad/s], shape (N,).
         nu_ref_m_s, omega_ref_rad_s: inner-loop references from the outer loop, shape (N,)
             (NaN in open loop).
         voltage_v: applied terminal voltages, shape (N, 2) [V].
-        current_a: armature currents, shape (N, 2) [A].
-        wheel_speed_rad_s: wheel speeds, shape (N, 2) [rad/s].
+        current_a: true armature currents, shape (N, 2) [A].
+        wheel_speed_rad_s: true wheel speeds, shape (N, 2) [rad/s].
         back_emf_v: back-EMF K_e·ω_motor per side, shape (N, 2) [V].
         physics_timestep_s: plant integration step [s] (NaN for the analytic plant).
         control_rate_hz: controller rate [Hz].
         wall_time_s: wall-clock time of the simulation loop alone [s].
         events: scheduled events that took place.
         info: free-form facts of the run (parameters, scenario table) for sinks.
+        wheel_slip_m_s: sliding speed of each drive wheel's contact point over the floor,
+            shape (N, 2) [m/s] (MuJoCo's state,
+            :meth:`~ddwmr_twin.plants.mujoco.plant.MujocoPlant.wheel_slip`); NaN for a
+            plant without contacts (the analytic one), and when not given.
     """
 
     scenario: str
@@ -79,6 +84,12 @@ class SimulationResult:
     wall_time_s: float
     events: tuple[Event, ...] = ()
     info: dict[str, Any] = field(default_factory=dict)
+    wheel_slip_m_s: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.wheel_slip_m_s is None:
+            object.__setattr__(self, "wheel_slip_m_s",
+                               np.full((self.time_s.shape[0], 2), np.nan))
 
     @property
     def n_samples(self) -> int:

@@ -75,10 +75,13 @@ class MetricsConfig:
     Attributes:
         settling_time_s: start of the steady-state window of the steady-state RMSE [s].
         settle_band_m: position-error band for the settling time [m].
+        max_final_error_m: a closed-loop run whose final position error exceeds this did not
+            track its reference (``"tracking": false``, exit code 1) [m].
     """
 
     settling_time_s: float = 5.0
     settle_band_m: float = 0.01
+    max_final_error_m: float = 0.1
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -96,7 +99,10 @@ class Scenario:
         voltage_profile: open-loop voltage segments (open-loop mode), else empty.
         controller: controller settings (its ``rate_hz`` is the sampling rate in both modes).
         plant: plant settings.
-        params: robot parameters after overrides.
+        params: the plant's robot parameters after overrides.
+        controller_model: the validated ``[controller_model]`` table: ``base`` (``"plant"``
+            or ``"paper"``) and parameter overrides, as in ``[parameters]``; see
+            :attr:`controller_params`.
         metrics: metric settings.
         source: file the scenario came from, if any.
         extra: validated tables of the extensions (``uncertainty``, ``sensors``, ``faults``),
@@ -114,9 +120,23 @@ class Scenario:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     params: RobotParams = PAPER_PARAMS
+    controller_model: dict[str, Any] = field(default_factory=dict)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     source: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def controller_params(self) -> RobotParams:
+        """The design model: the parameters the controller is designed on.
+
+        ``[controller_model]``'s overrides applied on top of the plant's parameters
+        (``base = "plant"``, the default: without the table the controller is designed on the
+        plant it drives) or on top of Table 2 (``base = "paper"``). A Monte Carlo sample
+        changes the plant only, never this.
+        """
+        table = dict(self.controller_model)
+        start = PAPER_PARAMS if table.pop("base", "plant") == "paper" else self.params
+        return start.with_overrides(table) if table else start
 
     def with_changes(self, **changes: Any) -> Scenario:
         """A copy with fields replaced (``dataclasses.replace``)."""
@@ -126,7 +146,9 @@ class Scenario:
 # ----------------------------------------------------------------------------------- parsing
 
 _TOP_KEYS = ("name", "description", "mode", "duration_s", "initial_pose", "reference",
-             "open_loop", "controller", "plant", "parameters", "metrics")
+             "open_loop", "controller", "controller_model", "plant", "parameters", "metrics")
+CONTROLLER_MODEL_BASES = ("plant", "paper")
+"""Where ``[controller_model]`` starts from: the plant's parameters or Table 2."""
 EXTENSIONS: dict[str, Callable[[Any], Any]] = {
     "uncertainty": uncertainty.parse_table,
     "sensors": sensors.parse_table,
@@ -249,12 +271,16 @@ def _plant(table: Any) -> PlantConfig:
 
 
 def _metrics(table: Any) -> MetricsConfig:
-    t = _check_keys(table, ("settling_time_s", "settle_band_m"), "metrics")
+    t = _check_keys(table, ("settling_time_s", "settle_band_m", "max_final_error_m"),
+                    "metrics")
     return MetricsConfig(
         settling_time_s=_number(t.get("settling_time_s", 5.0), "metrics.settling_time_s",
                                 low=0.0),
         settle_band_m=_number(t.get("settle_band_m", 0.01), "metrics.settle_band_m",
-                              low=0.0, low_open=True))
+                              low=0.0, low_open=True),
+        max_final_error_m=_number(t.get("max_final_error_m", 0.1),
+                                  "metrics.max_final_error_m", low=0.0, high=1e4,
+                                  low_open=True))
 
 
 def _params(table: Any) -> RobotParams:
@@ -264,6 +290,21 @@ def _params(table: Any) -> RobotParams:
         return PAPER_PARAMS.with_overrides(table)
     except ParameterError as exc:
         raise ScenarioError(f"parameters: {exc}") from None
+
+
+def _controller_model(table: Any, plant_params: RobotParams) -> dict[str, Any]:
+    """The validated ``[controller_model]`` table (its parameters are checked by building
+    them once)."""
+    if not isinstance(table, dict):
+        raise ScenarioError(f"[controller_model] must be a table, got {table!r}")
+    t = dict(table)
+    base = _string(t.pop("base", "plant"), "controller_model.base", CONTROLLER_MODEL_BASES)
+    start = PAPER_PARAMS if base == "paper" else plant_params
+    try:
+        start.with_overrides(t)
+    except ParameterError as exc:
+        raise ScenarioError(f"controller_model: {exc}") from None
+    return {"base": base, **t} if (t or base != "plant") else {}
 
 
 def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
@@ -302,6 +343,7 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
     controller = _controller(data.get("controller", {}))
     plant = _plant(data.get("plant", {}))
     params = _params(data.get("parameters", {}))
+    controller_model = _controller_model(data.get("controller_model", {}), params)
     metrics = _metrics(data.get("metrics", {}))
     period = controller.period_s
     if plant.type == "mujoco":
@@ -318,7 +360,8 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
     return Scenario(name=nm, description=desc, mode=mode, duration_s=duration,
                     initial_pose=pose, reference=reference, reference_spec=ref_spec,
                     voltage_profile=profile, controller=controller, plant=plant,
-                    params=params, metrics=metrics, source=source, extra=extra)
+                    params=params, controller_model=controller_model, metrics=metrics,
+                    source=source, extra=extra)
 
 
 def _extension(key: str, table: Any) -> Any:

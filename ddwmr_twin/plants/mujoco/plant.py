@@ -37,6 +37,7 @@ TIP_OVER_TILT_RAD = 0.5
 declared tipped over [rad] (≈ 29°; in normal driving the tilt is a few mrad)."""
 
 _COS_TIP = math.cos(TIP_OVER_TILT_RAD)
+_BODY = mujoco.mjtObj.mjOBJ_BODY
 
 _INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                 mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL)
@@ -91,6 +92,11 @@ class MujocoPlant:
         self._theta_prev = 0.0
         self._theta_unwrapped = 0.0
         self._mass0 = self._inertial()
+        self._wheel_bodies = tuple(
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"{side}_wheel")
+            for side in ("right", "left"))
+        self._wheel_radii = (params.right.wheel_radius_m, params.left.wheel_radius_m)
+        self._vel6 = np.zeros(6)
         self.time_s = 0.0
         self.reset(Pose(0.0, 0.0, 0.0))
 
@@ -183,6 +189,26 @@ class MujocoPlant:
         c, sn = math.cos(yaw), math.sin(yaw)
         la = h.linvel_adr
         return (float(c * s[la] + sn * s[la + 1]), float(s[h.angvel_adr + 2]))
+
+    def wheel_slip(self) -> tuple[float, float]:
+        """Sliding speed of each drive wheel's contact point, (right, left) [m/s].
+
+        From MuJoCo's own state: the wheel body's velocity (``mj_objectVelocity``, world
+        frame) carried to its contact point, the point one wheel radius below the wheel centre
+        on the flat floor: v + ω × (0, 0, −r). Its horizontal magnitude is the speed at which
+        the tyre slides over the floor, longitudinal and lateral together: the body's speed at
+        the contact point minus the wheel-implied r·φ̇ along the wheel, plus any sideways
+        skid. 0 for rolling without slip (here ≈ 1–4 mm/s from the soft contact). Like
+        :meth:`body_velocity`, it reflects the state at the start of the last physics step.
+        """
+        m, d, v = self.model, self.data, self._vel6
+        (br, bl), (rr, rl) = self._wheel_bodies, self._wheel_radii
+        vel = mujoco.mj_objectVelocity
+        vel(m, d, _BODY, br, v, 0)
+        wx, wy, _, vx, vy, _ = v
+        vel(m, d, _BODY, bl, v, 0)
+        return (math.hypot(vx - rr * wy, vy + rr * wx),
+                math.hypot(v[3] - rl * v[1], v[4] + rl * v[0]))
 
     # ------------------------------------------------------ for the sensor and fault layers
 
