@@ -6,9 +6,13 @@ import json
 import subprocess
 import sys
 
+import control
+import numpy as np
 import pytest
 
 from ddwmr_twin.cli.main import main
+from ddwmr_twin.model.linear_model import motor_chassis_ss
+from ddwmr_twin.model.params import PAPER_PARAMS
 
 
 def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
@@ -104,16 +108,67 @@ def test_compare_json_has_agreement_and_analytic(tmp_path):
 
 
 def test_step_scenario_reports_step_response(tmp_path):
+    """The analytic plant is eq. (4) discretised exactly, so its 1 V step sampled every 2 ms
+    is python-control's step response of the ZOH model: peak and final values per volt."""
     path = tmp_path / "s.json"
     assert main(["step", "--plant", "analytic", "--json", str(path), "--quiet"]) == 0
     sr = json.loads(path.read_text())["step_response"]
-    # Rolling-without-slip model of Table 2 (m = 16 kg, J = 0.39 kg·m²): 0.0310 m/s peak,
-    # 0.0261 m/s final per volt (docs/model.md); the paper reports 0.0317.
-    assert sr["v_peak"] == pytest.approx(0.0310, abs=2e-4)
-    assert sr["v_final"] == pytest.approx(0.0261, abs=2e-4)
-    assert sr["omega_final"] == pytest.approx(0.1306, abs=1e-3)
+    sysd = control.c2d(motor_chassis_ss(PAPER_PARAMS), 0.002, method="zoh")
+    resp = control.step_response(sysd, T=np.arange(0.0, 3.0 + 1e-9, 0.002), input=0)
+    nu, omega = np.asarray(resp.outputs)[:, 0, :]         # outputs × input u_R × time
+    assert sr["step_voltage_v"] == 1.0
+    assert sr["v_peak"] == pytest.approx(nu.max(), rel=1e-9)
+    assert sr["v_final"] == pytest.approx(nu[-1], rel=1e-9)
+    assert sr["omega_peak"] == pytest.approx(omega.max(), rel=1e-9)
+    assert sr["omega_final"] == pytest.approx(omega[-1], rel=1e-9)
+    # 3 s is 66 time constants of the slowest pole (22 rad/s): the final values are the DC
+    # gains (the paper's Fig. 12 peak 0.0317 m/s is close to ours: docs/model.md)
+    gain = control.dcgain(motor_chassis_ss(PAPER_PARAMS))
+    assert sr["v_final"] == pytest.approx(gain[0, 0], rel=1e-9)
+    assert sr["omega_final"] == pytest.approx(gain[1, 0], rel=1e-9)
 
 
 def test_runs_from_another_working_directory(tmp_path):
     out = _cli("step", "--plant", "analytic", "--quiet", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
+
+
+def test_readme_main_command_records_a_valid_file_on_the_twin(tmp_path):
+    """README's main job, verbatim but shortened: the circle on the MuJoCo twin, recorded;
+    the file passes ``rerun rrd verify`` (the rerun CLI ships with rerun-sdk)."""
+    out = tmp_path / "out.rrd"
+    res = _cli("circle", "--record", str(out), "--duration", "2", "--quiet", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    verify = subprocess.run(["rerun", "rrd", "verify", str(out)], capture_output=True,
+                            text=True, timeout=300)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
+
+
+def test_installed_wheel_runs_outside_the_repository_on_its_packaged_model(tmp_path):
+    """The wheel (built from pyproject.toml), installed into a folder of its own and run from
+    another directory, loads the model and scenarios it packages."""
+    import pathlib
+
+    repo = pathlib.Path(__file__).resolve().parents[1]
+    wheels = tmp_path / "wheels"
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-w",
+                            str(wheels), str(repo)], capture_output=True, text=True,
+                           timeout=600)
+    assert build.returncode == 0, build.stdout + build.stderr
+    (wheel,) = wheels.glob("ddwmr_twin-*.whl")
+    site = tmp_path / "site"
+    inst = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--target",
+                           str(site), str(wheel)], capture_output=True, text=True, timeout=600)
+    assert inst.returncode == 0, inst.stdout + inst.stderr
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    code = ("import ddwmr_twin, sys; from ddwmr_twin.io.resources import model_path; "
+            "print(ddwmr_twin.__file__); print(model_path()); "
+            "sys.exit(ddwmr_twin.cli.main.main(['circle', '--duration', '3', '--quiet']))")
+    env = {k: v for k, v in __import__("os").environ.items() if k != "PYTHONPATH"}
+    env["PYTHONPATH"] = str(site)
+    res = subprocess.run([sys.executable, "-c", "import ddwmr_twin.cli.main; " + code],
+                         capture_output=True, text=True, cwd=work, env=env, timeout=300)
+    assert res.returncode == 0, res.stderr
+    where, model = res.stdout.splitlines()[:2]
+    assert where.startswith(str(site)) and model.startswith(str(site)), res.stdout

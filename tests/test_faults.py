@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ddwmr_twin import load_scenario, run
+from ddwmr_twin import load_scenario, run, scenario_metrics
 from ddwmr_twin.errors import ScenarioError
 from ddwmr_twin.model.params import PAPER_PARAMS
 from ddwmr_twin.plants.analytic import AnalyticPlant
@@ -24,6 +24,7 @@ from ddwmr_twin.sim.faults import (
     fault_metrics,
     parse_table,
 )
+from ddwmr_twin.sim.faults.metrics import ATTRIBUTION
 from ddwmr_twin.sim.scenario import scenario_from_dict
 
 TS = 1.0 / 500.0
@@ -161,7 +162,6 @@ def test_push_along_the_heading_moves_the_robot(make):
     nu, om = plant.body_velocity()
     assert nu > 0.01 and abs(om) < 0.05
     assert math.atan2(r.y_m, r.x_m) == pytest.approx(0.5, abs=0.05)
-    return nu
 
 
 def test_push_agrees_between_plants():
@@ -256,20 +256,31 @@ def test_slip_patch_switches_the_wheel_friction():
     assert kinds == ["slip_patch_on", "slip_patch", "slip_patch_exit"]
 
 
-def test_slip_patch_of_wheel_friction_changes_nothing():
-    """A patch with the wheels' own friction leaves the twin exactly as it was."""
+def test_slip_patch_of_wheel_friction_changes_nothing_and_a_slippery_one_does():
+    """A patch with the wheels' own friction leaves the twin exactly as it was; the same
+    patch at μ = 0.003 on the same path makes the wheels slide (so the first run did cross
+    a live patch, and the equality is not for want of one)."""
     base = _short("circle", 10.0)
-    sc = _with(base, [{"type": "slip_patch", "center_m": [0.5, 1.0], "size_m": [0.3, 0.5],
-                       "friction": 1.5}])
-    a, b = run(base), run(sc)
-    assert np.array_equal(a.x_m, b.x_m) and np.array_equal(a.y_m, b.y_m)
-    assert [e.kind for e in b.events][:2] == ["slip_patch_on", "slip_patch"]
+    patch = {"type": "slip_patch", "center_m": [0.5, 1.0], "size_m": [0.3, 0.5]}
+    same = run(_with(base, [{**patch, "friction": 1.5}]))
+    a = run(base)
+    assert np.array_equal(a.x_m, same.x_m) and np.array_equal(a.y_m, same.y_m)
+    assert [e.kind for e in same.events][:2] == ["slip_patch_on", "slip_patch"]
+    slippery = run(_with(base, [{**patch, "friction": 0.003}]))
+    assert [e.kind for e in slippery.events][:2] == ["slip_patch_on", "slip_patch"]
+    t_in = same.events[1].time_s
+    assert np.nanmax(a.wheel_slip_m_s) < 0.01
+    inside = slippery.time_s >= t_in
+    assert np.nanmax(slippery.wheel_slip_m_s[inside]) > 0.05
+    assert np.nanmax(slippery.wheel_slip_m_s[~inside]) < 0.01     # slides only once in
 
 
 # ------------------------------------------------------------------------------ built-ins
 
 BUILTIN = {   # scenario: (plants, lowest peak [m], highest peak [m], back within 1 cm)
-    "fault_payload": (("mujoco", "analytic"), 1e-4, 5e-3, True),
+    # the figures are the deviation each fault caused (from the same run without it):
+    # the integral action absorbs the payload's 60 % more mass to a few hundredths of a mm
+    "fault_payload": (("mujoco", "analytic"), 1e-6, 5e-3, True),
     # a driver at 25 % saturates on the fast stretches of every lap: bounded, not recovered
     "fault_weak_motor": (("mujoco", "analytic"), 5e-3, 0.1, None),
     "fault_slip_patch": (("mujoco",), 5e-3, 0.3, True),
@@ -289,7 +300,8 @@ def test_builtin_fault_scenarios(name):
         res = run(sc, plant=plant)
         assert res.events, plant
         assert all(abs(e.time_s / TS - round(e.time_s / TS)) < 1e-6 for e in res.events)
-        fm = fault_metrics(res)
+        fm = scenario_metrics(sc, res)["faults"]
+        assert fm["attribution"] == ATTRIBUTION
         ev = fm["events"][0]
         assert ev["kind"] == sc.extra["faults"][0].kind
         if plant == "mujoco":
@@ -304,6 +316,6 @@ def test_builtin_fault_scenarios(name):
 
 def test_fault_metrics_open_loop_and_no_faults():
     res = run(load_scenario("step").with_changes(duration_s=0.1), plant="analytic")
-    assert fault_metrics(res) == {"band_m": 0.01, "events": []}
+    assert fault_metrics(res)["events"] == []
     res = run(_short("circle", 0.5), plant="analytic")
     assert fault_metrics(res)["events"] == []

@@ -383,6 +383,7 @@ def test_cli_arguments(workdir, data):
 def test_repeated_poles(workdir, line, expected):
     """Found by the fuzzer: repeated poles once escaped as a traceback from control.place."""
     text = ('mode = "tracking"\nduration_s = 0.01\n[reference]\ntype = "circle"\n'
+            '[metrics]\nmax_final_error_m = 100.0\n'      # 10 ms: not yet on the path
             f'[plant]\ntype = "analytic"\n[controller]\n{line}\n')
     code, _, err = _call([_write(workdir, text), "--quiet"])
     _check(code, err, text, in_hypothesis=False)
@@ -397,7 +398,13 @@ def test_newlines_in_arguments_stay_one_line(argv):
     _check(code, err, argv, in_hypothesis=False)
 
 
+FUZZ_TESTS = (test_scenario_documents, test_raw_text, test_mutated_file, test_cli_arguments)
+
+
 def test_examples_counted():
-    """The settings above draw more than 1000 examples in total."""
-    total = 1200 + 150 + 100 + 600
-    assert total >= 1000
+    """The settings the fuzz tests really run with draw more than 1000 examples in total at
+    the default scale, and DDWMR_FUZZ_SCALE multiplies every count."""
+    counts = [f._hypothesis_internal_use_settings.max_examples for f in FUZZ_TESTS]
+    assert counts == [_n(c) for c in (1200, 150, 100, 600)]
+    if SCALE >= 1.0:
+        assert sum(counts) >= 1000

@@ -256,7 +256,8 @@ def test_envelopes_bound_every_sample(eight5, sequential):
 
 
 def test_dask_local_cluster_gives_identical_statistics(eight5, sequential):
-    distributed = pytest.importorskip("distributed")
+    import distributed  # the test extra installs dask[distributed]: a plain import
+
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:

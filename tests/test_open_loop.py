@@ -162,9 +162,16 @@ SPEED_RMS_TOL = 0.01
 def test_speeds_match_analytic(mujoco_python: Trace, analytic: Trace) -> None:
     assert _rms_rel(mujoco_python.nu, analytic.nu) < SPEED_RMS_TOL
     assert _rms_rel(mujoco_python.omega, analytic.omega) < SPEED_RMS_TOL
-    # and the profile really drives the robot: 0.37 m/s and 0.50 rad/s at their peaks
-    assert _peak(analytic.nu) == pytest.approx(0.3714, rel=1e-3)
-    assert _peak(analytic.omega) == pytest.approx(0.5010, rel=1e-3)
+    # and the profile really drives the robot: its peaks are eq. (4)'s, from python-control's
+    # response of the ZOH-sampled model to the same held voltages (0.37 m/s, 0.50 rad/s)
+    sysd = control.c2d(motor_chassis_ss(PAPER_PARAMS), CONTROL_PERIOD_S, method="zoh")
+    u = np.array([profile_voltage(k) for k in range(N_PERIODS + 1)]).T
+    resp = control.forced_response(sysd, T=analytic.t, U=u)
+    nu_ref, omega_ref = np.asarray(resp.outputs)
+    # sample k of the trace is taken after period k-1: the model's output k
+    assert _peak(analytic.nu) == pytest.approx(_peak(nu_ref), rel=1e-9)
+    assert _peak(analytic.omega) == pytest.approx(_peak(omega_ref), rel=1e-9)
+    assert _peak(analytic.nu) > 0.3 and _peak(analytic.omega) > 0.4
 
 
 def test_pose_matches_analytic(mujoco_python: Trace, analytic: Trace) -> None:
@@ -204,13 +211,25 @@ def test_native_backend_matches_python(mujoco_native: Trace, mujoco_python: Trac
     assert _max_rel(a, b) < BACKEND_TOL
 
 
+# The tyre-floor contact is a spring-damper of time constant τ = solref[0] = 5 ms; right after
+# a voltage step from rest the wheel spins up against it, a mode a first-order integrator
+# follows with a relative error of about dt / (2 τ) = 0.25 ms / 10 ms = 2.5 % (measured:
+# 1.01 % of the wheel-speed peak, at the first sample after the launch; 0.03 % RMS).
+WHEEL_SPEED_MAX_TOL = 0.025
+
+
 def test_timestep_convergence(mujoco_python: Trace, mujoco_fine: Trace) -> None:
-    # The discretisation may use at most 1 % of the peak (the twin's accuracy target); a run
-    # at a tenth of the timestep stands in for the exact solution (first-order: its own error
-    # is a tenth of the default's).
-    for signal in ("nu", "omega"):
+    # The discretisation may use at most 1 % of the peak (the twin's accuracy target) of the
+    # body speeds and the currents, and WHEEL_SPEED_MAX_TOL of the wheel speeds; a run at a
+    # tenth of the timestep stands in for the exact solution (first-order: its own error is a
+    # tenth of the default's).
+    for signal in ("nu", "omega", "i_r", "i_l"):
         a, ref = getattr(mujoco_python, signal), getattr(mujoco_fine, signal)
         assert _max_rel(a, ref) < 0.01, signal
+    for signal in ("wheel_r", "wheel_l"):
+        a, ref = getattr(mujoco_python, signal), getattr(mujoco_fine, signal)
+        assert _max_rel(a, ref) < WHEEL_SPEED_MAX_TOL, signal
+        assert _rms_rel(a, ref) < 0.01, signal
 
 
 # ---------------------------------------------------------------------------------------------

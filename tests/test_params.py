@@ -135,6 +135,30 @@ def test_overrides_apply_per_side_and_to_both() -> None:
     assert PAPER_PARAMS.right.gear_ratio == 2.0          # the original is untouched
 
 
+@pytest.mark.parametrize("order", ["drive first", "side first"])
+def test_a_sides_own_value_wins_over_drive(order) -> None:
+    """[parameters.drive] for both sides, [parameters.right] for one: the side's own value
+    wins, whichever order the tables come in."""
+    drive, right = {"resistance_ohm": 0.8}, {"resistance_ohm": 0.9}
+    table = {"drive": drive, "right": right} if order == "drive first" else \
+        {"right": right, "drive": drive}
+    p = PAPER_PARAMS.with_overrides(table)
+    assert p.right.resistance_ohm == 0.9
+    assert p.left.resistance_ohm == 0.8
+
+
+def test_a_sides_own_value_wins_in_a_scenario_file(tmp_path) -> None:
+    from ddwmr_twin.sim.scenario import load_scenario
+
+    f = tmp_path / "s.toml"
+    f.write_text('mode = "tracking"\nduration_s = 1.0\n[reference]\ntype = "circle"\n'
+                 "[parameters.drive]\nresistance_ohm = 0.8\ninductance_h = 0.02\n"
+                 "[parameters.right]\nresistance_ohm = 0.9\n")
+    p = load_scenario(str(f)).params
+    assert (p.right.resistance_ohm, p.left.resistance_ohm) == (0.9, 0.8)
+    assert p.right.inductance_h == p.left.inductance_h == 0.02
+
+
 def test_back_emf_constant_defaults_to_torque_constant() -> None:
     d = DriveParams()
     assert d.back_emf_constant_vs is None

@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pytest
 
+from rrmse_limits import RRMSE_LIMITS
+
 from ddwmr_twin import load_scenario, run, scenario_metrics
 from ddwmr_twin.errors import ParameterError, ScenarioError
 from ddwmr_twin.model.params import PAPER_PARAMS
@@ -27,7 +29,6 @@ from ddwmr_twin.sim.sensors import (
     parse_table,
 )
 
-PAPER = {"circle": (7.2, 7.46, 3.61), "eight": (5.25, 8.19, 4.5)}
 TS = 1.0 / 500.0
 
 
@@ -282,12 +283,15 @@ def test_result_keeps_truth_and_measured():
 
 @pytest.mark.parametrize("name", ["circle", "eight"])
 def test_paper_rrmse_with_realistic_sensors_on_the_twin(name):
-    """The realistic chain (with one period of latency) keeps the paper's RRMSE."""
+    """The realistic chain (with one period of latency) keeps the RRMSE limits, and within
+    3 % of the ideal chain's figures (the noise is zero-mean; the latency is predicted)."""
     sc = load_scenario(f"{name}_realistic")
     assert sc.extra["sensors"] == REALISTIC
     r = scenario_metrics(sc, run(sc))["rrmse_percent"]
-    px, py, pth = PAPER[name]
-    assert r["x"] <= px and r["y"] <= py and r["theta"] <= pth, r
+    ideal = scenario_metrics(sc, run(_with(sc, IDEAL)))["rrmse_percent"]
+    for axis, limit in RRMSE_LIMITS[name].items():
+        assert r[axis] <= limit, r
+        assert r[axis] <= 1.03 * ideal[axis], (axis, r, ideal)
 
 
 @pytest.mark.parametrize("part", ["encoder", "pose", "current", "latency"])
@@ -300,6 +304,6 @@ def test_each_part_alone_keeps_the_paper_rrmse(part):
         sc = _with(load_scenario(name), cfg)
         m = scenario_metrics(sc, run(sc, plant="analytic"))
         r = m["rrmse_percent"]
-        px, py, pth = PAPER[name]
-        assert r["x"] <= px and r["y"] <= py and r["theta"] <= pth, (name, r)
+        for axis, limit in RRMSE_LIMITS[name].items():
+            assert r[axis] <= limit, (name, r)
         assert m["steady_rmse"]["position_m"] < 2e-3, (name, m["steady_rmse"])

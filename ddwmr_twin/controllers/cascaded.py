@@ -21,7 +21,10 @@ commanded acceleration then points behind a robot at rest, it turns on the spot 
 if the reference asks for it (the reference moves away behind the robot, or is at rest out of
 reach), and otherwise waits for the reference, without turning; (v) holds a resting reference:
 within ``stop_radius_m`` of it the robot comes to rest and turns to the reference's last
-heading. Elsewhere the law is exactly eq. (8) and (16) (sampled). See docs/controller.md.
+heading. Elsewhere the law is eq. (8) and (16), sampled; Ẋ, Ẏ in z use the speed chosen by
+``velocity_feedback`` (the paper's ν itself only with ``"command"``; the default ``"model"``
+uses the speed the robot is expected to have behind the inner loop's lag). See
+docs/controller.md.
 
 The controller never sees the plant: it reads a :class:`~ddwmr_twin.plants.base.Reading`.
 """

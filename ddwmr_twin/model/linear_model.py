@@ -35,7 +35,8 @@ class DerivedConstants:
     """The constants k1 … k9 of eq. (4) for one side (``R`` or ``L``).
 
     Units: k1 [1/s], k2 [V·s/(rad·H)] = [A/(rad)], k3 [1/H], k4 [rad/(A·s²)], k5 [1/s],
-    k6 [rad/(A·s²)], k7 [1/s], k8 [m/rad], k9 [1/rad] (rad/s of yaw per rad/s of motor).
+    k6 [rad/(A·s²)], k7 [1/s], k8 [m/rad] (m/s of ν per rad/s of motor), k9 [-] (rad/s of yaw
+    per rad/s of motor: dimensionless).
     """
 
     k1: float
