@@ -9,7 +9,6 @@ import json
 
 import numpy as np
 import pytest
-
 from rrmse_limits import RRMSE_LIMITS
 
 from ddwmr_twin import compare_plants, load_scenario, run, scenario_metrics

@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-
 from rrmse_limits import RRMSE_LIMITS
 
 from ddwmr_twin import load_scenario, run, scenario_metrics

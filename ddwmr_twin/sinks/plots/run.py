@@ -78,8 +78,8 @@ def _rrmse_title(metrics: dict[str, Any] | None) -> str:
         return ""
     r = metrics["rrmse_percent"]
     try:
-        return (f" — RRMSE X {r['x']:.2f} %, Y {r['y']:.2f} %, θ {r['theta']:.2f} %"
-                f" ({metrics.get('plant', '')})")
+        return (f" — θ RMSE {metrics['rmse']['theta_rad']:.4f} rad; RRMSE X {r['x']:.2f} %, "
+                f"Y {r['y']:.2f} %, θ {r['theta']:.2f} % ({metrics.get('plant', '')})")
     except (KeyError, TypeError, ValueError):
         return ""
 

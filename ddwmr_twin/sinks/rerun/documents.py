@@ -35,12 +35,14 @@ def metrics_markdown(metrics: dict[str, Any] | None, results: Sequence[Simulatio
         lines.append(f"| {label} | " + " | ".join(vals) + " |")
 
     if "rrmse_percent" in metrics:
+        row("tracking", lambda m: "yes" if m["tracking"] else "NO (lost the path)")
+        row("RMSE θ [rad]", lambda m: m["rmse"]["theta_rad"])
+        row("RMSE position [m]", lambda m: m["rmse"]["position_m"])
         row("RRMSE X [%]", lambda m: m["rrmse_percent"]["x"])
         row("RRMSE Y [%]", lambda m: m["rrmse_percent"]["y"])
         row("RRMSE θ [%]", lambda m: m["rrmse_percent"]["theta"])
-        row("RMSE position [m]", lambda m: m["rmse"]["position_m"])
-        row("RMSE θ [rad]", lambda m: m["rmse"]["theta_rad"])
         row("steady RMSE position [m]", lambda m: m["steady_rmse"]["position_m"])
+        row("max wheel slip [m/s]", lambda m: m["max_wheel_slip_m_s"])
         row("settling time (band) [s]", lambda m: m["settling_time_s"])
     if "step_response" in metrics:
         row("step voltage [V]", lambda m: m["step_response"]["step_voltage_v"])
