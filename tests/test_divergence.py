@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import os
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +43,12 @@ wheel_mass_kg = 0.001
 wheel_inertia_kgm2 = 1e-7
 """
 
-ABSURD_GAINS = """
+# A closed loop that is unstable although its design is valid: the controller is designed for
+# a 200:1 gearbox on a robot with 2:1 (it reads the wheel speeds 100× too fast and acts on
+# them with gains for a motor 100× weaker); a 10 kV supply keeps the voltage from clipping.
+# (Poles too fast for the rate, the former way to get there, are refused since the loops are
+# designed for the rate.)
+WRONG_DESIGN_MODEL = """
 mode = "tracking"
 duration_s = 2.0
 [reference]
@@ -51,9 +57,8 @@ type = "circle"
 type = "{plant}"
 [parameters]
 supply_voltage_v = 10000.0
-[controller]
-rate_hz = 50.0
-inner_poles = [-500.0, -520.0, -800.0, -840.0, -1200.0, -1240.0]
+[controller_model.drive]
+gear_ratio = 200.0
 """
 
 
@@ -75,7 +80,7 @@ def test_mujoco_instability_is_an_error_exit_1(tmp_path, capsys, monkeypatch):
 
 @pytest.mark.parametrize("plant", ["analytic", "mujoco"])
 def test_sampled_instability_is_a_runaway(tmp_path, plant):
-    sc = scenario_from_dict(__import__("tomllib").loads(ABSURD_GAINS.replace("{plant}", plant)))
+    sc = scenario_from_dict(tomllib.loads(WRONG_DESIGN_MODEL.replace("{plant}", plant)))
     with pytest.raises(SimulationError) as exc:
         run(sc)
     e = exc.value
@@ -165,7 +170,7 @@ def test_failed_run_keeps_the_good_json(tmp_path, capsys):
     good = tmp_path / "m.json"
     good.write_text('{"good": true}\n')
     stamp = os.stat(good).st_mtime_ns
-    path = _file(tmp_path, ABSURD_GAINS.replace("{plant}", "analytic"))
+    path = _file(tmp_path, WRONG_DESIGN_MODEL.replace("{plant}", "analytic"))
     assert main([path, "--quiet", "--json", str(good), "--record", str(tmp_path / "r.rrd"),
                  "--plots", str(tmp_path / "plots")]) == 1
     assert good.read_text() == '{"good": true}\n' and os.stat(good).st_mtime_ns == stamp
@@ -192,9 +197,9 @@ def test_interrupted_run_keeps_the_good_json(tmp_path, capsys, monkeypatch):
 def test_successful_run_replaces_the_json(tmp_path, capsys):
     good = tmp_path / "m.json"
     good.write_text('{"good": true}\n')
-    assert main(["fault_push", "--quiet", "--duration", "0.1", "--plant", "analytic",
+    assert main(["step", "--quiet", "--duration", "0.1", "--plant", "analytic",
                  "--json", str(good)]) == 0
-    assert '"rrmse_percent"' in good.read_text()
+    assert '"step_response"' in good.read_text()
     _no_partials(tmp_path)
     capsys.readouterr()
 

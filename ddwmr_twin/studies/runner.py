@@ -2,9 +2,10 @@
 controller.
 
 A study runs the nominal plant and N sampled plants (:mod:`ddwmr_twin.model.uncertainty`) of one
-scenario; the controller is always designed on the scenario's nominal parameters, only the
-plant gets the sample (the MuJoCo model is rebuilt through MjSpec, the analytic plant from the
-same parameters). It runs through any :class:`concurrent.futures.Executor`:
+scenario; the controller is always designed on the scenario's design model
+(``Scenario.controller_params``), only the plant gets the sample (the MuJoCo model is rebuilt
+through MjSpec, the analytic plant from the same parameters). It runs through any
+:class:`concurrent.futures.Executor`:
 
 * ``executor=None``: in this process, one run after the other;
 * :func:`process_executor` (``--workers N``): a local process pool;
@@ -46,7 +47,7 @@ class StudyResult:
     """A finished study: the nominal run and every sample, in sample order.
 
     Attributes:
-        scenario: the scenario (its nominal parameters are the controller's).
+        scenario: the scenario (its design model is the controller's).
         plant: plant name.
         spec: the uncertainty of the study (``samples`` and ``seed`` as run).
         nominal: the nominal run.

@@ -163,7 +163,8 @@ def run_sample(scenario: Scenario, spec: UncertaintySpec, k: int | None, *,
     """The work unit of a study: simulate sample k (``None``: nominal) and summarise it.
 
     Args:
-        scenario: the scenario (picklable; the controller uses its nominal parameters).
+        scenario: the scenario (picklable; the controller uses its design model,
+            ``scenario.controller_params``).
         spec: the uncertainty (``spec.samples`` is N, which the Latin hypercube needs).
         k: sample index 0 ≤ k < N, or ``None`` for the nominal plant.
         plant: plant override (``"mujoco"`` or ``"analytic"``).
