@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from ddwmr_twin.controllers.config import ControllerConfig
-from ddwmr_twin.controllers.design import inner_design, outer_gains
+from ddwmr_twin.controllers.design import InnerDesign, inner_design, outer_gains
 from ddwmr_twin.controllers.limits import CapLimits, DriveLimits
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.model.linear_model import state_matrices
@@ -212,20 +212,24 @@ class InnerLoop:
         self._ratio = (nominal.right.gear_ratio, nominal.left.gear_ratio)
         self._umax = float(nominal.supply_voltage_v)
         self._ts = config.period_s
-        self._k1 = tuple(tuple(float(v) for v in row) for row in self.k1)
-        self._k1i = tuple(tuple(float(v) for v in row) for row in self._k1inv)
+        self._k1 = _floats(self.k1)
+        self._k1i = _floats(self._k1inv)
         self._cm = (float(c[0, 1]), float(c[0, 3]), float(c[1, 1]), float(c[1, 3]))
         self.latency_periods = latency_periods
         self._predict = _predictor(d, config.period_s, latency_periods)
         k2 = self.k2 if self._predict is None else self._predict[0]
-        self._k2 = tuple(tuple(float(v) for v in row) for row in k2)
+        self._k2 = _floats(k2)
+        if self._predict is not None:
+            _, g_sent, h_ref = self._predict
+            self._h_ref = _floats(h_ref)
+            self._g_sent = tuple(_floats(g) for g in g_sent)
         self.reset()
 
     def reset(self) -> None:
         """Zero the integrator state and the command history."""
         self.xi = [0.0, 0.0]
         self.saturated = False
-        self._sent = [np.zeros(2) for _ in range(self.latency_periods)]
+        self._sent = [(0.0, 0.0)] * self.latency_periods
 
     def measured_speed(self, reading: Reading) -> float:
         """Forward speed ν = C[0]·x from the measured wheel speeds [m/s]."""
@@ -249,12 +253,13 @@ class InnerLoop:
         ux2 = k2a[0] * ir + k2a[1] * wr + k2a[2] * il + k2a[3] * wl
         uy2 = k2b[0] * ir + k2b[1] * wr + k2b[2] * il + k2b[3] * wl
         if self._predict is not None:
-            _, g_sent, h_ref = self._predict
-            rest = h_ref @ (nu_ref, omega_ref)
-            for g, u_old in zip(g_sent, self._sent, strict=True):
-                rest = rest + g @ u_old
-            ux2 += float(rest[0])
-            uy2 += float(rest[1])
+            (h00, h01), (h10, h11) = self._h_ref
+            ux2 += h00 * nu_ref + h01 * omega_ref
+            uy2 += h10 * nu_ref + h11 * omega_ref
+            for ((g00, g01), (g10, g11)), (s0, s1) in zip(self._g_sent, self._sent,
+                                                          strict=True):
+                ux2 += g00 * s0 + g01 * s1
+                uy2 += g10 * s0 + g11 * s1
         u_r = -(a11 * xi0 + a12 * xi1) - ux2
         u_l = -(a21 * xi0 + a22 * xi1) - uy2
         lim = self._umax
@@ -271,11 +276,17 @@ class InnerLoop:
             vr, vl = -(u_r + ux2), -(u_l + uy2)
             self.xi = [b11 * vr + b12 * vl, b21 * vr + b22 * vl]
         if self._predict is not None:
-            self._sent = [*self._sent[1:], np.array((u_r, u_l))]
+            self._sent = [*self._sent[1:], (u_r, u_l)]
         return u_r, u_l
 
 
-def _predictor(d, ts: float, periods: int):
+def _floats(m: np.ndarray) -> tuple[tuple[float, ...], ...]:
+    """A small matrix as nested tuples of floats (the hot path's arithmetic)."""
+    return tuple(tuple(float(v) for v in row) for row in m)
+
+
+def _predictor(d: InnerDesign, ts: float, periods: int
+               ) -> tuple[np.ndarray, list[np.ndarray], np.ndarray] | None:
     """Gains of u[k] = −K s[k+n] with s[k+n] predicted from s[k] = [ξ; x][k], the commands
     u[k−n] … u[k−1] already sent and the reference r[k] held: returns
     (K2', [G_0 … G_{n−1}], H) with u = −K1 ξ − K2' x − Σ G_j u[k−n+j] − H r, or ``None`` for
