@@ -16,7 +16,6 @@ from typing import Any, NoReturn
 
 from ddwmr_twin.cli.report import print_agreement, print_summary_table
 from ddwmr_twin.errors import OutputError, ParameterError, ScenarioError, SimulationError, TwinError
-from ddwmr_twin.io.json_out import write_json
 from ddwmr_twin.io.outputs import check_output_dir, check_output_file
 
 __all__ = ["main", "build_parser"]
@@ -241,6 +240,8 @@ def main(argv: list[str] | None = None) -> int:
         live = _live(args, scenario)
         metrics, results = _single(args, scenario, live)
         if args.json:
+            from ddwmr_twin.io.json_out import write_json  # lazy: start-up (numpy)
+
             write_json(args.json, metrics)
         _sinks(args, scenario, results, metrics, live)
         if not args.quiet:

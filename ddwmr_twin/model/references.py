@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from ddwmr_twin.errors import ScenarioError
 
@@ -156,6 +155,8 @@ class WaypointSpline:
             raise ScenarioError("spline waypoint times must be strictly increasing")
         self.times_s = t
         self.points_m = p
+        from scipy.interpolate import CubicSpline  # lazy: start-up (scipy.interpolate ≈ 0.5 s)
+
         self._spline = CubicSpline(t, p, bc_type="clamped", axis=0)
         self._d1 = self._spline.derivative(1)
         self._d2 = self._spline.derivative(2)
