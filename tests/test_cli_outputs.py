@@ -37,3 +37,64 @@ def test_help_loads_no_heavy_library():
 
 def test_list_loads_no_simulator_or_sink():
     assert not _loaded_by(["--list"]) & set(HEAVY)
+
+
+def _closed_stdout(*args: str) -> tuple[int, str]:
+    """Run the CLI with a stdout pipe whose reader is gone before anything is written (what
+    ``| head`` becomes once head has its lines); returns (exit code, stderr)."""
+    p = subprocess.Popen([sys.executable, "-m", "ddwmr_twin", *args], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    p.stdout.close()  # type: ignore[union-attr]
+    _, err = p.communicate(timeout=300)
+    return p.returncode, err
+
+
+@pytest.mark.parametrize("args", [["--help"], ["--list"],
+                                  ["circle", "--plant", "analytic", "--duration", "0.5"]])
+def test_closed_pipe_ends_quietly(args):
+    code, err = _closed_stdout(*args)
+    assert code == 0, err
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+
+
+def test_closed_pipe_still_writes_the_outputs(tmp_path):
+    js = tmp_path / "m.json"
+    code, err = _closed_stdout("circle", "--plant", "analytic", "--duration", "0.5",
+                               "--json", str(js))
+    assert code == 0 and "Traceback" not in err, err
+    assert json.loads(js.read_text())["plant"] == "analytic"
+    assert f"wrote {js}" in err
+
+
+def _size_of(line: str) -> float:
+    """Bytes quoted in an output line (``… 1.82 MB) …``)."""
+    m = re.search(r"([\d.]+) (B|kB|MB|GB)\)", line)
+    assert m, line
+    return float(m.group(1)) * {"B": 1, "kB": 1e3, "MB": 1e6, "GB": 1e9}[m.group(2)]
+
+
+def test_each_output_says_what_it_wrote(tmp_path, capsys):
+    js, rrd, figs = tmp_path / "m.json", tmp_path / "run.rrd", tmp_path / "figs"
+    assert main(["circle", "--plant", "analytic", "--duration", "1", "--quiet", "--json",
+                 str(js), "--record", str(rrd), "--plots", str(figs)]) == 0
+    out, err = capsys.readouterr()
+    assert out == ""  # --quiet: no summary; the output lines are on stderr
+    lines = err.strip().splitlines()
+    assert len(lines) == 3, err
+    j, r, p = lines
+    assert j.startswith(f"wrote {js} ") and "JSON" in j
+    assert _size_of(j) == pytest.approx(js.stat().st_size, rel=0.01)
+    assert r.startswith(f"wrote {rrd} ") and r.endswith(f"open it with: rerun {rrd}")
+    assert _size_of(r) == pytest.approx(rrd.stat().st_size, rel=0.01)
+    pngs = sorted(figs.glob("*.png"))
+    assert p.startswith(f"wrote {len(pngs)} PNG figures into {figs} ")
+    assert all(f.name in p for f in pngs)
+    assert _size_of(p) == pytest.approx(sum(f.stat().st_size for f in pngs), rel=0.01)
+
+
+def test_summary_then_output_lines(tmp_path, capsys):
+    js = tmp_path / "m.json"
+    assert main(["circle", "--plant", "analytic", "--duration", "1", "--json", str(js)]) == 0
+    out, err = capsys.readouterr()
+    assert out.startswith("scenario circle  plant analytic")
+    assert err.strip() == f"wrote {js} (metrics JSON, {Path(js).stat().st_size} B)"

@@ -11,10 +11,17 @@ import argparse
 import dataclasses
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
-from ddwmr_twin.cli.report import print_agreement, print_summary_table
+from ddwmr_twin.cli.report import (
+    announce,
+    announce_figures,
+    print_agreement,
+    print_summary_table,
+    silence_stdout,
+)
 from ddwmr_twin.errors import OutputError, ParameterError, ScenarioError, SimulationError, TwinError
 from ddwmr_twin.io.outputs import check_output_dir, check_output_file
 
@@ -180,25 +187,54 @@ def _live(args: argparse.Namespace, scenario):
                       log_rate_hz=args.log_rate)
 
 
-def _sinks(args: argparse.Namespace, scenario, results: list, metrics: dict[str, Any],
-           live) -> None:
+def _outputs(args: argparse.Namespace, scenario, results: list, metrics: dict[str, Any],
+             live) -> None:
+    """Write every output asked for; one line on stderr as each one is complete."""
+    if args.json:
+        from ddwmr_twin.io.json_out import write_json  # lazy: start-up (numpy)
+
+        write_json(args.json, metrics)
+        announce(args.json, "metrics JSON")
     if live is not None:
         live.finish(results, metrics)
+        print(f"streamed the run to the Rerun viewer at {', '.join(live.urls)}",
+              file=sys.stderr, flush=True)
     if args.record:
         from ddwmr_twin.sinks.rerun.record import record_results  # lazy: rerun when asked for
 
         record_results(results, scenario=scenario, metrics=metrics, path=Path(args.record),
                        log_rate_hz=args.log_rate)
+        announce(args.record, "Rerun recording")
     if args.plots:
         from ddwmr_twin.sinks.plots.run import write_plots  # lazy: matplotlib when asked for
 
-        write_plots(results, Path(args.plots), metrics=metrics)
+        announce_figures(args.plots, write_plots(results, Path(args.plots), metrics=metrics))
+
+
+def _print_run(metrics: dict[str, Any]) -> None:
+    print_summary_table(metrics)
+    if "agreement" in metrics:
+        print_summary_table(metrics["analytic"])
+        print_agreement(metrics["agreement"])
+
+
+def _to_stdout(print_fn: Callable[[], Any]) -> Any:
+    """Run ``print_fn`` (which prints the summary) and flush; if the reader of stdout has
+    gone (``… | head``), end the printing quietly and let the command finish its work."""
+    try:
+        out = print_fn()
+        sys.stdout.flush()
+        return out
+    except BrokenPipeError:
+        silence_stdout()
+        return None
 
 
 def _study(args: argparse.Namespace, scenario) -> int:
     from ddwmr_twin.cli.study import cli_study  # lazy: studies load only when asked for
 
-    return cli_study(args, scenario, print_summary=not args.quiet)
+    code = _to_stdout(lambda: cli_study(args, scenario, print_summary=not args.quiet))
+    return 0 if code is None else int(code)  # None: stdout's reader left while printing
 
 
 SUBCOMMANDS: dict[str, str] = {}
@@ -226,8 +262,11 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(2, str(exc))
     except SystemExit as exc:   # --help
         return int(exc.code or 0)
+    except BrokenPipeError:     # --help | head
+        silence_stdout()
+        return 0
     if args.list:
-        return _list_scenarios()
+        return _to_stdout(_list_scenarios) or 0
     if not args.scenario:
         return _fail(2, "a scenario is required: a built-in name (see --list) or a .toml path")
     if args.compare and args.plant:
@@ -239,16 +278,9 @@ def main(argv: list[str] | None = None) -> int:
             return _study(args, scenario)
         live = _live(args, scenario)
         metrics, results = _single(args, scenario, live)
-        if args.json:
-            from ddwmr_twin.io.json_out import write_json  # lazy: start-up (numpy)
-
-            write_json(args.json, metrics)
-        _sinks(args, scenario, results, metrics, live)
         if not args.quiet:
-            print_summary_table(metrics)
-            if "agreement" in metrics:
-                print_summary_table(metrics["analytic"])
-                print_agreement(metrics["agreement"])
+            _to_stdout(lambda: _print_run(metrics))
+        _outputs(args, scenario, results, metrics, live)
         return 0
     except (ScenarioError, ParameterError, OutputError) as exc:
         return _fail(2, str(exc))

@@ -3,11 +3,17 @@
 
 from __future__ import annotations
 
+import os
+import shlex
+import sys
+from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
-from ddwmr_twin.io.format import format_number
+from ddwmr_twin.io.format import format_bytes, format_number, format_si
 
-__all__ = ["print_summary_table", "print_agreement"]
+__all__ = ["print_summary_table", "print_agreement", "output_line", "announce",
+           "announce_figures", "silence_stdout"]
 
 
 def _f(v: Any, unit: str = "", scale: float = 1.0, digits: int = 2) -> str:
@@ -27,7 +33,7 @@ def print_summary_table(m: dict[str, Any]) -> None:
               f"{_f(e['y_m'], digits=4):>9}{_f(e['theta_rad'], digits=4):>9}")
         s = m["steady_rmse"]
         print(f"  steady-state RMSE after {s['window_start_s']:g} s: position "
-              f"{_f(s['position_m'], ' mm', 1e3)}, heading {_f(s['theta_rad'], ' rad', 1, 4)}")
+              f"{format_si(s['position_m'], 'm')}, heading {format_si(s['theta_rad'], 'rad')}")
         print(f"  settling time (1 cm band): {_f(m['settling_time_s'], ' s')}")
     if "step_response" in m:
         sr = m["step_response"]
@@ -40,6 +46,48 @@ def print_summary_table(m: dict[str, Any]) -> None:
 
 def print_agreement(a: dict[str, Any]) -> None:
     """Print the twin-vs-analytic agreement figures of ``--compare``."""
-    print(f"agreement twin vs analytic: position RMS {_f(a['position_rms_m'], scale=1e3)}"
-          f" mm (max {_f(a['position_max_m'], scale=1e3)} mm), heading RMS "
-          f"{_f(a['theta_rms_rad'], digits=4)} rad")
+    print(f"agreement twin vs analytic: position RMS {format_si(a['position_rms_m'], 'm')} "
+          f"(max {format_si(a['position_max_m'], 'm')}), heading RMS "
+          f"{format_si(a['theta_rms_rad'], 'rad')} "
+          f"(max {format_si(a.get('theta_max_rad'), 'rad')})")
+
+
+def output_line(path: str | os.PathLike[str], what: str) -> str:
+    """The line said once an output file is complete: its path, its size, and for a Rerun
+    recording how to open it. ``what`` names the content (``"metrics JSON"``, …)."""
+    p = Path(path)
+    size = format_bytes(p.stat().st_size)
+    line = f"wrote {p} ({what}, {size})"
+    if p.suffix == ".rrd":
+        line += f"; open it with: rerun {shlex.quote(str(p))}"
+    return line
+
+
+def announce(path: str | os.PathLike[str] | None, what: str) -> None:
+    """Print :func:`output_line` on stderr (the summary on stdout stays pipeable); nothing
+    for ``None`` (no file was asked for)."""
+    if path is not None:
+        print(output_line(path, what), file=sys.stderr, flush=True)
+
+
+def announce_figures(directory: str | os.PathLike[str], paths: Sequence[Path]) -> None:
+    """One line for the PNG figures written into ``directory``: count, total size, names."""
+    if not paths:
+        print(f"wrote no figures into {directory} (the run kept no series to draw)",
+              file=sys.stderr, flush=True)
+        return
+    total = sum(Path(p).stat().st_size for p in paths)
+    names = ", ".join(Path(p).name for p in paths)
+    print(f"wrote {len(paths)} PNG figure{'s' if len(paths) != 1 else ''} into "
+          f"{directory} ({format_bytes(total)}): {names}", file=sys.stderr, flush=True)
+
+
+def silence_stdout() -> None:
+    """The reader of stdout went away (``… | head``): send the rest of stdout to the null
+    device, so neither later prints nor the flush at exit raise ``BrokenPipeError``."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (AttributeError, OSError, ValueError):  # not a real file (e.g. captured)
+        sys.stdout = open(os.devnull, "w", encoding="utf-8")

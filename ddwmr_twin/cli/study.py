@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ddwmr_twin.cli.report import print_summary_table
+from ddwmr_twin.cli.report import announce, announce_figures, print_summary_table
 from ddwmr_twin.errors import ScenarioError
 from ddwmr_twin.io.json_out import write_json
 from ddwmr_twin.model.uncertainty import UncertaintySpec
@@ -116,10 +116,12 @@ def _replay(args: argparse.Namespace, scenario: Scenario, spec: UncertaintySpec,
         record_results([result], scenario=scenario, metrics=metrics,
                        path=Path(args.record) if args.record else None, spawn=args.spawn,
                        connect=args.connect, log_rate_hz=args.log_rate)
+        announce(args.record, "Rerun recording")
     if args.plots:
-        write_plots([result], Path(args.plots), metrics=metrics)
+        announce_figures(args.plots, write_plots([result], Path(args.plots), metrics=metrics))
     if args.json:
         write_json(args.json, metrics)
+        announce(args.json, "metrics JSON")
     if print_summary:
         print(f"sample {k} of {spec.samples} (seed {spec.seed}, {spec.distribution} "
               f"±{100 * spec.spread:g} %, {spec.sampler}); stable: "
@@ -154,10 +156,12 @@ def cli_study(args: argparse.Namespace, scenario: Scenario, *, print_summary: bo
     if args.record or args.spawn or args.connect is not None:
         record_study(study, path=Path(args.record) if args.record else None,
                      spawn=args.spawn, connect=args.connect, summary=summary)
+        announce(args.record, "Rerun recording of the study")
     if args.plots:
-        write_study_plots(study, Path(args.plots), summary=summary)
+        announce_figures(args.plots, write_study_plots(study, Path(args.plots), summary=summary))
     if args.json:
         write_json(args.json, summary)
+        announce(args.json, "study JSON")
     if print_summary:
         _print_study(summary)
     return 0
