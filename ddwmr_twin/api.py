@@ -16,13 +16,16 @@ from ddwmr_twin.sim.scenario import Scenario
 __all__ = ["scenario_metrics", "compare_plants"]
 
 
-def compare_plants(scenario: Scenario) -> tuple[SimulationResult, SimulationResult,
-                                                  dict[str, float]]:
+def compare_plants(scenario: Scenario, *, capture_rate_hz: float | None = None
+                   ) -> tuple[SimulationResult, SimulationResult, dict[str, float]]:
     """Run ``scenario`` on the MuJoCo twin and on the analytic model.
+
+    ``capture_rate_hz``: keep the twin's own MuJoCo state at this rate (``run``), so a
+    recording of the pair shows the simulated robot (give the recording's log rate).
 
     Returns (twin result, analytic result, their agreement: position RMS/max [m], heading
     RMS/max [rad], ν and ω RMS differences).
     """
-    twin = run(scenario, plant="mujoco")
+    twin = run(scenario, plant="mujoco", capture_rate_hz=capture_rate_hz)
     analytic = run(scenario, plant="analytic")
     return twin, analytic, agreement(twin, analytic)

@@ -167,8 +167,10 @@ def _single(args: argparse.Namespace, scenario, live) -> tuple[dict[str, Any], l
     from ddwmr_twin.sim.metrics import agreement, scenario_metrics
 
     plants = ["mujoco", "analytic"] if args.compare else [args.plant or scenario.plant.type]
-    results = [run(scenario, plant=p, observer=live.observer(p) if live else None)
-               for p in plants]
+    # a recording or a stream shows MuJoCo's own state, captured at the logging rate
+    capture = args.log_rate if (args.record or live is not None) else None
+    results = [run(scenario, plant=p, observer=live.observer(p) if live else None,
+                   capture_rate_hz=capture) for p in plants]
     m = scenario_metrics(scenario, results[0])
     if args.compare:
         m["analytic"] = scenario_metrics(scenario, results[1])

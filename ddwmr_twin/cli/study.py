@@ -104,7 +104,9 @@ def _replay(args: argparse.Namespace, scenario: Scenario, spec: UncertaintySpec,
         raise ScenarioError(f"--sample {k} is not in the study: samples are 0..{spec.samples - 1} "
                             f"(--samples {spec.samples}); give the study's --samples N")
     spec.sample_params(scenario.params, k)  # ParameterError before running
-    result = simulate_sample(scenario, spec, k, plant=args.plant)
+    recording = bool(args.record or args.spawn or args.connect is not None)
+    result = simulate_sample(scenario, spec, k, plant=args.plant,
+                             capture_rate_hz=args.log_rate if recording else None)
     metrics = scenario_metrics(scenario, result)
     probe = dict(metrics)
     probe.pop("wall_time_s", None)

@@ -30,13 +30,13 @@ from typing import Any
 import numpy as np
 
 from ddwmr_twin.controllers.cascaded import CascadedController
-from ddwmr_twin.errors import ScenarioError, SimulationError
+from ddwmr_twin.errors import ParameterError, ScenarioError, SimulationError
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.model.references import heading_of
 from ddwmr_twin.plants.analytic import AnalyticPlant
 from ddwmr_twin.plants.base import Plant, Reading
 from ddwmr_twin.sim.faults.schedule import FaultSchedule, faults_of
-from ddwmr_twin.sim.result import SimulationResult
+from ddwmr_twin.sim.result import PlantTrace, SimulationResult, capture_indices
 from ddwmr_twin.sim.scenario import PLANTS, Scenario
 from ddwmr_twin.sim.sensors import SensorChain, config_of
 
@@ -132,10 +132,68 @@ class _Store:
         rows.clear()
 
 
+class _TraceStore:
+    """Rows of :meth:`MujocoPlant.capture` at the samples ``idx``, in preallocated arrays."""
+
+    def __init__(self, capture: Callable[[], tuple[np.ndarray, ...]],
+                 layout: tuple[tuple[str, ...], tuple[str, ...]], idx: np.ndarray) -> None:
+        self.capture = capture
+        self.bodies, self.contacts = layout
+        self.idx = idx
+        m, b, c = idx.size, len(self.bodies), len(self.contacts)
+        self.arrays = (np.empty((m, b, 3)), np.empty((m, b, 4)), np.empty((m, 2)),
+                       np.empty((m, c, 3)), np.empty((m, c, 3)), np.empty((m, c)),
+                       np.empty((m, 2, 3)))
+        self.j = 0
+
+    @property
+    def first(self) -> int:
+        return int(self.idx[0])
+
+    def take(self, k: int) -> int:
+        """Capture sample ``k``; returns the next sample to capture (−1: none left)."""
+        j = self.j
+        for store, row in zip(self.arrays, self.capture(), strict=True):
+            store[j] = row
+        self.j = j + 1
+        return int(self.idx[j + 1]) if j + 1 < self.idx.size else -1
+
+    def trace(self, ts: float) -> PlantTrace:
+        """The rows captured so far as a :class:`PlantTrace` (views)."""
+        j = self.j
+        pos, quat, wheel, point, force, normal, slip = (a[:j] for a in self.arrays)
+        sample = self.idx[:j]
+        return PlantTrace(sample_index=sample, time_s=sample * ts, body_names=self.bodies,
+                          body_pos_m=pos, body_quat_wxyz=quat, wheel_angle_rad=wheel,
+                          contact_names=self.contacts, contact_point_m=point,
+                          contact_force_n=force, contact_normal_force_n=normal,
+                          wheel_slip_velocity_m_s=slip)
+
+
+def _check_capture_rate(rate_hz: Any) -> None:
+    if rate_hz is not None and not (isinstance(rate_hz, (int, float))
+                                    and not isinstance(rate_hz, bool)
+                                    and math.isfinite(rate_hz) and rate_hz > 0):
+        raise ParameterError(f"capture_rate_hz must be a finite number > 0 [Hz] or None, got "
+                             f"{rate_hz!r}")
+
+
+def _tracer(plant: Plant, n: int, rate_hz: float | None, control_rate_hz: float
+            ) -> _TraceStore | None:
+    if rate_hz is None:
+        return None
+    capture = getattr(plant, "capture", None)
+    if capture is None:   # the analytic plant: its planar pose is all it has
+        return None
+    return _TraceStore(capture, plant.trace_layout(),  # type: ignore[attr-defined]
+                       capture_indices(n + 1, control_rate_hz, float(rate_hz)))
+
+
 def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | None = None,
         nominal: RobotParams | None = None, duration_s: float | None = None,
         observer: Callable[[SimulationResult], None] | None = None,
-        observer_period_s: float = 0.2) -> SimulationResult:
+        observer_period_s: float = 0.2, capture_rate_hz: float | None = None
+        ) -> SimulationResult:
     """Simulate ``scenario`` and return its :class:`SimulationResult`.
 
     Args:
@@ -150,11 +208,17 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
             views): the hook of live streaming. Not called when ``None`` (the hot loop then
             flushes in large blocks).
         observer_period_s: simulated time between observer calls [s].
+        capture_rate_hz: also keep the MuJoCo plant's own state (every body's pose, the
+            wheel angles, contact points and forces, wheel slip) at this rate [Hz], decimated
+            from the control rate as the recordings are (:func:`capture_indices`), in
+            ``result.trace``; ``None`` (default) keeps none. Ignored by the analytic plant,
+            which has only its planar pose (``trace`` stays ``None``).
 
     Raises:
         SimulationError: a non-finite or runaway state (or a MuJoCo instability, a robot
             tipped over), with its time and name.
         ScenarioError: a fault the chosen plant cannot represent.
+        ParameterError: a ``capture_rate_hz`` that is not a positive number.
     """
     cfg = scenario.controller
     ts = cfg.period_s
@@ -163,6 +227,7 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
     if n < 1 or abs(n * ts - duration) > 1e-6 * ts * max(1, n):
         raise ScenarioError(f"duration_s = {duration:g} must be a positive whole number of "
                             f"control periods ({ts:g} s)")
+    _check_capture_rate(capture_rate_hz)
     kind = plant or scenario.plant.type
     p = params if params is not None else scenario.params
     ctrl_params = nominal if nominal is not None else scenario.params
@@ -187,6 +252,7 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
         schedule.bind(plant_obj)
     general = chain is not None or schedule is not None
     store = _Store(n + 1, measured=general)
+    tracer = _tracer(plant_obj, n, capture_rate_hz, cfg.rate_hz)  # rate checked above
     info: dict[str, Any] = {}
     if not sensor_cfg.is_ideal:
         info["sensors"] = sensor_cfg
@@ -200,13 +266,15 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
         def on_flush(filled: int) -> None:
             events_so_far = tuple(schedule.events) if schedule is not None else ()
             observer(_result(scenario, plant_obj, store, filled - 1, ts, math.nan, ctrl_params,
-                             params, dict(info), events_so_far))
+                             params, dict(info), events_so_far, tracer))
 
     t0 = time.perf_counter()
-    _loop(scenario, plant_obj, controller, chain, schedule, n, ts, store, block, on_flush)
+    _loop(scenario, plant_obj, controller, chain, schedule, n, ts, store, block, on_flush,
+          tracer)
     wall = time.perf_counter() - t0
     events = tuple(schedule.events) if schedule is not None else ()
-    return _result(scenario, plant_obj, store, n, ts, wall, ctrl_params, params, info, events)
+    return _result(scenario, plant_obj, store, n, ts, wall, ctrl_params, params, info, events,
+                   tracer)
 
 
 def _diverged(t: float, name: str, value: float) -> SimulationError:
@@ -241,7 +309,8 @@ def _check_body(t: float, v: float, w: float) -> None:
 def _loop(scenario: Scenario, plant: Plant, controller: CascadedController | None,
           chain: SensorChain | None, schedule: FaultSchedule | None, n: int, ts: float,
           store: _Store, block: int = _BLOCK,
-          on_flush: Callable[[int], None] | None = None) -> None:
+          on_flush: Callable[[int], None] | None = None,
+          tracer: _TraceStore | None = None) -> None:
     """The control loop (see the module docstring for the order of a tick). Without a
     sensor chain and faults the measured reading is the true one; names are bound once and
     values are plain floats (the hot path)."""
@@ -262,6 +331,8 @@ def _loop(scenario: Scenario, plant: Plant, controller: CascadedController | Non
     rows: list[tuple[float, ...]] = []
     append = rows.append
     measured = store.measured
+    take = tracer.take if tracer is not None else None
+    next_capture = tracer.first if tracer is not None else -1   # −1: never (k ≥ 0)
     for k0 in range(0, n + 1, block):
         for k in range(k0, min(k0 + block, n + 1)):
             t = k * ts
@@ -269,6 +340,8 @@ def _loop(scenario: Scenario, plant: Plant, controller: CascadedController | Non
             if not (-lim <= r[3] <= lim and -lim <= r[4] <= lim
                     and isfinite(r[0] + r[1] + r[2] + r[5] + r[6])):
                 _check_reading(t, r, lim)
+            if k == next_capture:
+                next_capture = take(k)  # type: ignore[misc]
             if step is not None:
                 step(k, r)
             m = measure(k, r) if measure is not None else r
@@ -301,7 +374,7 @@ def _loop(scenario: Scenario, plant: Plant, controller: CascadedController | Non
 
 def _result(scenario: Scenario, plant: Plant, store: _Store, n: int, ts: float, wall: float,
             nominal: RobotParams, params: RobotParams | None, info: dict[str, Any],
-            events: tuple[Any, ...]) -> SimulationResult:
+            events: tuple[Any, ...], tracer: _TraceStore | None = None) -> SimulationResult:
     m = n + 1                      # samples 0 … n (a prefix while the run goes on)
     t = np.arange(m, dtype=float) * ts
     p = params if params is not None else scenario.params
@@ -322,4 +395,5 @@ def _result(scenario: Scenario, plant: Plant, store: _Store, n: int, ts: float, 
         wheel_speed_rad_s=ws, back_emf_v=ws * ke,
         physics_timestep_s=float(getattr(plant, "timestep_s", math.nan)),
         control_rate_hz=scenario.controller.rate_hz, wall_time_s=wall, events=events,
-        info={"params": p, "nominal": nominal, **info})
+        info={"params": p, "nominal": nominal, **info},
+        trace=tracer.trace(ts) if tracer is not None else None)

@@ -106,15 +106,18 @@ def spec_for(scenario: Scenario, spec: UncertaintySpec | None = None, *,
 
 
 def simulate_sample(scenario: Scenario, spec: UncertaintySpec, k: int | None, *,
-                    plant: str | None = None) -> SimulationResult:
+                    plant: str | None = None,
+                    capture_rate_hz: float | None = None) -> SimulationResult:
     """Run sample k of ``spec`` (``None``: the nominal plant) and return the
     :class:`~ddwmr_twin.sim.result.SimulationResult`. The controller stays nominal.
+    ``capture_rate_hz``: keep MuJoCo's own state at this rate (``run``), for a recording.
 
     Raises:
         SimulationError: the run diverged.
     """
     params = None if k is None else spec.sample_params(scenario.params, k)
-    return run(_with_sample_noise(scenario, k), plant=plant, params=params)
+    return run(_with_sample_noise(scenario, k), plant=plant, params=params,
+               capture_rate_hz=capture_rate_hz)
 
 
 def _with_sample_noise(scenario: Scenario, k: int | None) -> Scenario:

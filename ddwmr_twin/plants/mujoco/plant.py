@@ -25,7 +25,7 @@ from ddwmr_twin.plants.base import Pose, Reading
 from ddwmr_twin.plants.mujoco.actuators import make_actuator
 from ddwmr_twin.plants.mujoco.model import RobotHandles, build_spec, compile_spec, yaw_of
 
-__all__ = ["MujocoPlant", "SpecEdit", "TIP_OVER_TILT_RAD"]
+__all__ = ["MujocoPlant", "SpecEdit", "TIP_OVER_TILT_RAD", "CONTACT_GEOMS"]
 
 _TWO_PI = 2.0 * math.pi
 
@@ -37,6 +37,12 @@ TIP_OVER_TILT_RAD = 0.5
 declared tipped over [rad] (≈ 29°; in normal driving the tilt is a few mrad)."""
 
 _COS_TIP = math.cos(TIP_OVER_TILT_RAD)
+
+CONTACT_GEOMS: tuple[tuple[str, str], ...] = (("right_wheel", "right_wheel_contact"),
+                                              ("left_wheel", "left_wheel_contact"),
+                                              ("caster", "caster"))
+"""The robot's contact geoms watched by :meth:`MujocoPlant.capture`: (name in the trace,
+MJCF geom name); the wheels first, in the order (right, left)."""
 
 _INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                 mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL)
@@ -183,6 +189,100 @@ class MujocoPlant:
         c, sn = math.cos(yaw), math.sin(yaw)
         la = h.linvel_adr
         return (float(c * s[la] + sn * s[la + 1]), float(s[h.angvel_adr + 2]))
+
+    # ------------------------------------------------------------ MuJoCo's own state
+
+    def trace_layout(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """Names of the rows :meth:`capture` returns: (bodies except the world, in MuJoCo's
+        order; contacts, see :data:`CONTACT_GEOMS`)."""
+        m = self.model
+        bodies = tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
+                       for b in range(1, m.nbody))
+        return bodies, tuple(name for name, _ in CONTACT_GEOMS)
+
+    def _contact_handles(self) -> tuple[dict[int, int], tuple[int, int], list[bool]]:
+        m = self.model
+        slots = {}
+        for k, (_, geom) in enumerate(CONTACT_GEOMS):
+            g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, geom)
+            if g < 0:
+                raise ParameterError(f"the robot model has no contact geom named {geom!r}")
+            slots[g] = k
+        wheel_bodies = tuple(int(m.geom_bodyid[g]) for g, k in slots.items() if k < 2)
+        robot = (np.asarray(m.geom_bodyid) != 0).tolist()   # geoms on the robot, not world
+        return slots, wheel_bodies, robot  # type: ignore[return-value]
+
+    def capture(self) -> tuple[np.ndarray, ...]:
+        """MuJoCo's own state now, without changing it (no ``mj_forward``): the quantities of
+        the last forward pass, where :meth:`read` takes the pose from too.
+
+        Returns:
+            ``(xpos, xquat, wheel_angles, contact_point, contact_force, normal_force,
+            slip_velocity)``: body frame origins (B, 3) [m] and orientations (B, 4) (w, x, y,
+            z) of the bodies of :meth:`trace_layout`; the (right, left) hinge angles (2,)
+            [rad] from ``qpos``; per contact geom of :data:`CONTACT_GEOMS` its contact point
+            (C, 3) [m] (NaN if it touches nothing), the total force on it from what it
+            touches (C, 3) [N] (``mj_contactForce``, rotated to the world frame) and the
+            normal part (C,) [N]; per wheel the tangential velocity of its material point at
+            the contact (2, 3) [m/s] (NaN if off the floor). All arrays are new copies.
+        """
+        m, d = self.model, self.data
+        if not hasattr(self, "_contacts"):
+            self._contacts = self._contact_handles()
+            self._f6 = np.zeros(6)
+            self._v6 = np.zeros(6)
+        slots, wheel_bodies, robot = self._contacts
+        n_c = len(CONTACT_GEOMS)
+        # per contact geom: force x, y, z; normal force; Σ fn·point x, y, z; normal x, y, z
+        acc = [[0.0] * 10 for _ in range(n_c)]
+        f6 = self._f6
+        ncon = int(d.ncon)
+        if ncon:   # plain floats: numpy on 3-vectors costs ~1 µs per operation
+            con = d.contact
+            geoms = con.geom[:ncon].tolist()
+            frames = con.frame[:ncon].tolist()
+            where = con.pos[:ncon].tolist()
+            for i in range(ncon):
+                g1, g2 = geoms[i]
+                if g2 in slots and not robot[g1]:
+                    k, sign = slots[g2], 1.0      # the force acts on geom2 along the normal
+                elif g1 in slots and not robot[g2]:
+                    k, sign = slots[g1], -1.0
+                else:
+                    continue
+                mujoco.mj_contactForce(m, d, i, f6)
+                fn, f1, f2 = f6[0], f6[1], f6[2]
+                fr = frames[i]                    # normal (geom1 → geom2), tangent 1, 2
+                a = acc[k]
+                for j in range(3):
+                    a[j] += sign * (fn * fr[j] + f1 * fr[3 + j] + f2 * fr[6 + j])
+                    a[4 + j] += fn * where[i][j]
+                    a[7 + j] = sign * fr[j]
+                a[3] += fn
+        arr = np.array(acc)
+        normal = arr[:, 3]
+        touching = normal > 0.0
+        point = np.full((n_c, 3), np.nan)
+        point[touching] = arr[touching, 4:7] / normal[touching, None]
+        slip = np.full((2, 3), np.nan)
+        v6 = self._v6
+        for k, body in enumerate(wheel_bodies):
+            if not touching[k]:
+                continue
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, v6, 0)
+            wx, wy, wz, vx, vy, vz = v6.tolist()      # angular, linear (world frame)
+            cx, cy, cz = d.xpos[body].tolist()
+            px, py, pz = point[k].tolist()
+            rx, ry, rz = px - cx, py - cy, pz - cz    # wheel centre → contact point
+            vx += wy * rz - wz * ry
+            vy += wz * rx - wx * rz
+            vz += wx * ry - wy * rx
+            nx, ny, nz = acc[k][7:10]
+            vn = vx * nx + vy * ny + vz * nz
+            slip[k] = (vx - vn * nx, vy - vn * ny, vz - vn * nz)
+        jr, jl = self.handles.wheel_qpos
+        return (d.xpos[1:].copy(), d.xquat[1:].copy(), np.array([d.qpos[jr], d.qpos[jl]]),
+                point, arr[:, 0:3].copy(), normal.copy(), slip)
 
     # ------------------------------------------------------ for the sensor and fault layers
 

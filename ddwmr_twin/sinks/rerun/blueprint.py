@@ -7,24 +7,39 @@ from collections.abc import Sequence
 import rerun.blueprint as rrb
 
 from ddwmr_twin.sim.result import SimulationResult
+from ddwmr_twin.sinks.rerun.compare import COMPARE_ROOT, pair
 from ddwmr_twin.sinks.rerun.style import (
     GRID_SPACING_M,
     TIMELINE,
     plant_path,
     scene_center,
 )
+from ddwmr_twin.sinks.rerun.world import pose_source
 
 __all__ = ["build_blueprint"]
 
 
-def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int = 0,
+def view3d_name(results: Sequence[SimulationResult]) -> str:
+    """Title of the 3D view: what places each robot (MuJoCo's own state or a planar pose)."""
+    both = pair(results)
+    if both is not None:
+        return f"3D · {pose_source(both[0])} · analytic = orange ghost (planar pose)"
+    return "3D · " + " · ".join(pose_source(r) for r in results)
+
+
+def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | None = None,
                     docs_tab: int = 0) -> rrb.Blueprint:
-    """The default layout: 3D twin and top view on the left with the metrics and scenario
-    documents; on the right, tabs of time-series groups (tracking; speeds; drives).
+    """The default layout: 3D robot(s) and top view on the left with the metrics and scenario
+    documents; on the right, tabs of time-series groups.
+
+    Tabs: *Twin vs analytic* (with both plants: position and heading differences, X and Y of
+    both), *Tracking* (or *Step response*), *Speeds*, *Drives*, and *Chassis & contacts* when
+    a run carries MuJoCo's trace (chassis height, roll and pitch, contact loads, wheel slip).
 
     Args:
         results: the recorded runs (their plants and extent shape the layout and camera).
-        plots_tab: tab of time series shown first (0 tracking, 1 speeds, 2 drives).
+        plots_tab: index of the tab of time series shown first (default: the first, which
+            is *Twin vs analytic* with both plants, else *Tracking*).
         docs_tab: document tab shown first (0 metrics, 1 scenario, 2 events).
     """
 
@@ -32,19 +47,24 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int = 0,
     tracking = results[0].mode == "tracking"
     center, half = scene_center(results)
     cx, cy = float(center[0]), float(center[1])
-    d = 1.2 * half + 0.35
+    # the viewer opens a recording at its end: the camera starts 1.3 m from the robot's last
+    # pose (of a live stream: its start pose) and follows its chassis; the top view has the
+    # whole path
+    x_end, y_end = float(results[0].x_m[-1]), float(results[0].y_m[-1])
     trail_range = rrb.VisibleTimeRanges(rrb.VisibleTimeRange(
         TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
         end=rrb.TimeRangeBoundary.cursor_relative(seconds=0.0)))
     grow3 = {f"{plant_path(p)}/trail": trail_range for p in plants}
     grow3.update({f"{plant_path(p)}/events": trail_range for p in plants})
     view3d = rrb.Spatial3DView(
-        name="3D twin (planar pose of the result)", origin="/",
+        name=view3d_name(results), origin="/",
         contents=["+ /world/**", *[f"+ {plant_path(p)}/**" for p in plants],
                   *[f"- {plant_path(p)}/series/**" for p in plants]],
         overrides=grow3,
-        eye_controls=rrb.EyeControls3D(position=[cx + 0.35 * d, cy - 1.5 * d, 1.05 * d],
-                                       look_target=[cx, cy, 0.0], eye_up=[0.0, 0.0, 1.0]),
+        eye_controls=rrb.EyeControls3D(
+            position=[x_end + 0.45, y_end - 1.0, 0.65], look_target=[x_end, y_end, 0.05],
+            eye_up=[0.0, 0.0, 1.0],
+            tracking_entity=f"{plant_path(plants[0])}/robot/bodies/chassis"),
         line_grid=rrb.LineGrid3D(visible=False),
         background=rrb.Background(color=[235, 238, 242]),
     )
@@ -85,6 +105,31 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int = 0,
                           ts("Armature currents i [A]", ["current"]),
                           ts("Back-EMF e_b [V]", ["back_emf"]),
                           ts("Electrical power u·i [W]", ["power"]), name="Drives")
+    tabs = [track, speeds, drives]
+    traced = [r.plant for r in results if r.trace is not None]
+    if traced:
+        def tr(name: str, key: str) -> rrb.TimeSeriesView:
+            return rrb.TimeSeriesView(
+                name=name, origin="/", contents=[f"+ {plant_path(p)}/series/{key}"
+                                                 for p in traced],
+                plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom))
+
+        tabs.append(rrb.Vertical(
+            tr("Chassis frame height above the floor [m] (MuJoCo)", "chassis_height"),
+            tr("Chassis roll and pitch [rad] (MuJoCo)", "chassis_tilt"),
+            tr("Contact loads: wheels and caster [N] (MuJoCo)", "contact_load"),
+            tr("Wheel slip at the contact [m/s] (MuJoCo)", "wheel_slip"),
+            name="Chassis & contacts"))
+    if pair(results) is not None:
+        def cmp(name: str, key: str) -> rrb.TimeSeriesView:
+            return rrb.TimeSeriesView(name=name, origin=f"{COMPARE_ROOT}/series/{key}",
+                                      plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom))
+
+        tabs.insert(0, rrb.Vertical(
+            cmp("Position difference twin − analytic [m]", "position_difference"),
+            cmp("Heading difference twin − analytic [rad]", "heading_difference"),
+            ts("X: twin and analytic [m]", ["x"], "x"), ts("Y: twin and analytic [m]", ["y"], "y"),
+            name="Twin vs analytic"))
     docs = rrb.Tabs(
         rrb.TextDocumentView(name="Metrics", origin="/info/metrics"),
         rrb.TextDocumentView(name="Scenario", origin="/info/scenario"),
@@ -96,7 +141,7 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int = 0,
         rrb.Horizontal(
             rrb.Vertical(view3d, rrb.Horizontal(view2d, docs, column_shares=[1.1, 1.0]),
                          row_shares=[1.25, 1.0]),
-            rrb.Tabs(track, speeds, drives, active_tab=plots_tab),
+            rrb.Tabs(*tabs, active_tab=plots_tab or 0),
             column_shares=[1.15, 1.0],
         ),
         rrb.BlueprintPanel(state="collapsed"),

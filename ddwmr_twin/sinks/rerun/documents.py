@@ -10,6 +10,8 @@ from typing import Any
 from ddwmr_twin.io.format import format_number
 from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import Scenario
+from ddwmr_twin.sinks.rerun.compare import agreement_markdown
+from ddwmr_twin.sinks.rerun.world import pose_source
 
 __all__ = ["metrics_markdown", "scenario_markdown"]
 
@@ -19,6 +21,8 @@ def metrics_markdown(metrics: dict[str, Any] | None, results: Sequence[Simulatio
     lines = ["# Metrics", ""]
     if not metrics:
         return "\n".join([*lines, "No metrics were given."])
+    if isinstance(metrics.get("agreement"), dict):   # --compare: the point of it, first
+        lines += [agreement_markdown(metrics["agreement"]), "## Each plant", ""]
     per_plant = [metrics]
     if isinstance(metrics.get("analytic"), dict):
         per_plant.append(metrics["analytic"])
@@ -52,12 +56,6 @@ def metrics_markdown(metrics: dict[str, Any] | None, results: Sequence[Simulatio
     row("max abs i [A]", lambda m: m["max_abs_current_a"])
     row("electrical energy [J]", lambda m: m["electrical_energy_j"])
     row("wall time [s]", lambda m: m["wall_time_s"])
-    if isinstance(metrics.get("agreement"), dict):
-        a = metrics["agreement"]
-        f = format_number
-        lines += ["", "**Twin vs analytic:** position RMS "
-                  f"{f(a.get('position_rms_m'))} m (max {f(a.get('position_max_m'))} m), "
-                  f"heading RMS {f(a.get('theta_rms_rad'))} rad"]
     events = [e for r in results for e in r.events]
     if events:
         lines += ["", "**Events:**"]
@@ -81,7 +79,8 @@ def scenario_markdown(scenario: Scenario, results: Sequence[SimulationResult],
               f"| physics timestep [s] | {format_number(r0.physics_timestep_s)} |",
               f"| MuJoCo integrator / actuator | {scenario.plant.integrator} / "
               f"{scenario.plant.actuator} |",
-              f"| logging rate [Hz] | {log_stride_hz:g} |", ""]
+              f"| logging rate [Hz] | {log_stride_hz:g} |",
+              *[f"| 3D robot | {pose_source(r)} |" for r in results], ""]
     text = None
     if scenario.source:
         try:

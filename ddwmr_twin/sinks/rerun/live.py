@@ -10,17 +10,19 @@ import numpy as np
 import rerun as rr
 
 from ddwmr_twin.sim.loop import reference_series
-from ddwmr_twin.sim.result import SimulationResult
+from ddwmr_twin.sim.result import PlantTrace, SimulationResult
 from ddwmr_twin.sim.scenario import Scenario
 from ddwmr_twin.sinks.rerun.blueprint import build_blueprint
+from ddwmr_twin.sinks.rerun.compare import log_agreement_series, pair
 from ddwmr_twin.sinks.rerun.documents import metrics_markdown, scenario_markdown
+from ddwmr_twin.sinks.rerun.physics import log_trace_series, trace_rows
 from ddwmr_twin.sinks.rerun.series import log_reference_series, log_series
 from ddwmr_twin.sinks.rerun.style import (
-    ANALYTIC_OPACITY,
     APPLICATION_ID,
     DEFAULT_LOG_RATE_HZ,
     FLUSH_TIMEOUT_S,
     decimation_indices,
+    plant_path,
 )
 from ddwmr_twin.sinks.rerun.viewer import ViewerConnectionError, viewer_urls
 from ddwmr_twin.sinks.rerun.world import (
@@ -34,9 +36,22 @@ from ddwmr_twin.sinks.rerun.world import (
 __all__ = ["LiveStream"]
 
 
-def _preview_result(scenario: Scenario, plant: str, duration_s: float) -> SimulationResult:
+def _no_rows(names: tuple[str, ...] = ("chassis",)) -> PlantTrace:
+    """An empty trace: the run to come will carry one (for the blueprint's titles)."""
+    e = np.zeros(0)
+    return PlantTrace(sample_index=np.zeros(0, int), time_s=e, body_names=names,
+                      body_pos_m=np.zeros((0, 1, 3)), body_quat_wxyz=np.zeros((0, 1, 4)),
+                      wheel_angle_rad=np.zeros((0, 2)), contact_names=(),
+                      contact_point_m=np.zeros((0, 0, 3)), contact_force_n=np.zeros((0, 0, 3)),
+                      contact_normal_force_n=np.zeros((0, 0)),
+                      wheel_slip_velocity_m_s=np.zeros((0, 2, 3)))
+
+
+def _preview_result(scenario: Scenario, plant: str, duration_s: float,
+                    traced: bool) -> SimulationResult:
     """A result that holds only what is known before a run: the time grid, the reference
-    and the start pose (for the static scene and the blueprint of a live stream)."""
+    and the start pose (for the static scene and the blueprint of a live stream);
+    ``traced``: the run will carry MuJoCo's trace."""
 
     ts = scenario.controller.period_s
     n = round(duration_s / ts)
@@ -53,7 +68,7 @@ def _preview_result(scenario: Scenario, plant: str, duration_s: float) -> Simula
         nu_ref_m_s=nan, omega_ref_rad_s=nan, voltage_v=two, current_a=two,
         wheel_speed_rad_s=two, back_emf_v=two, physics_timestep_s=math.nan,
         control_rate_hz=scenario.controller.rate_hz, wall_time_s=math.nan,
-        info={"params": scenario.params})
+        info={"params": scenario.params}, trace=_no_rows() if traced else None)
 
 class LiveStream:
     """Streams runs to live Rerun viewers *while they are simulated* (``--spawn``,
@@ -72,6 +87,8 @@ class LiveStream:
         connect: stream to a running viewer at this URL (see :func:`viewer_url`) or ``None``.
         log_rate_hz: logging rate [Hz].
         duration_s: simulated time of the runs [s] (default: the scenario's).
+        traced: the MuJoCo runs will carry MuJoCo's trace (``run(capture_rate_hz=…)``, as
+            the CLI asks for): the 3D view and the contact plots are laid out for it.
 
     Raises:
         ViewerConnectionError: no viewer could be reached (before anything is simulated).
@@ -79,7 +96,7 @@ class LiveStream:
 
     def __init__(self, scenario: Scenario, *, plants: Sequence[str], spawn: bool = False,
                  connect: str | None = None, log_rate_hz: float = DEFAULT_LOG_RATE_HZ,
-                 duration_s: float | None = None) -> None:
+                 duration_s: float | None = None, traced: bool = True) -> None:
 
         live, problems = viewer_urls(spawn=spawn, connect=connect)
         if not live:
@@ -88,7 +105,8 @@ class LiveStream:
         self.scenario = scenario
         self.log_rate_hz = float(log_rate_hz)
         duration = scenario.duration_s if duration_s is None else float(duration_s)
-        previews = [_preview_result(scenario, p, duration) for p in plants]
+        previews = [_preview_result(scenario, p, duration, traced and p == "mujoco")
+                    for p in plants]
         self._plants = list(plants)
         self._multi = len(previews) > 1
         self._rec = rr.RecordingStream(APPLICATION_ID)
@@ -118,8 +136,8 @@ class LiveStream:
         rec = self._rec
         plant = prefix.plant
         if plant not in self._robots:
-            opacity = ANALYTIC_OPACITY if (self._multi and plant == "analytic") else None
-            self._robots[plant] = log_robot_geometry(rec, self.scenario, prefix, opacity)
+            ghost = self._multi and plant == "analytic"
+            self._robots[plant] = log_robot_geometry(rec, self.scenario, prefix, ghost=ghost)
             self._last[plant] = -1
         last = self._last[plant]
         n = prefix.n_samples
@@ -128,11 +146,15 @@ class LiveStream:
         if new.size == 0:
             return
         model, logger = self._robots[plant]
-        log_robot_poses(rec, model, logger, prefix, new)
+        log_robot_poses(rec, model, logger, prefix, new, since=last)
         # the trail joins the previous logged sample to the new ones
         with_prev = np.concatenate([[last], new]) if last >= 0 else new
-        log_paths(rec, prefix, with_prev, k)
+        log_paths(rec, prefix, with_prev, k, multi=self._multi)
         log_series(rec, prefix, new, k, self._multi)
+        if prefix.trace is not None:
+            log_trace_series(rec, plant_path(plant), prefix.trace,
+                             trace_rows(prefix.trace, new, last), k,
+                             f" · {plant}" if self._multi else "")
         self._last[plant] = int(new[-1])
 
     def finish(self, results: Sequence[SimulationResult],
@@ -141,6 +163,10 @@ class LiveStream:
 
         rec = self._rec
         try:
+            both = pair(results)
+            if both is not None:
+                log_agreement_series(rec, *both, decimation_indices(
+                    both[0].n_samples, both[0].control_rate_hz, self.log_rate_hz))
             log_events(rec, results)
             effective = results[0].control_rate_hz / self._stride if results else math.nan
             rec.log("/info/metrics", rr.TextDocument(metrics_markdown(metrics, results),

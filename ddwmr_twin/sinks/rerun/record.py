@@ -27,14 +27,16 @@ from ddwmr_twin.io.outputs import atomic_path, set_default_mode
 from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import Scenario
 from ddwmr_twin.sinks.rerun.blueprint import build_blueprint
+from ddwmr_twin.sinks.rerun.compare import log_agreement_series, pair
 from ddwmr_twin.sinks.rerun.documents import metrics_markdown, scenario_markdown
+from ddwmr_twin.sinks.rerun.physics import log_trace_series, trace_rows
 from ddwmr_twin.sinks.rerun.series import log_reference_series, log_series
 from ddwmr_twin.sinks.rerun.style import (
-    ANALYTIC_OPACITY,
     APPLICATION_ID,
     DEFAULT_LOG_RATE_HZ,
     FLUSH_TIMEOUT_S,
     decimation_indices,
+    plant_path,
 )
 from ddwmr_twin.sinks.rerun.viewer import ViewerConnectionError, viewer_urls
 from ddwmr_twin.sinks.rerun.world import (
@@ -79,10 +81,15 @@ def log_results(rec: rr.RecordingStream, results: Sequence[SimulationResult], *,
     log_world(rec, scenario, results, idx)
     multi = len(results) > 1
     for k, r in enumerate(results):
-        log_robot(rec, scenario, r, idx,
-                   opacity=ANALYTIC_OPACITY if (multi and r.plant == "analytic") else None)
-        log_paths(rec, r, idx, k)
+        log_robot(rec, scenario, r, idx, ghost=multi and r.plant == "analytic")
+        log_paths(rec, r, idx, k, multi=multi)
         log_series(rec, r, idx, k, multi)
+        if r.trace is not None:
+            log_trace_series(rec, plant_path(r.plant), r.trace, trace_rows(r.trace, idx), k,
+                             f" · {r.plant}" if multi else "")
+    both = pair(results)
+    if both is not None:
+        log_agreement_series(rec, *both, idx)
     log_reference_series(rec, r0, idx)
     log_events(rec, results)
     rec.log("/info/metrics", rr.TextDocument(metrics_markdown(metrics, results),

@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 
-from ddwmr_twin.sim.result import SimulationResult
+from ddwmr_twin.sim.result import SimulationResult, capture_indices
 
 __all__ = ["TIMELINE", "DEFAULT_LOG_RATE_HZ", "APPLICATION_ID", "PLANT_COLORS", "OTHER_COLORS",
            "REF_COLOR", "REF_BAND_COLOR", "GRID_COLOR", "GRID_SPACING_M", "EVENT_COLOR",
            "EVENT_MERGE_M", "EVENT_MARKER_HEIGHT_M", "SIDE_COLORS", "SIDE_COLORS_LIGHT",
-           "ANALYTIC_OPACITY", "PATH_LIFT_M", "FLUSH_TIMEOUT_S", "plant_path", "plant_color",
-           "side_colors", "decimation_indices", "scene_center"]
+           "GHOST_RGBA", "PATH_LIFT_M", "FLUSH_TIMEOUT_S", "CONTACT_COLORS",
+           "FORCE_SCALE_M_PER_N", "SLIP_COLOR", "SLIP_MIN_M_S", "SLIP_SCALE_S",
+           "TRAIL_RADII_M", "TRAIL_RADIUS_M", "plant_path", "plant_color", "side_colors",
+           "decimation_indices", "scene_center"]
 
 
 TIMELINE = "sim_time"
@@ -34,7 +35,29 @@ EVENT_MERGE_M = 0.05  # events this close to the previous marker share its label
 EVENT_MARKER_HEIGHT_M = 0.25  # 3D event markers float above the robot's spot [m]
 SIDE_COLORS = ((214, 39, 40), (31, 119, 180))
 SIDE_COLORS_LIGHT = ((255, 152, 150), (158, 202, 225))
-ANALYTIC_OPACITY = 0.45
+GHOST_RGBA = (1.0, 0.50, 0.05, 0.35)
+"""Colour of the analytic robot beside the twin (``--compare``): one translucent orange for
+every part, so where the two overlap the twin shows through and where they part the ghost
+stands out."""
+TRAIL_RADII_M: dict[str, tuple[float, float]] = {"mujoco": (0.009, 0.011),
+                                                 "analytic": (0.0035, 0.004)}
+"""(3D, top view) radii of each plant's travelled path beside the other (``--compare``) [m]:
+the twin's is wide and drawn first, the analytic one narrow and on top, so both stay visible
+where they coincide. A single run's path is :data:`TRAIL_RADIUS_M` wide."""
+TRAIL_RADIUS_M = (0.005, 0.006)
+"""(3D, top view) radius of the travelled path of a single run [m], inside the reference's
+wider band."""
+CONTACT_COLORS: dict[str, tuple[int, int, int]] = {"right_wheel": (214, 39, 40),
+                                                   "left_wheel": (31, 119, 180),
+                                                   "caster": (110, 110, 110)}
+FORCE_SCALE_M_PER_N = 0.004
+"""Length of a contact-force arrow per newton [m/N]: a wheel's static load (≈ 64 N) draws
+26 cm, out of the top of the 13.5 cm wheel; the caster's (≈ 29 N) 12 cm."""
+SLIP_COLOR = (255, 127, 14)
+SLIP_MIN_M_S = 0.01
+"""Wheel slip below which no slip arrow is drawn [m/s] (it would be under 5 mm long)."""
+SLIP_SCALE_S = 0.5
+"""Length of a slip arrow per m/s of slip [m per m/s]."""
 PATH_LIFT_M = 0.002  # paths are drawn this high above the floor (no z-fighting) [m]
 FLUSH_TIMEOUT_S = 60.0
 
@@ -51,26 +74,17 @@ def side_colors(k: int) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
     return SIDE_COLORS if k == 0 else SIDE_COLORS_LIGHT
 
 def decimation_indices(n_samples: int, control_rate_hz: float, log_rate_hz: float) -> np.ndarray:
-    """Indices of the samples to log: every ``stride``-th sample plus the last one.
+    """Indices of the samples to log: every ``stride``-th sample plus the last one
+    (:func:`ddwmr_twin.sim.result.capture_indices`, the decimation the simulation's capture
+    uses, so a trace captured at the logging rate lands on the logged samples).
 
-    Args:
-        n_samples: number of samples N of the result.
-        control_rate_hz: sample rate of the result [Hz].
-        log_rate_hz: wanted logging rate [Hz]; the stride is ``round(control/log)`` (at least
-            1), so the effective rate is ``control_rate_hz / stride``.
-
-    Returns:
-        Increasing sample indices, starting at 0 and ending at N − 1.
+    Raises:
+        ValueError: ``log_rate_hz`` is not a finite number > 0, or no samples.
     """
-    if not (math.isfinite(log_rate_hz) and log_rate_hz > 0):
-        raise ValueError(f"log_rate_hz must be a finite number > 0, got {log_rate_hz!r}")
-    if n_samples < 1:
-        raise ValueError("a result needs at least one sample")
-    stride = max(1, round(control_rate_hz / log_rate_hz))
-    idx = np.arange(0, n_samples, stride)
-    if idx[-1] != n_samples - 1:
-        idx = np.append(idx, n_samples - 1)
-    return idx
+    try:
+        return capture_indices(n_samples, control_rate_hz, log_rate_hz)
+    except ValueError as exc:
+        raise ValueError(str(exc).replace("the rate", "log_rate_hz")) from None
 
 def scene_center(results: Sequence[SimulationResult]) -> tuple[np.ndarray, float]:
     """Centre [m] and half-extent [m] of everything drawn in the plane."""

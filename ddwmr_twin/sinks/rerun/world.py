@@ -1,5 +1,10 @@
 """The spatial part of a recording: the floor and the reference in 3D and in the top view,
-the robot's MJCF geometry (through rerun-loader-mjcf) and body poses, trails, event markers."""
+the robot's MJCF geometry (through rerun-loader-mjcf) and body poses, trails, event markers.
+
+Body poses come from the result's :class:`~ddwmr_twin.sim.result.PlantTrace` when it has one
+(MuJoCo's own ``xpos`` / ``xquat``: :mod:`ddwmr_twin.sinks.rerun.physics`); without one (the
+analytic plant, which has no other pose) they are rebuilt from the planar pose
+(:func:`planar_qpos`)."""
 
 from __future__ import annotations
 
@@ -18,23 +23,40 @@ from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.mujoco.model import build_spec, compile_spec
 from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import Scenario
+from ddwmr_twin.sinks.rerun.physics import log_contacts, log_trace_poses, trace_rows
 from ddwmr_twin.sinks.rerun.style import (
     EVENT_COLOR,
     EVENT_MARKER_HEIGHT_M,
     EVENT_MERGE_M,
+    GHOST_RGBA,
     GRID_COLOR,
     GRID_SPACING_M,
     PATH_LIFT_M,
     REF_BAND_COLOR,
     REF_COLOR,
     TIMELINE,
+    TRAIL_RADII_M,
+    TRAIL_RADIUS_M,
     plant_color,
     plant_path,
     scene_center,
 )
 
-__all__ = ["wheel_angles", "planar_qpos", "log_world", "log_robot", "log_robot_geometry",
-           "log_robot_poses", "log_paths", "log_events"]
+__all__ = ["wheel_angles", "planar_qpos", "pose_source", "log_world", "log_robot",
+           "log_robot_geometry", "log_robot_poses", "log_paths", "log_events"]
+
+
+def pose_source(result: SimulationResult) -> str:
+    """How the 3D robot of ``result`` is placed, for the view's title."""
+    if result.trace is not None:
+        rate = ""
+        if result.trace.n_samples > 1:
+            dt = float(np.median(np.diff(result.trace.time_s)))
+            rate = f" at {1.0 / dt:.3g} Hz" if dt > 0 else ""
+        return f"{result.plant}: MuJoCo's own body poses and contacts{rate}"
+    if result.plant == "analytic":
+        return "analytic: planar pose (the model has no height, roll or pitch)"
+    return f"{result.plant}: planar pose (no MuJoCo trace was captured)"
 
 
 def wheel_angles(result: SimulationResult) -> np.ndarray:
@@ -46,15 +68,22 @@ def wheel_angles(result: SimulationResult) -> np.ndarray:
     out[1:] = np.cumsum(0.5 * (w[1:] + w[:-1]) * dt, axis=0)
     return out
 
-def _visual_spec(params: RobotParams) -> mujoco.MjSpec:
+def _visual_spec(params: RobotParams, *, ghost: bool = False) -> mujoco.MjSpec:
     """The twin's MjSpec made for drawing: the caster becomes visual-only so the MJCF loader
-    draws it (the loader draws collision geoms only for bodies that have no visual geom)."""
+    draws it (the loader draws collision geoms only for bodies that have no visual geom).
+    ``ghost``: every part in :data:`GHOST_RGBA` (the analytic robot beside the twin)."""
 
     spec = build_spec(params)
     caster = spec.geom("caster")
     if caster is not None:
         caster.contype = 0
         caster.conaffinity = 0
+    if ghost:
+        for geom in spec.geoms:
+            if geom.name == "floor":
+                continue
+            geom.material = ""
+            geom.rgba = list(GHOST_RGBA)
     return spec
 
 def planar_qpos(model: mujoco.MjModel, result: SimulationResult,
@@ -155,24 +184,25 @@ def log_world(rec: rr.RecordingStream, scenario: Scenario, results: Sequence[Sim
                               *rr.Arrows2D.columns(origins=pts[:, :2], vectors=vec[:, :2])])
 
 def log_robot(rec: rr.RecordingStream, scenario: Scenario, result: SimulationResult,
-               idx: np.ndarray, opacity: float | None) -> None:
-    """The MJCF geometry of the robot (static, through rerun-loader-mjcf) and its body poses
-    over time (the loader's ``MJCFRecorder``: ``send_columns`` of ``Transform3D`` per body)."""
-    model, logger = log_robot_geometry(rec, scenario, result, opacity)
+              idx: np.ndarray, *, ghost: bool = False) -> None:
+    """The MJCF geometry of the robot (static, through rerun-loader-mjcf), its body poses over
+    time (``send_columns`` of ``Transform3D`` per body) and, with a trace, its contacts."""
+    model, logger = log_robot_geometry(rec, scenario, result, ghost=ghost)
     log_robot_poses(rec, model, logger, result, idx)
 
 def log_robot_geometry(rec: rr.RecordingStream, scenario: Scenario, result: SimulationResult,
-                        opacity: float | None) -> tuple[Any, Any]:
-    """Static robot geometry and heading arrow; returns (visual model, loader) for the poses."""
+                       *, ghost: bool = False) -> tuple[Any, Any]:
+    """Static robot geometry and heading arrow; returns (visual model, loader) for the poses.
+    ``ghost``: drawn in one translucent colour (:data:`GHOST_RGBA`)."""
 
-
-    spec = _visual_spec(_robot_params(result, scenario))
+    spec = _visual_spec(_robot_params(result, scenario), ghost=ghost)
     floor = spec.geom("floor")
     if floor is not None:
         spec.delete(floor)  # the floor is drawn once, under /world
     model = compile_spec(spec)
     base = plant_path(result.plant)
-    logger = _geometry_logger(model, entity_path_prefix=f"{base}/robot", opacity=opacity)
+    logger = _geometry_logger(model, entity_path_prefix=f"{base}/robot",
+                              opacity=GHOST_RGBA[3] if ghost else None)
     rec.set_time(TIMELINE, duration=0.0)  # the loader logs primitive geoms on the timeline
     logger.log_model(recording=rec)
     rec.reset_time()
@@ -184,12 +214,23 @@ def log_robot_geometry(rec: rr.RecordingStream, scenario: Scenario, result: Simu
     return model, logger
 
 def log_robot_poses(rec: rr.RecordingStream, model: Any, logger: Any,
-                     result: SimulationResult, idx: np.ndarray) -> None:
-    """Body poses at the samples ``idx`` by MuJoCo's forward kinematics, batched by the
-    loader's MJCFRecorder (one send_columns of Transform3D per body)."""
+                    result: SimulationResult, idx: np.ndarray, *, since: int = -1) -> None:
+    """Body poses up to the samples ``idx``.
+
+    With a trace: MuJoCo's captured poses of every row after sample ``since`` up to the last
+    of ``idx``, and the contact arrows (:mod:`ddwmr_twin.sinks.rerun.physics`). Without one:
+    the planar pose at the samples ``idx`` through MuJoCo's forward kinematics, batched by
+    the loader's MJCFRecorder (one send_columns of Transform3D per body).
+    """
     from rerun_loader_mjcf import MJCFRecorder
 
     if idx.size == 0:
+        return
+    if result.trace is not None:
+        rows = trace_rows(result.trace, idx, since)
+        log_trace_poses(rec, logger, result.trace, rows)
+        log_contacts(rec, plant_path(result.plant), result.trace, rows,
+                     static_style=since < 0)
         return
     data = mujoco.MjData(model)
     t = result.time_s[idx]
@@ -211,12 +252,15 @@ def _geometry_logger(model: mujoco.MjModel, **kwargs: Any) -> Any:
     return GeometryLogger(model, **kwargs)
 
 def log_paths(rec: rr.RecordingStream, result: SimulationResult, idx: np.ndarray,
-               k: int) -> None:
+              k: int, *, multi: bool = False) -> None:
     """Travelled path (one segment per logged sample, shown as a growing trail) and the
-    robot's position and heading in the top view."""
+    robot's position and heading in the top view; ``multi``: beside another plant's
+    (:data:`TRAIL_RADII_M`)."""
 
     base = plant_path(result.plant)
     color = plant_color(result.plant, k)
+    r3, r2 = TRAIL_RADII_M.get(result.plant, TRAIL_RADIUS_M) if multi else TRAIL_RADIUS_M
+    marker = 0.022 if multi and k > 0 else 0.035  # a second plant's dot sits inside the first
     xy = np.column_stack([result.x_m, result.y_m])
     t = result.time_s[idx]
     # segment j joins logged samples j-1 and j through every full-rate sample in between
@@ -225,12 +269,12 @@ def log_paths(rec: rr.RecordingStream, result: SimulationResult, idx: np.ndarray
         seg_times = [rr.TimeColumn(TIMELINE, duration=t[1:])]
         lift = PATH_LIFT_M * (2 + k)
         seg3 = [np.column_stack([s, np.full(len(s), lift)]) for s in seg2]
-        rec.log(f"{base}/trail", rr.LineStrips3D.from_fields(colors=[color], radii=0.005),
+        rec.log(f"{base}/trail", rr.LineStrips3D.from_fields(colors=[color], radii=r3),
                 static=True)
         rec.send_columns(f"{base}/trail", indexes=seg_times,
                          columns=rr.LineStrips3D.columns(strips=seg3))
         rec.log(f"/top/{result.plant}/trail",
-                rr.LineStrips2D.from_fields(colors=[color], radii=0.006, draw_order=5.0 + k),
+                rr.LineStrips2D.from_fields(colors=[color], radii=r2, draw_order=5.0 + k),
                 static=True)
         rec.send_columns(f"/top/{result.plant}/trail", indexes=seg_times,
                          columns=rr.LineStrips2D.columns(strips=seg2))
@@ -238,9 +282,9 @@ def log_paths(rec: rr.RecordingStream, result: SimulationResult, idx: np.ndarray
     pts = xy[idx]
     vec = 0.25 * np.column_stack([np.cos(th), np.sin(th)])
     rec.log(f"/top/{result.plant}/robot",
-            rr.Points2D.from_fields(colors=[color], radii=0.035, labels=[result.plant],
+            rr.Points2D.from_fields(colors=[color], radii=marker, labels=[result.plant],
                                     show_labels=False, draw_order=[10.0 + k]),
-            rr.Arrows2D.from_fields(colors=[color], radii=0.012, draw_order=10.0 + k),
+            rr.Arrows2D.from_fields(colors=[color], radii=0.35 * marker, draw_order=10.0 + k),
             static=True)
     rec.send_columns(f"/top/{result.plant}/robot", indexes=[rr.TimeColumn(TIMELINE, duration=t)],
                      columns=[*rr.Points2D.columns(positions=pts),

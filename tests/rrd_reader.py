@@ -1,0 +1,112 @@
+"""Recordings in tests: an .rrd read back (every chunk of the first recording, grouped by
+entity) and a headless Rerun receiver standing in for a live viewer."""
+
+from __future__ import annotations
+
+import contextlib
+import shutil
+import signal
+import socket
+import subprocess
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pytest
+
+from ddwmr_twin.sinks.rerun.style import TIMELINE
+
+__all__ = ["Rrd", "free_port", "rerun_receiver"]
+
+
+class Rrd:
+    """All chunks of the first recording of an .rrd, grouped by entity path."""
+
+    def __init__(self, path: Path) -> None:
+        from rerun.chunk import RrdReader
+
+        reader = RrdReader(path)
+        self.blueprints = reader.blueprints()
+        self.chunks: dict[str, list[pa.RecordBatch]] = defaultdict(list)
+        self.rows: dict[str, int] = defaultdict(int)
+        for ch in reader.stream():
+            self.chunks[ch.entity_path].append(ch.to_record_batch())
+            self.rows[ch.entity_path] += ch.num_rows
+
+    @property
+    def paths(self) -> set[str]:
+        return set(self.chunks)
+
+    def batch(self, path: str, column: str) -> pa.RecordBatch:
+        """The one chunk of ``path`` that holds ``column``."""
+        found = [b for b in self.chunks[path] if column in b.schema.names]
+        assert len(found) == 1, f"{path}: {len(found)} chunks hold {column}"
+        return found[0]
+
+    def times(self, path: str, column: str) -> np.ndarray:
+        """``sim_time`` [s] of the rows of ``column`` at ``path``."""
+        b = self.batch(path, column)
+        ns = b.column(TIMELINE).cast(pa.int64()).to_numpy()
+        return ns * 1e-9
+
+    def values(self, path: str, column: str) -> np.ndarray:
+        """Rows of a fixed-width numeric column as an array (rows, instances[, width])."""
+        col = self.batch(path, column).column(column)
+        flat = pc.list_flatten(col)
+        n = len(col)
+        if pa.types.is_fixed_size_list(flat.type):
+            width = flat.type.list_size
+            return pc.list_flatten(flat).to_numpy().reshape(n, -1, width)
+        return flat.to_numpy(zero_copy_only=False).reshape(n, -1)
+
+    def strips(self, path: str, column: str) -> list[np.ndarray]:
+        """Each row's first line strip, as (points, dim) arrays."""
+        col = self.batch(path, column).column(column)
+        out = []
+        for row in col.to_pylist():
+            assert len(row) == 1
+            out.append(np.array(row[0], float))
+        return out
+
+    def text(self, path: str, column: str) -> list[str]:
+        return [v for row in self.batch(path, column).column(column).to_pylist() for v in row]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+@contextlib.contextmanager
+def rerun_receiver(save_to: Path):
+    """A headless `rerun --save FILE` viewer on a free local port (yields the port); it
+    stands in for a live viewer and writes what it received to ``save_to``."""
+    exe = shutil.which("rerun")
+    if exe is None:
+        pytest.fail("the `rerun` CLI (installed with rerun-sdk, a dependency) is not on PATH")
+    port = free_port()
+    server = subprocess.Popen([exe, "--bind", "127.0.0.1", "--port", str(port), "--save",
+                               str(save_to)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              start_new_session=True)
+    try:
+        deadline = time.monotonic() + 20
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+                break
+            except OSError:
+                assert server.poll() is None, server.stderr.read().decode()[-1000:]
+                assert time.monotonic() < deadline, "the rerun server did not start"
+                time.sleep(0.1)
+        yield port
+        time.sleep(0.5)
+    finally:
+        server.send_signal(signal.SIGINT)
+        try:
+            server.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait(timeout=5)
