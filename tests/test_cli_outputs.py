@@ -75,10 +75,10 @@ def _size_of(line: str) -> float:
 
 def test_each_output_says_what_it_wrote(tmp_path, capsys):
     js, rrd, figs = tmp_path / "m.json", tmp_path / "run.rrd", tmp_path / "figs"
-    assert main(["circle", "--plant", "analytic", "--duration", "1", "--quiet", "--json",
+    assert main(["circle", "--plant", "analytic", "--duration", "1", "--json",
                  str(js), "--record", str(rrd), "--plots", str(figs)]) == 0
     out, err = capsys.readouterr()
-    assert out == ""  # --quiet: no summary; the output lines are on stderr
+    assert out.startswith("scenario circle")   # the summary on stdout, the lines on stderr
     lines = err.strip().splitlines()
     assert len(lines) == 3, err
     j, r, p = lines
@@ -98,3 +98,11 @@ def test_summary_then_output_lines(tmp_path, capsys):
     out, err = capsys.readouterr()
     assert out.startswith("scenario circle  plant analytic")
     assert err.strip() == f"wrote {js} (metrics JSON, {Path(js).stat().st_size} B)"
+
+
+def test_quiet_prints_nothing_but_writes(tmp_path, capsys):
+    js = tmp_path / "m.json"
+    assert main(["circle", "--plant", "analytic", "--duration", "0.5", "--quiet", "--json",
+                 str(js)]) == 0
+    assert capsys.readouterr() == ("", "")
+    assert js.is_file()

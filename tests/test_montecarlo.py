@@ -54,7 +54,7 @@ def test_one_and_two_workers_give_identical_statistics(eight5, sequential):
         assert r["min"] <= r["median"] <= r["p95"] <= r["max"]
         assert set(r) == {"nominal", "min", "median", "p95", "max"}
     assert a["worst_sample"] in range(4)
-    assert a["paper"]["rrmse_percent"] == {"x": 5.25, "y": 8.19, "theta": 2.83}
+    assert "paper" not in a  # 5 s of the eight is not the paper's 30 s set-up
     with mc.process_executor(1) as none:
         assert none is None
 

@@ -81,7 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_positive_float, metavar="S",
                    help="simulated time [s] (default: the scenario's)")
     p.add_argument("--json", metavar="PATH", help="write the metrics as JSON to PATH")
-    p.add_argument("--quiet", action="store_true", help="print no summary table")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors: no summary "
+                   "table, no line per output written")
     g = p.add_argument_group("Rerun")
     g.add_argument("--record", metavar="PATH.rrd", help="save a Rerun recording")
     g.add_argument("--spawn", action="store_true", help="open the Rerun viewer and stream")
@@ -196,21 +197,23 @@ def _outputs(args: argparse.Namespace, scenario, results: list, metrics: dict[st
         from ddwmr_twin.io.json_out import write_json  # lazy: start-up (numpy)
 
         write_json(args.json, metrics)
-        announce(args.json, "metrics JSON")
+        announce(args.json, "metrics JSON", quiet=args.quiet)
     if live is not None:
         live.finish(results, metrics)
-        print(f"streamed the run to the Rerun viewer at {', '.join(live.urls)}",
-              file=sys.stderr, flush=True)
+        if not args.quiet:
+            print(f"streamed the run to the Rerun viewer at {', '.join(live.urls)}",
+                  file=sys.stderr, flush=True)
     if args.record:
         from ddwmr_twin.sinks.rerun.record import record_results  # lazy: rerun when asked for
 
         record_results(results, scenario=scenario, metrics=metrics, path=Path(args.record),
                        log_rate_hz=args.log_rate)
-        announce(args.record, "Rerun recording")
+        announce(args.record, "Rerun recording", quiet=args.quiet)
     if args.plots:
         from ddwmr_twin.sinks.plots.run import write_plots  # lazy: matplotlib when asked for
 
-        announce_figures(args.plots, write_plots(results, Path(args.plots), metrics=metrics))
+        announce_figures(args.plots, write_plots(results, Path(args.plots), metrics=metrics),
+                         quiet=args.quiet)
 
 
 def _print_run(metrics: dict[str, Any]) -> None:

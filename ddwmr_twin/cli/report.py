@@ -63,15 +63,19 @@ def output_line(path: str | os.PathLike[str], what: str) -> str:
     return line
 
 
-def announce(path: str | os.PathLike[str] | None, what: str) -> None:
+def announce(path: str | os.PathLike[str] | None, what: str, *, quiet: bool = False) -> None:
     """Print :func:`output_line` on stderr (the summary on stdout stays pipeable); nothing
-    for ``None`` (no file was asked for)."""
-    if path is not None:
+    for ``None`` (no file was asked for) or when ``quiet``."""
+    if path is not None and not quiet:
         print(output_line(path, what), file=sys.stderr, flush=True)
 
 
-def announce_figures(directory: str | os.PathLike[str], paths: Sequence[Path]) -> None:
-    """One line for the PNG figures written into ``directory``: count, total size, names."""
+def announce_figures(directory: str | os.PathLike[str], paths: Sequence[Path], *,
+                     quiet: bool = False) -> None:
+    """One line on stderr for the PNG figures written into ``directory``: count, total size,
+    names (nothing when ``quiet``)."""
+    if quiet:
+        return
     if not paths:
         print(f"wrote no figures into {directory} (the run kept no series to draw)",
               file=sys.stderr, flush=True)

@@ -47,6 +47,38 @@ def _pct(v: Any) -> str:
     return "n/a" if v is None else f"{v:.2f}"
 
 
+def _p(v: float) -> str:
+    """A p-value for people (permutation p-values have a floor of 1e-4)."""
+    return "< 0.001" if v < 1e-3 else f"{v:.3f}"
+
+
+def _sensitivity_lines(s: dict[str, Any]) -> list[str]:
+    sens = s.get("sensitivity") or {}
+    labels = {"x": "RRMSE X", "y": "RRMSE Y", "theta": "RRMSE theta", "v_peak": "peak v",
+              "omega_peak": "peak omega"}
+    held = [r for r in sens.values() if not r.get("ranked")]
+    if held and len(held) == len(sens):
+        return [f"  sensitivity: {held[0].get('note', 'held back')}"]
+    lines = ["  sensitivity (Spearman rho, permutation p, Bonferroni-adjusted over "
+             f"{next(iter(sens.values()))['parameters']} parameters):"]
+    for key, r in sens.items():
+        rows = r.get("rows") or []
+        sig = [d for d in rows if d["significant"]]
+        if not r.get("ranked"):
+            text = r.get("note", "held back")
+        elif sig:
+            text = ", ".join(f"{d['parameter']} ({d['rho']:+.2f}, p_adj {_p(d['p_adjusted'])})"
+                             for d in sig[:3])
+        elif rows:
+            d = rows[0]
+            text = (f"no parameter significant (strongest {d['parameter']} {d['rho']:+.2f}, "
+                    f"p_adj {_p(d['p_adjusted'])})")
+        else:
+            text = r.get("note", "none")
+        lines.append(f"    {labels.get(key, key):<12} {text}")
+    return lines
+
+
 def _print_study(s: dict[str, Any]) -> None:
     wk = f", {s['workers']} worker{'s' if s['workers'] != 1 else ''}" if s.get("workers") else ""
     print(f"Monte Carlo study: scenario {s['scenario']}, plant {s['plant']}, {s['samples']} "
@@ -55,7 +87,7 @@ def _print_study(s: dict[str, Any]) -> None:
     nst = round(s["stable_fraction"] * s["samples"]) if s["stable_fraction"] is not None else 0
     crit = (f"no divergence, final position error <= {s['max_final_error_m']:g} m"
             if s["mode"] == "tracking" else "no divergence")
-    print(f"  stable: {nst}/{s['samples']} ({crit})")
+    print(f"  {nst}/{s['samples']} stable ({crit})")
     if s["unstable_samples"]:
         print(f"  unstable samples: {', '.join(map(str, s['unstable_samples'][:20]))}")
     paper = s.get("paper") or {}
@@ -68,6 +100,8 @@ def _print_study(s: dict[str, Any]) -> None:
             line = f"  {label:<10}" + "".join(f"{_pct(r[k]):>9}" for k in
                                              ("nominal", "min", "median", "p95", "max"))
             print(line + (f"{pr[a]:>9.2f}" if pr else ""))
+        if pr:
+            print(f"  paper column: its nominal for {paper['setup']}, the set-up this study ran")
     if "step_response" in s:
         sr = s["step_response"]
         print(f"  step {s['step_voltage_v']:g} V, per volt: {'nominal':>9}{'min':>9}{'max':>9}")
@@ -83,18 +117,23 @@ def _print_study(s: dict[str, Any]) -> None:
                   f"{ps['v']['max']}] m/s, omega {ps['omega']['nominal']} in "
                   f"[{ps['omega']['min']}, {ps['omega']['max']}] rad/s")
     if s.get("worst_sample") is not None:
-        row = s["per_sample"][s["worst_sample"]] if "per_sample" in s else {}
-        extra = ""
-        if "rrmse_percent" in row:
+        k = s["worst_sample"]
+        row = s["per_sample"][k] if "per_sample" in s else {}
+        replay = f"replay it with --sample {k} --samples {s['samples']}"
+        if row.get("diverged"):
+            print(f"  worst sample: {k} (diverged); {replay}")
+        elif "rrmse_percent" in row:
             r = row["rrmse_percent"]
-            extra = f" (RRMSE X {r['x']:.2f}, Y {r['y']:.2f}, theta {r['theta']:.2f} %)"
-        print(f"  worst sample: {s['worst_sample']}{extra}; replay it with --sample "
-              f"{s['worst_sample']} --samples {s['samples']}")
-    sens = s.get("sensitivity") or {}
-    for key, rows in sens.items():
-        if rows:
-            top = ", ".join(f"{d['parameter']} ({d['correlation']:+.2f})" for d in rows[:3])
-            print(f"  most correlated with {key}: {top}")
+            print(f"  worst sample: {k} (largest RRMSE X + Y + theta: X {r['x']:.2f}, "
+                  f"Y {r['y']:.2f}, theta {r['theta']:.2f} %); {replay}")
+        elif "step_response" in row and "step_response" in s:
+            r, nom = row["step_response"], s["step_response"]
+            dv = 100.0 * (r["v_peak"] / nom["v_peak"]["nominal"] - 1.0)
+            dw = 100.0 * (r["omega_peak"] / nom["omega_peak"]["nominal"] - 1.0)
+            print(f"  farthest from nominal: sample {k} (peak v {dv:+.1f} %, peak omega "
+                  f"{dw:+.1f} % per volt); {replay}")
+    for line in _sensitivity_lines(s):
+        print(line)
 
 
 def _replay(args: argparse.Namespace, scenario: Scenario, spec: UncertaintySpec,
@@ -118,12 +157,13 @@ def _replay(args: argparse.Namespace, scenario: Scenario, spec: UncertaintySpec,
         record_results([result], scenario=scenario, metrics=metrics,
                        path=Path(args.record) if args.record else None, spawn=args.spawn,
                        connect=args.connect, log_rate_hz=args.log_rate)
-        announce(args.record, "Rerun recording")
+        announce(args.record, "Rerun recording", quiet=args.quiet)
     if args.plots:
-        announce_figures(args.plots, write_plots([result], Path(args.plots), metrics=metrics))
+        announce_figures(args.plots, write_plots([result], Path(args.plots), metrics=metrics),
+                         quiet=args.quiet)
     if args.json:
         write_json(args.json, metrics)
-        announce(args.json, "metrics JSON")
+        announce(args.json, "metrics JSON", quiet=args.quiet)
     if print_summary:
         print(f"sample {k} of {spec.samples} (seed {spec.seed}, {spec.distribution} "
               f"±{100 * spec.spread:g} %, {spec.sampler}); stable: "
@@ -158,12 +198,13 @@ def cli_study(args: argparse.Namespace, scenario: Scenario, *, print_summary: bo
     if args.record or args.spawn or args.connect is not None:
         record_study(study, path=Path(args.record) if args.record else None,
                      spawn=args.spawn, connect=args.connect, summary=summary)
-        announce(args.record, "Rerun recording of the study")
+        announce(args.record, "Rerun recording of the study", quiet=args.quiet)
     if args.plots:
-        announce_figures(args.plots, write_study_plots(study, Path(args.plots), summary=summary))
+        announce_figures(args.plots, write_study_plots(study, Path(args.plots), summary=summary),
+                         quiet=args.quiet)
     if args.json:
         write_json(args.json, summary)
-        announce(args.json, "study JSON")
+        announce(args.json, "study JSON", quiet=args.quiet)
     if print_summary:
         _print_study(summary)
     return 0

@@ -1,5 +1,7 @@
-"""A study's figures: statistics over the samples, sensitivities, the paper's reference
-values; JSON-ready (keys in ``docs/montecarlo.md``)."""
+"""A study's figures: statistics over the samples, sensitivities (rank correlations,
+:mod:`ddwmr_twin.studies.sensitivity`), the paper's values when the study ran one of the
+paper's own set-ups (:mod:`ddwmr_twin.studies.paper`); JSON-ready (keys in
+``docs/montecarlo.md``)."""
 
 from __future__ import annotations
 
@@ -12,25 +14,19 @@ import numpy as np
 from ddwmr_twin.io.json_out import jsonable
 from ddwmr_twin.model.uncertainty import UncertaintySpec
 from ddwmr_twin.sim.scenario import Scenario
+from ddwmr_twin.studies.paper import PAPER_STEP, paper_setup
 from ddwmr_twin.studies.sample import AXES, STEP_KEYS, SampleOutcome
+from ddwmr_twin.studies.sensitivity import N_RESAMPLES, rank_correlations
 
-__all__ = ["PAPER_TRACKING_RRMSE", "PAPER_STEP", "StudyLike", "summarize", "with_series",
-           "envelopes"]
+__all__ = ["PAPER_STEP", "StudyLike", "summarize", "with_series", "envelopes",
+           "WORST_TRACKING", "WORST_STEP", "SENSITIVITY_METHOD"]
 
-PAPER_TRACKING_RRMSE: dict[str, dict[str, float]] = {
-    "circle": {"x": 7.2, "y": 7.46, "theta": 3.61},
-    "eight": {"x": 5.25, "y": 8.19, "theta": 2.83},
-}
-"""The paper's nominal RRMSE [%] (§4.1) by reference type: circle (eq. 24), eight (eq. 26)."""
-
-PAPER_STEP: dict[str, dict[str, float]] = {
-    "v": {"nominal": 0.0317, "min": 0.0271, "max": 0.0372},
-    "omega": {"nominal": 0.159, "min": 0.138, "max": 0.186},
-}
-"""The paper's Fig. 12 family: ν [m/s per V] and ω [rad/s per V] from u_aR, nominal and range
-over the uncertain samples (§4.2)."""
-
-_MIN_SENSITIVITY_SAMPLES = 8
+WORST_TRACKING = ("the first diverged sample, else the one with the largest RRMSE X + Y + θ")
+WORST_STEP = ("the first diverged sample, else the one whose peak ν or peak ω per volt is "
+              "farthest (relatively) from the nominal's")
+SENSITIVITY_METHOD = (f"Spearman rank correlation ρ of each parameter's factor with the output "
+                      f"across the finished samples; two-sided permutation p ({N_RESAMPLES} "
+                      f"shuffles), Bonferroni-adjusted over the parameters")
 
 
 class StudyLike(Protocol):
@@ -65,35 +61,6 @@ def _stats(nominal: float | None, values: Sequence[float], *, full: bool) -> dic
         out["p95"] = float(np.percentile(vals, 95.0))
     out["max"] = float(vals.max())
     return out
-
-
-def _correlations(names: Sequence[str], factors: np.ndarray, values: np.ndarray,
-                  top: int = 5) -> list[dict[str, Any]]:
-    """Pearson correlation of each factor with ``values`` across samples, strongest first."""
-    if values.size < _MIN_SENSITIVITY_SAMPLES or np.ptp(values) == 0.0:
-        return []
-    out = []
-    for j, name in enumerate(names):
-        col = factors[:, j]
-        if np.ptp(col) == 0.0:
-            continue
-        r = float(np.corrcoef(col, values)[0, 1])
-        if math.isfinite(r):
-            out.append({"parameter": name, "correlation": r})
-    out.sort(key=lambda d: -abs(d["correlation"]))
-    return out[:top]
-
-
-def _paper_reference(scenario: Scenario) -> dict[str, Any] | None:
-    if scenario.mode == "tracking":
-        kind = scenario.reference_spec.get("type")
-        if kind in PAPER_TRACKING_RRMSE:
-            return {"reference": kind, "rrmse_percent": PAPER_TRACKING_RRMSE[kind]}
-        return None
-    prof = scenario.voltage_profile
-    if prof and prof[0].voltage_v[0] != 0.0 and prof[0].voltage_v[1] == 0.0:
-        return {"figure": "Fig. 12 (u_aR step)", "step_response": PAPER_STEP}
-    return None
 
 
 def summarize(study: StudyLike, *, per_sample: bool = True) -> dict[str, Any]:
@@ -145,8 +112,9 @@ def summarize(study: StudyLike, *, per_sample: bool = True) -> dict[str, Any]:
         elif ok:
             score = np.nansum(np.array([rr[a] for a in AXES], float), axis=0)
             worst = ok[int(np.argmax(score))].index
-        out["sensitivity"] = {a: _correlations(names, fac, np.array(rr[a], float))
-                              for a in AXES} if ok else {}
+        out["worst_sample_criterion"] = WORST_TRACKING
+        out["sensitivity"] = {a: rank_correlations(names, fac, np.array(rr[a], float),
+                                                   seed=sp.seed) for a in AXES}
     else:
         nsr = nm.get("step_response", {})
         sr = {key: [o.metrics["step_response"][key] for o in ok]  # type: ignore[index]
@@ -161,10 +129,13 @@ def summarize(study: StudyLike, *, per_sample: bool = True) -> dict[str, Any]:
             dev = np.maximum(np.abs(np.array(sr["v_peak"]) / nsr["v_peak"] - 1.0),
                              np.abs(np.array(sr["omega_peak"]) / nsr["omega_peak"] - 1.0))
             worst = ok[int(np.argmax(dev))].index
-        out["sensitivity"] = {key: _correlations(names, fac, np.array(sr[key], float))
-                              for key in ("v_peak", "omega_peak")} if ok else {}
+        out["worst_sample_criterion"] = WORST_STEP
+        out["sensitivity"] = {key: rank_correlations(names, fac, np.array(sr[key], float),
+                                                     seed=sp.seed)
+                              for key in ("v_peak", "omega_peak")}
     out["worst_sample"] = worst
-    paper = _paper_reference(study.scenario)
+    out["sensitivity_method"] = SENSITIVITY_METHOD
+    paper = paper_setup(study.scenario)
     if paper is not None:
         out["paper"] = paper
     out["wall_time_s"] = float(study.wall_time_s)

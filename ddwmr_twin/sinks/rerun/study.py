@@ -49,6 +49,11 @@ _MIN_RGB = (31, 119, 180)
 
 _MAX_RGB = (23, 190, 207)
 
+def _stable_count(s: dict[str, Any]) -> str:
+    """``"8/8"``: stable samples of all."""
+    f = s.get("stable_fraction")
+    return f"{round(f * s['samples']) if f is not None else 0}/{s['samples']}"
+
 def study_markdown(summary: dict[str, Any]) -> str:
     """Markdown of a study summary (:meth:`StudyResult.summary`): tables, then the JSON
     without the per-sample rows."""
@@ -57,9 +62,10 @@ def study_markdown(summary: dict[str, Any]) -> str:
              f"{s['samples']} samples, {s['distribution']} ±{100 * s['spread']:g} %, "
              f"{s['sampler']} sampler, seed {s['seed']}, plant {s['plant']}; "
              f"wall time {format_number(s['wall_time_s'], 3)} s.", "",
-             f"**Stable fraction:** {format_number(s['stable_fraction'])} "
+             f"**{_stable_count(s)} stable** "
              f"(unstable: {s['unstable_samples'] or 'none'}); "
-             f"**worst sample:** {s['worst_sample']}", ""]
+             f"**worst sample:** {s['worst_sample']} ({s.get('worst_sample_criterion', '')})",
+             ""]
     paper = s.get("paper") or {}
     if "rrmse_percent" in s:
         pr = paper.get("rrmse_percent")
@@ -71,6 +77,8 @@ def study_markdown(summary: dict[str, Any]) -> str:
             lines.append(f"| {label} | " + " | ".join(format_number(r[k]) for k in
                                                     ("nominal", "min", "median", "p95", "max"))
                          + (f" | {pr[a]:g} |" if pr else " |"))
+        if pr:
+            lines += ["", f"Paper: its nominal for {paper.get('setup', 'this set-up')}."]
     if "step_response" in s:
         lines += [f"Step of {format_number(s.get('step_voltage_v'))} V, per volt:", "",
                   "| | nominal | min | max |", "|---|---|---|---|"]
@@ -83,12 +91,18 @@ def study_markdown(summary: dict[str, Any]) -> str:
                       f"{ps['v']['max']}] m/s, ω {ps['omega']['nominal']} in "
                       f"[{ps['omega']['min']}, {ps['omega']['max']}] rad/s per volt."]
     sens = s.get("sensitivity") or {}
-    if any(sens.values()):
-        lines += ["", "**Most correlated parameters (Pearson r across samples):**", ""]
-        for key, rows in sens.items():
-            if rows:
-                lines.append(f"- {key}: " + ", ".join(
-                    f"{d['parameter']} ({d['correlation']:+.2f})" for d in rows[:5]))
+    if sens:
+        lines += ["", f"**Sensitivity** ({s.get('sensitivity_method', 'rank correlation')}):",
+                  ""]
+        for key, r in sens.items():
+            rows = r.get("rows") or []
+            if not r.get("ranked"):
+                lines.append(f"- {key}: {r.get('note', 'held back')}")
+                continue
+            shown = [d for d in rows if d["significant"]] or rows[:1]
+            lines.append(f"- {key}: {r.get('note', '')}: " + ", ".join(
+                f"{d['parameter']} (ρ {d['rho']:+.2f}, p_adj {format_number(d['p_adjusted'])})"
+                for d in shown[:5]))
     brief = {k: v for k, v in s.items() if k != "per_sample"}
     lines += ["", "## Summary (JSON)", "", "```json", json.dumps(brief, indent=2), "```"]
     return "\n".join(lines)
