@@ -66,23 +66,44 @@ def _rrmse_chart(study: StudyResult, s: dict[str, Any], path: Path) -> Path:
     return _save(fig, path)
 
 def _paths_chart(study: StudyResult, path: Path) -> Path:
-    fig, ax = _figure(1, 1, (6.0, 5.5))
-    a = ax[0, 0]
-    for o in with_series(study):
-        a.plot(o.series.x_m, o.series.y_m, color="tab:blue" if o.stable else "tab:orange",  # type: ignore[union-attr]
-               lw=0.6, alpha=0.35)
+    """Left: the paths, samples over the nominal (which is a thin dashed line, so the
+    samples it coincides with stay visible). Right: each sample's distance from the nominal
+    robot at the same instant, where samples that overlap on the left come apart."""
+    fig, ax = _figure(1, 2, (11.0, 5.0))
+    a, d = ax[0, 0], ax[0, 1]
     nom = study.nominal.series
+    outs = with_series(study)
+    if nom is not None and np.all(np.isfinite(nom.x_ref_m)):
+        a.plot(nom.x_ref_m, nom.y_ref_m, color="tab:green", lw=3.0, alpha=0.35,
+               label="reference", zorder=1)
+    for o in outs:
+        c = "tab:blue" if o.stable else "tab:orange"
+        a.plot(o.series.x_m, o.series.y_m, color=c, lw=0.8, alpha=0.45, zorder=2)  # type: ignore[union-attr]
     if nom is not None:
-        if np.all(np.isfinite(nom.x_ref_m)):
-            a.plot(nom.x_ref_m, nom.y_ref_m, "--", color="tab:green", lw=1.2, label="reference")
-        a.plot(nom.x_m, nom.y_m, color="tab:red", lw=1.4, label="nominal")
-    a.plot([], [], color="tab:blue", lw=0.6, label="samples")
+        a.plot(nom.x_m, nom.y_m, "--", color="black", lw=0.9, label="nominal", zorder=3)
+    a.plot([], [], color="tab:blue", lw=0.8, label="samples (stable)")
+    if any(not o.stable for o in outs):
+        a.plot([], [], color="tab:orange", lw=0.8, label="samples (unstable)")
     a.set_aspect("equal", adjustable="datalim")
     a.set_xlabel("X [m]")
     a.set_ylabel("Y [m]")
     a.set_title(f"Paths of {len(study.outcomes)} samples ({study.scenario.name})")
     a.grid(True, alpha=0.3)
     a.legend(loc="best", fontsize=8)
+    if nom is not None and outs:
+        for o in outs:
+            sr = o.series
+            if sr.time_s.shape != nom.time_s.shape:  # type: ignore[union-attr]
+                continue
+            dist = np.hypot(sr.x_m - nom.x_m, sr.y_m - nom.y_m)  # type: ignore[union-attr]
+            d.plot(nom.time_s, 1e3 * dist, color="tab:blue" if o.stable else "tab:orange",
+                   lw=0.8, alpha=0.5)
+        d.set_xlabel("t [s]")
+        d.set_ylabel("distance from the nominal robot [mm]")
+        d.set_title("Each sample's position − the nominal's, at the same time")
+        d.grid(True, alpha=0.3)
+    else:
+        d.set_axis_off()
     return _save(fig, path)
 
 def _family_chart(study: StudyResult, path: Path, panels: Sequence[tuple[str, str, Any, Any]],
@@ -101,10 +122,14 @@ def _family_chart(study: StudyResult, path: Path, panels: Sequence[tuple[str, st
                 a.plot(nom.time_s, ref(nom), ":", color="tab:green", lw=1.2,
                        label="inner-loop reference (nominal)")
             a.plot(nom.time_s, get(nom) / per_volt, color="tab:red", lw=1.4, label="nominal")
-        if paper is not None and key in paper:
+        if paper is not None and key in paper and nom is not None:
+            # the paper's figures are of the *peak*: mark them at the nominal's peak time
             p = paper[key]
-            a.axhspan(p["min"], p["max"], color="grey", alpha=0.15, label="paper range")
-            a.axhline(p["nominal"], color="black", lw=0.8, ls="-.", label="paper nominal")
+            tp = float(nom.time_s[int(np.nanargmax(get(nom) / per_volt))])
+            a.errorbar([tp], [p["nominal"]], yerr=[[p["nominal"] - p["min"]],
+                                                   [p["max"] - p["nominal"]]],
+                       fmt="D", color="black", ms=5, capsize=6, lw=1.4, zorder=5,
+                       label=f"paper: peak {p['nominal']:g} in [{p['min']:g}, {p['max']:g}]")
         a.set_ylabel(ylabel)
         a.grid(True, alpha=0.3)
         a.legend(loc="best", fontsize=7)
