@@ -74,7 +74,7 @@ def test_sample_paths_are_not_hidden_by_the_nominal(eight_study, tmp_path, monke
     nom = eight_study.nominal.series
     curves = [ln for ln in dist.lines if len(ln.get_xdata()) > 1]
     assert len(curves) == 4
-    o = [s for s in eight_study.outcomes if s.series is not None][0]
+    o = next(s for s in eight_study.outcomes if s.series is not None)
     np.testing.assert_allclose(curves[0].get_ydata(),
                                1e3 * np.hypot(o.series.x_m - nom.x_m, o.series.y_m - nom.y_m))
     assert max(np.max(c.get_ydata()) for c in curves) > 0.1   # ±10 % moves them apart
