@@ -106,3 +106,30 @@ def test_quiet_prints_nothing_but_writes(tmp_path, capsys):
                  str(js)]) == 0
     assert capsys.readouterr() == ("", "")
     assert js.is_file()
+
+
+def test_a_tiny_steady_error_is_printed_with_its_value(tmp_path, capsys):
+    """The analytic circle ends sub-nanometre off the path: the summary shows that value in a
+    unit that holds it (it printed as "0.00 mm", which reads as exactly zero)."""
+    from ddwmr_twin.io.format import format_si
+
+    js = tmp_path / "m.json"
+    assert main(["circle", "--plant", "analytic", "--duration", "8", "--json", str(js)]) == 0
+    out = capsys.readouterr().out
+    steady = json.loads(js.read_text())["steady_rmse"]
+    assert 0.0 < steady["position_m"] < 1e-6   # well below what "0.00 mm" can show
+    line = next(ln for ln in out.splitlines() if "steady-state RMSE" in ln)
+    assert format_si(steady["position_m"], "m") in line
+    assert format_si(steady["theta_rad"], "rad") in line
+    assert "0.00 mm" not in line
+
+
+@pytest.mark.parametrize("value, unit, text", [
+    (3.09e-5, "m", "30.9 µm"), (1.6548e-10, "m", "0.165 nm"), (0.0424, "m", "42.4 mm"),
+    (1.5, "m", "1.5 m"), (0.0, "rad", "0 rad"), (-2e-4, "rad", "-0.2 mrad"),
+    (None, "m", "n/a"), (float("nan"), "m", "n/a"), (3e-15, "m", "3.00e-15 m"),
+])
+def test_format_si(value, unit, text):
+    from ddwmr_twin.io.format import format_si
+
+    assert format_si(value, unit) == text

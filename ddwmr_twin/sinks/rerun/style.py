@@ -49,11 +49,13 @@ TRAIL_RADIUS_M = (0.005, 0.006)
 wider band."""
 CONTACT_COLORS: dict[str, tuple[int, int, int]] = {"right_wheel": (214, 39, 40),
                                                    "left_wheel": (31, 119, 180),
-                                                   "caster": (110, 110, 110)}
-FORCE_SCALE_M_PER_N = 0.004
+                                                   "caster": (70, 70, 70)}
+FORCE_SCALE_M_PER_N = 0.008
 """Length of a contact-force arrow per newton [m/N]: a wheel's static load (≈ 64 N) draws
-26 cm, out of the top of the 13.5 cm wheel; the caster's (≈ 29 N) 12 cm."""
-SLIP_COLOR = (255, 127, 14)
+51 cm, well out of the top of the 13.5 cm wheel; the caster's (≈ 29 N) 24 cm, 10 cm out of
+the top of the chassis (13.75 cm high above the caster's contact), so a change of a few
+newtons shows."""
+SLIP_COLOR = (204, 85, 0)
 SLIP_MIN_M_S = 0.01
 """Wheel slip below which no slip arrow is drawn [m/s] (it would be under 5 mm long)."""
 SLIP_SCALE_S = 0.5

@@ -206,11 +206,12 @@ def log_robot_geometry(rec: rr.RecordingStream, scenario: Scenario, result: Simu
     rec.set_time(TIMELINE, duration=0.0)  # the loader logs primitive geoms on the timeline
     logger.log_model(recording=rec)
     rec.reset_time()
-    # heading arrow, fixed in the chassis frame: it moves with the chassis transform
+    # heading arrow, fixed in the chassis frame (it moves with the chassis transform): out of
+    # the nose at mid-height, clear of the contact-force arrows rising through the chassis
     color = plant_color(result.plant, 0)
     rec.log(f"{base}/heading", rr.CoordinateFrame(logger.paths.body_frame("chassis")),
-            rr.Arrows3D(origins=[[0.0, 0.0, 0.09]], vectors=[[0.42, 0.0, 0.0]], colors=[color],
-                        radii=0.012), static=True)
+            rr.Arrows3D(origins=[[0.29, 0.0, 0.035]], vectors=[[0.25, 0.0, 0.0]],
+                        colors=[color], radii=0.012), static=True)
     return model, logger
 
 def log_robot_poses(rec: rr.RecordingStream, model: Any, logger: Any,
