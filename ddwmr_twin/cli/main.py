@@ -13,10 +13,17 @@ import argparse
 import dataclasses
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
-from ddwmr_twin.cli.report import print_agreement, print_summary_table
+from ddwmr_twin.cli.report import (
+    announce,
+    announce_figures,
+    print_agreement,
+    print_summary_table,
+    silence_stdout,
+)
 from ddwmr_twin.errors import (
     JournalError,
     OutputError,
@@ -25,7 +32,6 @@ from ddwmr_twin.errors import (
     SimulationError,
     TwinError,
 )
-from ddwmr_twin.io.json_out import write_json
 from ddwmr_twin.io.outputs import check_output_dir, check_output_file
 
 __all__ = ["main", "build_parser"]
@@ -84,7 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_positive_float, metavar="S",
                    help="simulated time [s] (default: the scenario's)")
     p.add_argument("--json", metavar="PATH", help="write the metrics as JSON to PATH")
-    p.add_argument("--quiet", action="store_true", help="print no summary table")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors: no summary "
+                   "table, no line per output written")
     g = p.add_argument_group("Rerun")
     g.add_argument("--record", metavar="PATH.rrd", help="save a Rerun recording")
     g.add_argument("--spawn", action="store_true", help="open the Rerun viewer and stream")
@@ -174,8 +181,10 @@ def _single(args: argparse.Namespace, scenario, live) -> tuple[dict[str, Any], l
     from ddwmr_twin.sim.metrics import agreement, scenario_metrics
 
     plants = ["mujoco", "analytic"] if args.compare else [args.plant or scenario.plant.type]
-    results = [run(scenario, plant=p, observer=live.observer(p) if live else None)
-               for p in plants]
+    # a recording or a stream shows MuJoCo's own state, captured at the logging rate
+    capture = args.log_rate if (args.record or live is not None) else None
+    results = [run(scenario, plant=p, observer=live.observer(p) if live else None,
+                   capture_rate_hz=capture) for p in plants]
     m = scenario_metrics(scenario, results[0])
     if args.compare:
         m["analytic"] = scenario_metrics(scenario, results[1])
@@ -194,25 +203,56 @@ def _live(args: argparse.Namespace, scenario):
                       log_rate_hz=args.log_rate)
 
 
-def _sinks(args: argparse.Namespace, scenario, results: list, metrics: dict[str, Any],
-           live) -> None:
+def _outputs(args: argparse.Namespace, scenario, results: list, metrics: dict[str, Any],
+             live) -> None:
+    """Write every output asked for; one line on stderr as each one is complete."""
+    if args.json:
+        from ddwmr_twin.io.json_out import write_json  # lazy: start-up (numpy)
+
+        write_json(args.json, metrics)
+        announce(args.json, "metrics JSON", quiet=args.quiet)
     if live is not None:
         live.finish(results, metrics)
+        if not args.quiet:
+            print(f"streamed the run to the Rerun viewer at {', '.join(live.urls)}",
+                  file=sys.stderr, flush=True)
     if args.record:
         from ddwmr_twin.sinks.rerun.record import record_results  # lazy: rerun when asked for
 
         record_results(results, scenario=scenario, metrics=metrics, path=Path(args.record),
                        log_rate_hz=args.log_rate)
+        announce(args.record, "Rerun recording", quiet=args.quiet)
     if args.plots:
         from ddwmr_twin.sinks.plots.run import write_plots  # lazy: matplotlib when asked for
 
-        write_plots(results, Path(args.plots), metrics=metrics)
+        announce_figures(args.plots, write_plots(results, Path(args.plots), metrics=metrics),
+                         quiet=args.quiet)
+
+
+def _print_run(metrics: dict[str, Any]) -> None:
+    print_summary_table(metrics)
+    if "agreement" in metrics:
+        print_summary_table(metrics["analytic"])
+        print_agreement(metrics["agreement"])
+
+
+def _to_stdout(print_fn: Callable[[], Any]) -> Any:
+    """Run ``print_fn`` (which prints the summary) and flush; if the reader of stdout has
+    gone (``… | head``), end the printing quietly and let the command finish its work."""
+    try:
+        out = print_fn()
+        sys.stdout.flush()
+        return out
+    except BrokenPipeError:
+        silence_stdout()
+        return None
 
 
 def _study(args: argparse.Namespace, scenario) -> int:
     from ddwmr_twin.cli.study import cli_study  # lazy: studies load only when asked for
 
-    return cli_study(args, scenario, print_summary=not args.quiet)
+    code = _to_stdout(lambda: cli_study(args, scenario, print_summary=not args.quiet))
+    return 0 if code is None else int(code)  # None: stdout's reader left while printing
 
 
 SUBCOMMANDS: dict[str, str] = {}
@@ -240,8 +280,11 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(2, str(exc))
     except SystemExit as exc:   # --help
         return int(exc.code or 0)
+    except BrokenPipeError:     # --help | head
+        silence_stdout()
+        return 0
     if args.list:
-        return _list_scenarios()
+        return _to_stdout(_list_scenarios) or 0
     if not args.scenario:
         return _fail(2, "a scenario is required: a built-in name (see --list) or a .toml path")
     if args.compare and args.plant:
@@ -257,14 +300,9 @@ def main(argv: list[str] | None = None) -> int:
                             "its other options")
         live = _live(args, scenario)
         metrics, results = _single(args, scenario, live)
-        if args.json:
-            write_json(args.json, metrics)
-        _sinks(args, scenario, results, metrics, live)
         if not args.quiet:
-            print_summary_table(metrics)
-            if "agreement" in metrics:
-                print_summary_table(metrics["analytic"])
-                print_agreement(metrics["agreement"])
+            _to_stdout(lambda: _print_run(metrics))
+        _outputs(args, scenario, results, metrics, live)
         lost = [m for m in (metrics, metrics.get("analytic")) if m and m.get("tracking") is False]
         if lost:
             m = lost[0]
