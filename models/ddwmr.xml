@@ -5,7 +5,7 @@
   x forward, y to the left, z up. Units: SI (m, kg, kg·m², s, N·m).
 
   Mass properties are explicit <inertial> elements (geoms carry no mass), so the compiled model
-  holds exactly the parameters of ddwmr_twin.params; ddwmr_twin.mujoco_model rebuilds this file
+  holds exactly the parameters of ddwmr_twin.model.params; ddwmr_twin.plants.mujoco.model rebuilds this file
   through mujoco.MjSpec when parameters change and checks the element names it relies on.
 
   - chassis: m_B = 15 kg; yaw inertia J_Z = 0.35 kg·m² about the vertical axis through the axle
@@ -18,8 +18,15 @@
   - caster: a passive ball caster 0.25 m ahead of the axle, frictionless (condim 1). Caster and
     wheel geoms have priority 1, so their own condim, friction and solref govern their contacts
     with the floor (MuJoCo would otherwise take the larger condim and friction of the pair).
-  - actuators: torque motors on the wheel hinges; the DC-motor layer of ddwmr_twin.actuators
-    turns voltage into these torques. They are unlimited here: the voltage is what is limited.
+  - actuators: each wheel hinge is driven by an instance of the actuator plugin ddwmr.dcmotor
+    (ddwmr_twin/plants/mujoco/plugin/dcmotor.c): ctrl is the terminal voltage [V], clipped to
+    ± supply_voltage_v; the plugin integrates the armature current (its plugin state, in A)
+    exactly over each step and applies the wheel torque η_G·i_G·(K_t·i − B_m·ω_m) (gear 1:
+    the gearbox is the plugin's gear_ratio). The config holds Table 2; ddwmr_twin rewrites it
+    from a scenario's parameters through MjSpec. current_limit_a "none": no current limit.
+    The file needs the plugin library loaded: `python -m ddwmr_twin plugin` builds it and
+    prints how to open this file in MuJoCo's viewer (docs/model.md §3). Without the plugin,
+    ddwmr_twin replaces both by plain torque motors for its Python and native motor layers.
 -->
 <mujoco model="ddwmr">
   <compiler angle="radian" autolimits="true"/>
@@ -71,9 +78,34 @@
       </body>
     </body>
   </worldbody>
+  <extension>
+    <plugin plugin="ddwmr.dcmotor"/>
+  </extension>
   <actuator>
-    <motor name="right_wheel_torque" joint="right_wheel" gear="1"/>
-    <motor name="left_wheel_torque" joint="left_wheel" gear="1"/>
+    <plugin name="right_wheel_torque" plugin="ddwmr.dcmotor" joint="right_wheel" gear="1"
+            ctrlrange="-24 24">
+      <config key="resistance_ohm" value="0.7424"/>
+      <config key="inductance_h" value="0.0172"/>
+      <config key="torque_constant_nm_per_a" value="0.6303"/>
+      <config key="back_emf_constant_vs" value="0.6303"/>
+      <config key="gear_ratio" value="2.0"/>
+      <config key="gear_efficiency" value="0.85"/>
+      <config key="viscous_friction_nms" value="0.0132"/>
+      <config key="supply_voltage_v" value="24.0"/>
+      <config key="current_limit_a" value="none"/>
+    </plugin>
+    <plugin name="left_wheel_torque" plugin="ddwmr.dcmotor" joint="left_wheel" gear="1"
+            ctrlrange="-24 24">
+      <config key="resistance_ohm" value="0.7424"/>
+      <config key="inductance_h" value="0.0172"/>
+      <config key="torque_constant_nm_per_a" value="0.6303"/>
+      <config key="back_emf_constant_vs" value="0.6303"/>
+      <config key="gear_ratio" value="2.0"/>
+      <config key="gear_efficiency" value="0.85"/>
+      <config key="viscous_friction_nms" value="0.0132"/>
+      <config key="supply_voltage_v" value="24.0"/>
+      <config key="current_limit_a" value="none"/>
+    </plugin>
   </actuator>
   <sensor>
     <framepos name="chassis_pos" objtype="site" objname="chassis_origin"/>

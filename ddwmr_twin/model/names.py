@@ -12,8 +12,10 @@ __all__ = ["PLANT_NAMES", "ACTUATOR_NAMES", "INTEGRATOR_NAMES", "MODE_NAMES",
 
 PLANT_NAMES = ("mujoco", "analytic")
 """``mujoco``: the MuJoCo twin; ``analytic``: the paper's model (eq. 1–4)."""
-ACTUATOR_NAMES = ("native", "python")
-"""Actuator layers of the MuJoCo plant: ``python`` (ours) and ``native`` (MuJoCo's dcmotor)."""
+ACTUATOR_NAMES = ("native", "plugin", "python")
+"""Actuator layers of the MuJoCo plant: ``plugin`` (ours, as a MuJoCo actuator plugin in C),
+``python`` (ours, in Python: the reference and the fallback) and ``native`` (MuJoCo's
+dcmotor)."""
 INTEGRATOR_NAMES = ("euler", "implicit", "implicitfast", "rk4")
 """MuJoCo integrators."""
 MODE_NAMES = ("tracking", "open_loop")

@@ -50,14 +50,15 @@ class PlantConfig:
         type: ``"mujoco"`` (the twin) or ``"analytic"`` (the paper's model).
         timestep_s: MuJoCo physics timestep [s]; the control period must be a multiple.
         integrator: MuJoCo integrator (``euler``, ``implicit``, ``implicitfast``, ``rk4``).
-        actuator: actuator layer of the MuJoCo plant (``python``: ours; ``native``: MuJoCo's
-            dcmotor).
+        actuator: actuator layer of the MuJoCo plant (``plugin``: ours, as a MuJoCo actuator
+            plugin, the Python layer where it cannot be built; ``python``: ours, in Python;
+            ``native``: MuJoCo's dcmotor).
     """
 
     type: str = "mujoco"
     timestep_s: float = 2.5e-4
     integrator: str = "implicitfast"
-    actuator: str = "python"
+    actuator: str = "plugin"
 
 
 @dataclass(frozen=True)
@@ -244,7 +245,7 @@ def _plant(table: Any) -> PlantConfig:
                            high=0.01, low_open=True),
         integrator=_string(t.get("integrator", "implicitfast"), "plant.integrator",
                            INTEGRATOR_NAMES),
-        actuator=_string(t.get("actuator", "python"), "plant.actuator",
+        actuator=_string(t.get("actuator", "plugin"), "plant.actuator",
                          ACTUATOR_NAMES))
 
 

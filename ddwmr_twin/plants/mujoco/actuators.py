@@ -1,17 +1,25 @@
 """Actuator layers of the MuJoCo plant: terminal voltage in, wheel torque out.
 
-Two backends sit behind one small interface (:class:`ActuatorBackend`) and are chosen by name
-(:data:`ACTUATORS`):
+Three backends sit behind one small interface (:class:`ActuatorBackend`) and are chosen by
+name (:data:`ACTUATORS`). Our motor model, per wheel: the armature current is a state, updated
+every physics step by the exact zero-order-hold solution of L di/dt = u - R i - K_e ω_m over
+that step (ω_m, the motor speed, held at its value at the start of the step), clamped to the
+optional current limit; the wheel torque is τ = η i_G (K_t i - B_m ω_m).
 
-- ``"python"`` (default), :class:`PythonDCMotor`: our own layer. Per wheel the armature current
-  is a state, updated every physics step by the exact zero-order-hold solution of
-  L di/dt = u - R i - K_e ω_m over that step (ω_m, the motor speed, held at its value at the
-  start of the step); the wheel torque τ = η i_G (K_t i - B_m ω_m) goes to a torque actuator.
+- ``"plugin"`` (default), :class:`PluginDCMotor`: that model as the MuJoCo actuator plugin
+  ``ddwmr.dcmotor`` (C, :mod:`ddwmr_twin.plants.mujoco.plugin`): the voltage is the
+  actuator's ``ctrl``, the current its plugin state, and MuJoCo steps the whole control period
+  in C. Where the plugin cannot be built (no C compiler), :func:`make_actuator` says so in one
+  line and returns the Python layer.
+- ``"python"``, :class:`PythonDCMotor`: the same model in Python around ``mj_step``, one Python
+  iteration per physics step, driving a torque motor: the reference implementation and the
+  fallback. Both give the same numbers, operation for operation.
 - ``"native"``, :class:`NativeDCMotor`: MuJoCo's built-in ``<dcmotor>`` with inductance, as an
   independent cross-check of ours.
 
-A backend owns the physics stepping (``advance``), so ours can update the current between
-MuJoCo steps and the native one can hand MuJoCo all the steps at once.
+A backend owns the physics stepping (``advance``), so the Python layer can update the current
+between MuJoCo steps and the others can hand MuJoCo all the steps at once. ``wheel_actuators``
+says which actuators it needs in the model (:data:`ddwmr_twin.plants.mujoco.model.WHEEL_ACTUATORS`).
 """
 
 from __future__ import annotations
@@ -25,14 +33,19 @@ from ddwmr_twin.errors import ModelError, ParameterError
 from ddwmr_twin.model.names import ACTUATOR_NAMES, SIDES
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.mujoco.model import RobotHandles
+from ddwmr_twin.plants.mujoco.plugin.build import PluginUnavailable
+from ddwmr_twin.plants.mujoco.plugin.config import NSTATE
+from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin, note_fallback
 
-__all__ = ["ACTUATORS", "ActuatorBackend", "NativeDCMotor", "PythonDCMotor", "make_actuator"]
+__all__ = ["ACTUATORS", "ActuatorBackend", "NativeDCMotor", "PluginDCMotor", "PythonDCMotor",
+           "make_actuator"]
 
 
 class ActuatorBackend(Protocol):
     """What the MuJoCo plant needs of an actuator layer."""
 
     name: str
+    wheel_actuators: str
 
     def configure_spec(self, spec: mujoco.MjSpec) -> None:
         """Adapt the robot's MjSpec before compilation (e.g. swap the actuator type)."""
@@ -68,6 +81,7 @@ class PythonDCMotor:
     """
 
     name = "python"
+    wheel_actuators = "torque"
 
     def __init__(self, params: RobotParams) -> None:
         self._params = params
@@ -171,6 +185,7 @@ class NativeDCMotor:
     """
 
     name = "native"
+    wheel_actuators = "torque"
 
     def __init__(self, params: RobotParams) -> None:
         if params.current_limit_a is not None:
@@ -250,16 +265,94 @@ class NativeDCMotor:
         mujoco.mj_step(self._model, self._data, nstep=nstep)
 
 
-ACTUATORS: dict[str, type] = {"python": PythonDCMotor, "native": NativeDCMotor}
+class PluginDCMotor:
+    """Our motor model as the MuJoCo actuator plugin ``ddwmr.dcmotor`` (module docstring).
+
+    The plugin reads the voltage from the actuator's ``ctrl`` and keeps the current in its
+    plugin state, so :meth:`advance` is one ``mj_step(nstep=…)`` in C. The constants come
+    from the model (written from ``params`` by
+    :func:`~ddwmr_twin.plants.mujoco.model.build_spec`).
+
+    Args:
+        params: robot parameters (the supply clip of :meth:`set_voltage`).
+
+    Raises:
+        PluginUnavailable: the plugin cannot be built or loaded here.
+    """
+
+    name = "plugin"
+    wheel_actuators = "plugin"
+
+    def __init__(self, params: RobotParams) -> None:
+        ensure_plugin()
+        self._supply = float(params.supply_voltage_v)
+        self._u = [0.0, 0.0]
+        self._bound = False
+
+    def configure_spec(self, spec: mujoco.MjSpec) -> None:  # build_spec wrote the config
+        return None
+
+    def bind(self, model: mujoco.MjModel, data: mujoco.MjData, handles: RobotHandles) -> None:
+        """Attach to the compiled model; checks that the wheel actuators are plugin instances."""
+        self._model, self._data = model, data
+        self._act = handles.actuator
+        adr = []
+        for side, a in zip(SIDES, self._act, strict=True):
+            inst = int(model.actuator_plugin[a])
+            if inst < 0 or int(model.plugin_statenum[inst]) != NSTATE:
+                raise ModelError(f"actuator {side}_wheel_torque is not a ddwmr.dcmotor plugin "
+                                 "instance; build the model with wheel_actuators='plugin'")
+            adr.append(int(model.plugin_stateadr[inst]))
+        self._state_adr = (adr[0], adr[1])
+        self._bound = True
+
+    def reset(self) -> None:
+        """Zero the command; the currents (plugin state) are zeroed by ``mj_resetData``."""
+        self._u = [0.0, 0.0]
+        if self._bound:
+            self._data.ctrl[self._act[0]] = 0.0
+            self._data.ctrl[self._act[1]] = 0.0
+
+    def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
+        """Hold terminal voltages [V], supply-clipped (the plugin clips the same way)."""
+        self._u = [_clip(float(u_right_v), self._supply), _clip(float(u_left_v), self._supply)]
+        if self._bound:
+            ctrl = self._data.ctrl
+            ctrl[self._act[0]] = self._u[0]
+            ctrl[self._act[1]] = self._u[1]
+        return self._u[0], self._u[1]
+
+    def currents(self) -> tuple[float, float]:
+        """Armature currents (right, left) [A]: the plugin's state."""
+        s = self._data.plugin_state
+        return float(s[self._state_adr[0]]), float(s[self._state_adr[1]])
+
+    def advance(self, nstep: int) -> None:
+        """``nstep`` MuJoCo steps in one call (the plugin integrates the currents)."""
+        mujoco.mj_step(self._model, self._data, nstep=nstep)
+
+
+ACTUATORS: dict[str, type] = {"plugin": PluginDCMotor, "python": PythonDCMotor,
+                              "native": NativeDCMotor}
 """Actuator backends by name (the names of :data:`ddwmr_twin.model.names.ACTUATOR_NAMES`)."""
 assert tuple(sorted(ACTUATORS)) == ACTUATOR_NAMES
 
 
 def make_actuator(name: str, params: RobotParams) -> ActuatorBackend:
-    """The actuator backend called ``name`` for ``params``."""
+    """The actuator backend called ``name`` for ``params``.
+
+    ``"plugin"`` where the plugin cannot be built or loaded gives the Python layer (the same
+    model), after one line on stderr saying why (once per process tree).
+    """
     try:
         cls = ACTUATORS[name]
     except KeyError:
         raise ParameterError(
             f"actuator {name!r} is unknown; accepted: {', '.join(sorted(ACTUATORS))}") from None
+    if cls is PluginDCMotor:
+        try:
+            return PluginDCMotor(params)
+        except PluginUnavailable as exc:
+            note_fallback(str(exc))
+            return PythonDCMotor(params)
     return cls(params)

@@ -1,15 +1,24 @@
 """The MuJoCo model of the robot: ``models/ddwmr.xml`` rebuilt through ``mujoco.MjSpec``.
 
 Everything is found by name; an element the twin relies on that is missing is a ModelError.
-:func:`build_model` writes every mass property, length and contact setting of
+:func:`build_model` writes every mass property, length, contact setting and motor constant of
 :class:`~ddwmr_twin.model.params.RobotParams` into the spec, so the compiled model always equals
-the parameters (the XML holds the nominal values and is loadable on its own).
+the parameters (the XML holds the nominal values and is loadable on its own, with the plugin).
+
+The XML's wheel actuators are instances of the DC-motor actuator plugin ``ddwmr.dcmotor``
+(:mod:`ddwmr_twin.plants.mujoco.plugin`). ``wheel_actuators="plugin"`` keeps them (the plugin
+library is built and loaded first) and writes the motor constants into their config;
+``"torque"`` reads the XML with both replaced by plain torque motors (gear 1, unlimited), the
+actuators the Python and native motor layers drive; that needs no plugin library.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 
@@ -17,9 +26,15 @@ from ddwmr_twin.errors import ModelError, ParameterError
 from ddwmr_twin.io.resources import model_path
 from ddwmr_twin.model.names import INTEGRATOR_NAMES, SIDES
 from ddwmr_twin.model.params import RobotParams
+from ddwmr_twin.plants.mujoco.plugin.config import PLUGIN_NAME, motor_config
+from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin
 
-__all__ = ["SIDES", "CHASSIS_INERTIA_RATIO", "INTEGRATORS", "build_spec", "compile_spec",
-           "build_model", "RobotHandles", "yaw_of"]
+__all__ = ["SIDES", "CHASSIS_INERTIA_RATIO", "INTEGRATORS", "WHEEL_ACTUATORS", "build_spec",
+           "compile_spec", "build_model", "torque_motor_xml", "RobotHandles", "yaw_of"]
+
+WHEEL_ACTUATORS = ("plugin", "torque")
+"""What drives the wheel hinges in :func:`build_spec`: the XML's ``ddwmr.dcmotor`` plugin
+instances, or plain torque motors in their place."""
 
 CHASSIS_INERTIA_RATIO = 0.6
 """Roll and pitch inertia of the chassis as a fraction of its yaw inertia about its centre of
@@ -44,14 +59,49 @@ def _need(found, kind: str, name: str):
     return found
 
 
+@functools.lru_cache(maxsize=4)
+def _torque_xml(path: str, mtime_ns: int) -> str:
+    root = ET.parse(path).getroot()
+    for ext in root.findall("extension"):
+        for el in ext.findall("plugin"):
+            if el.get("plugin") == PLUGIN_NAME:
+                ext.remove(el)
+        if len(ext) == 0:
+            root.remove(ext)
+    for act in root.findall("actuator"):
+        for i, el in enumerate(list(act)):
+            if el.tag == "plugin" and el.get("plugin") == PLUGIN_NAME:
+                keep = {k: v for k, v in el.attrib.items()
+                        if k not in ("plugin", "instance", "actdim", "ctrlrange", "ctrllimited")}
+                motor = ET.Element("motor", keep)
+                motor.tail = el.tail
+                act.remove(el)
+                act.insert(i, motor)
+    return ET.tostring(root, encoding="unicode")
+
+
+def torque_motor_xml(path: str | Path | None = None) -> str:
+    """The MJCF text of ``path`` (default: ``models/ddwmr.xml``) with every ``ddwmr.dcmotor``
+    actuator replaced by a torque motor of the same name and transmission (no control range)
+    and the plugin's declaration dropped: loadable without the plugin library."""
+    p = Path(path) if path is not None else model_path()
+    return _torque_xml(str(p), p.stat().st_mtime_ns)
+
+
 def build_spec(params: RobotParams, *, timestep_s: float = 2.5e-4,
-               integrator: str = "implicitfast") -> mujoco.MjSpec:
+               integrator: str = "implicitfast",
+               wheel_actuators: str = "plugin") -> mujoco.MjSpec:
     """The robot's MjSpec with ``params`` written in (not compiled).
 
     Args:
         params: robot parameters.
         timestep_s: physics timestep [s], in (0, 0.01].
         integrator: one of ``euler``, ``implicit``, ``implicitfast``, ``rk4``.
+        wheel_actuators: ``"plugin"`` (the XML's ``ddwmr.dcmotor`` instances, configured from
+            ``params``) or ``"torque"`` (plain torque motors instead; no plugin library needed).
+
+    Raises:
+        PluginUnavailable: ``"plugin"``, and the plugin cannot be built or loaded here.
     """
     if not (isinstance(timestep_s, (int, float)) and math.isfinite(timestep_s)
             and 0.0 < timestep_s <= 0.01):
@@ -59,7 +109,16 @@ def build_spec(params: RobotParams, *, timestep_s: float = 2.5e-4,
     if integrator not in INTEGRATORS:
         raise ParameterError(
             f"integrator {integrator!r} is unknown; accepted: {', '.join(INTEGRATORS)}")
-    spec = mujoco.MjSpec.from_file(str(model_path()))
+    if wheel_actuators not in WHEEL_ACTUATORS:
+        raise ParameterError(f"wheel_actuators {wheel_actuators!r} is unknown; accepted: "
+                             f"{', '.join(WHEEL_ACTUATORS)}")
+    path = model_path()
+    if wheel_actuators == "plugin":
+        ensure_plugin()
+        spec = mujoco.MjSpec.from_file(str(path))
+    else:
+        spec = mujoco.MjSpec.from_string(torque_motor_xml(path))
+        spec.modelfiledir = str(path.parent)
     spec.option.timestep = float(timestep_s)
     spec.option.integrator = INTEGRATORS[integrator]
     for name in _JOINTS:
@@ -101,7 +160,23 @@ def build_spec(params: RobotParams, *, timestep_s: float = 2.5e-4,
         tyre.size = [drive.wheel_radius_m, tyre.size[1], 0.0]
         spoke = _need(spec.geom(f"{side}_wheel_spoke"), "geom", f"{side}_wheel_spoke")
         spoke.size = [0.8 * drive.wheel_radius_m, spoke.size[1], spoke.size[2]]
+        if wheel_actuators == "plugin":
+            _configure_motor(spec, params, side)
     return spec
+
+
+def _configure_motor(spec: mujoco.MjSpec, params: RobotParams, side: str) -> None:
+    """Write the ``side`` motor's constants into its plugin instance (and the supply into its
+    control range, the range of MuJoCo's viewer sliders)."""
+    name = f"{side}_wheel_torque"
+    act = _need(spec.actuator(name), "actuator", name)
+    if act.plugin.plugin_name != PLUGIN_NAME or not act.plugin.active:
+        raise ModelError(f"MJCF actuator {name!r} is not an instance of the {PLUGIN_NAME} "
+                         "plugin")
+    act.plugin.config = motor_config(params, side)
+    act.gear = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    act.ctrlrange = [-params.supply_voltage_v, params.supply_voltage_v]
 
 
 def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
@@ -114,9 +189,11 @@ def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
 
 
 def build_model(params: RobotParams, *, timestep_s: float = 2.5e-4,
-                integrator: str = "implicitfast") -> mujoco.MjModel:
+                integrator: str = "implicitfast",
+                wheel_actuators: str = "plugin") -> mujoco.MjModel:
     """Compiled MjModel for ``params`` (see :func:`build_spec`)."""
-    return compile_spec(build_spec(params, timestep_s=timestep_s, integrator=integrator))
+    return compile_spec(build_spec(params, timestep_s=timestep_s, integrator=integrator,
+                                   wheel_actuators=wheel_actuators))
 
 
 @dataclass(frozen=True)

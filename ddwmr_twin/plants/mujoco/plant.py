@@ -62,7 +62,9 @@ class MujocoPlant:
         params: robot parameters (the model is rebuilt from them through MjSpec).
         timestep_s: physics timestep [s].
         integrator: MuJoCo integrator name (see :data:`ddwmr_twin.plants.mujoco.model.INTEGRATORS`).
-        actuator: actuator backend name (``"python"``, ours, or ``"native"``).
+        actuator: actuator backend name: ``"plugin"`` (ours, the MuJoCo actuator plugin; the
+            Python layer where it cannot be built), ``"python"`` (ours, in Python) or
+            ``"native"`` (MuJoCo's dcmotor). ``self.actuator.name`` is the one in use.
         spec_edits: functions applied to the MjSpec after the actuator layer configured it
             and before compilation (e.g. :mod:`ddwmr_twin.sim.faults` adds floor patches).
     """
@@ -70,12 +72,13 @@ class MujocoPlant:
     name = "mujoco"
 
     def __init__(self, params: RobotParams, *, timestep_s: float = 2.5e-4,
-                 integrator: str = "implicitfast", actuator: str = "python",
+                 integrator: str = "implicitfast", actuator: str = "plugin",
                  spec_edits: Sequence[SpecEdit] = ()) -> None:
         _install_warning_handler()
         self.params = params
         self.actuator = make_actuator(actuator, params)
-        spec = build_spec(params, timestep_s=timestep_s, integrator=integrator)
+        spec = build_spec(params, timestep_s=timestep_s, integrator=integrator,
+                          wheel_actuators=self.actuator.wheel_actuators)
         self.actuator.configure_spec(spec)
         for edit in spec_edits:
             edit(spec)

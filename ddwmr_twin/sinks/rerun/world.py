@@ -50,7 +50,7 @@ def _visual_spec(params: RobotParams) -> mujoco.MjSpec:
     """The twin's MjSpec made for drawing: the caster becomes visual-only so the MJCF loader
     draws it (the loader draws collision geoms only for bodies that have no visual geom)."""
 
-    spec = build_spec(params)
+    spec = build_spec(params, wheel_actuators="torque")   # drawing: no plugin needed
     caster = spec.geom("caster")
     if caster is not None:
         caster.contype = 0

@@ -1,0 +1,44 @@
+"""The plugin's name and its config attributes from :class:`~ddwmr_twin.model.params.RobotParams`.
+
+Each wheel actuator of ``models/ddwmr.xml`` is an instance of the actuator plugin
+``ddwmr.dcmotor`` (``dcmotor.c``) with these attributes (SI); the loader
+(:func:`ddwmr_twin.plants.mujoco.model.build_spec`) writes them from the parameters. Values are
+written with ``repr``, which the plugin's ``strtod`` reads back to the same double.
+"""
+
+from __future__ import annotations
+
+from ddwmr_twin.model.params import RobotParams
+
+__all__ = ["PLUGIN_NAME", "ATTRIBUTES", "NSTATE", "motor_config"]
+
+PLUGIN_NAME = "ddwmr.dcmotor"
+"""The registered name of the actuator plugin (the MJCF ``plugin`` attribute)."""
+
+ATTRIBUTES = ("resistance_ohm", "inductance_h", "torque_constant_nm_per_a",
+              "back_emf_constant_vs", "gear_ratio", "gear_efficiency", "viscous_friction_nms",
+              "supply_voltage_v", "current_limit_a")
+"""Config attributes of one instance, in the plugin's order."""
+
+NSTATE = 4
+"""Plugin state per instance: the current [A] (index 0), the current and torque of the step
+under way, and the time the current holds at (see ``dcmotor.c``)."""
+
+
+def motor_config(params: RobotParams, side: str) -> dict[str, str]:
+    """Config attributes of the ``side`` ("right" or "left") motor for ``params``."""
+    d = params.side(side)
+    ilim = params.current_limit_a
+    values = {
+        "resistance_ohm": d.resistance_ohm,
+        "inductance_h": d.inductance_h,
+        "torque_constant_nm_per_a": d.torque_constant_nm_per_a,
+        "back_emf_constant_vs": d.ke_vs,
+        "gear_ratio": d.gear_ratio,
+        "gear_efficiency": d.gear_efficiency,
+        "viscous_friction_nms": d.viscous_friction_nms,
+        "supply_voltage_v": params.supply_voltage_v,
+    }
+    out = {k: repr(float(v)) for k, v in values.items()}
+    out["current_limit_a"] = "none" if ilim is None else repr(float(ilim))
+    return out

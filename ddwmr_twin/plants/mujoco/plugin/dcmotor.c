@@ -1,0 +1,328 @@
+/*
+ * ddwmr.dcmotor: the twin's DC motor with gearbox as a MuJoCo actuator plugin.
+ *
+ * Per actuator (one plugin instance each), with u the terminal voltage (data.ctrl of the
+ * actuator, clipped to +/- supply_voltage_v) and omega_m = gear_ratio * (actuator velocity)
+ * the motor speed, held at its value at the start of the physics step of length h:
+ *
+ *   L di/dt = u - R i - K_e omega_m     exact zero-order-hold solution over the step:
+ *   i_ss = (u - K_e omega_m) / R,   i <- i_ss + (i - i_ss) exp(-h R / L)
+ *   i    <- clip(i, +/- current_limit_a)              (an ideal current-limiting driver)
+ *   tau   = eta_G i_G (K_t i - B_m omega_m)           (torque at the transmission, N m)
+ *
+ * The torque uses the updated current (as MuJoCo's actearly does). This is, operation for
+ * operation, ddwmr_twin.plants.mujoco.actuators.PythonDCMotor, so both give the same numbers.
+ * The actuator's MJCF gear should be 1: the gearbox is i_G here, and the output is the wheel
+ * torque.
+ *
+ * Plugin state (4 mjtNum per instance; MuJoCo's physics state, so mj_getState / mj_setState,
+ * mujoco.rollout and mujoco.batch carry it):
+ *   [0] armature current after the last completed step [A]
+ *   [1] current at the end of the step under way, computed by compute() [A]
+ *   [2] output torque of the step under way [N m]
+ *   [3] simulation time at which [0] holds [s]
+ * compute() evaluates the motor from [0] and the present velocity and writes [1], [2] and the
+ * actuator force; it reads nothing it writes, so mj_forward may run any number of times.
+ * advance() (after MuJoCo's integration) commits [1] into [0]. Under RK4, compute() runs at
+ * every stage of a step; a stage (data.time != [3]) applies the torque of the step's start,
+ * which holds the torque over the step, as a torque motor whose ctrl is set before mj_step.
+ *
+ * Config attributes (SI, strings): resistance_ohm, inductance_h, torque_constant_nm_per_a,
+ * back_emf_constant_vs, gear_ratio, gear_efficiency, viscous_friction_nms, supply_voltage_v,
+ * current_limit_a (empty or "none": no limit). They are parsed at init and again only when an
+ * mjData is stepped with a model whose config text differs (mujoco.batch with per-simulation
+ * models), and the exponential is recomputed only when the timestep changes.
+ *
+ * Version check: the library registers the plugin only if the libmujoco it is loaded into
+ * reports the version of the headers it was compiled against; otherwise it registers nothing,
+ * prints one line on stderr and ddwmr_dcmotor_status() says why.
+ */
+
+#include <errno.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <mujoco/mujoco.h>
+
+#ifndef DDWMR_BUILT_FOR_MJVERSION
+#define DDWMR_BUILT_FOR_MJVERSION mjVERSION_HEADER
+#endif
+
+#define DDWMR_PLUGIN_NAME "ddwmr.dcmotor"
+#define DDWMR_NSTATE 4
+
+enum {
+  ATTR_R, ATTR_L, ATTR_KT, ATTR_KE, ATTR_GEAR, ATTR_ETA, ATTR_BM, ATTR_SUPPLY, ATTR_ILIM,
+  NATTR
+};
+
+static const char* const kAttributes[NATTR] = {
+  "resistance_ohm", "inductance_h", "torque_constant_nm_per_a", "back_emf_constant_vs",
+  "gear_ratio", "gear_efficiency", "viscous_friction_nms", "supply_voltage_v",
+  "current_limit_a"
+};
+
+typedef struct {
+  int actuator;      /* actuator driven by this instance */
+  mjtNum r;          /* R [ohm] */
+  mjtNum l;          /* L [H] */
+  mjtNum ratio;      /* i_G */
+  mjtNum ke;         /* K_e [V s/rad] */
+  mjtNum ginv;       /* 1 / R [S] */
+  mjtNum eta_ratio;  /* eta_G i_G */
+  mjtNum kt;         /* K_t [N m/A] */
+  mjtNum bm;         /* B_m [N m s/rad] */
+  mjtNum supply;     /* [V] */
+  mjtNum ilim;       /* [A]; INFINITY: none */
+  mjtNum dt;         /* timestep of decay [s] */
+  mjtNum decay;      /* exp(-dt R / L) */
+  int nconfig;       /* length of the config text these constants come from */
+  char* config;      /* that text (the instance's block of mjModel.plugin_attr) */
+} Motor;
+
+static char g_status[512] = "not initialised";
+
+/* "" when the plugin is registered, else why not. */
+const char* ddwmr_dcmotor_status(void) { return g_status; }
+
+/* mjVERSION_HEADER of the headers this library was compiled against. */
+int ddwmr_dcmotor_built_for(void) { return DDWMR_BUILT_FOR_MJVERSION; }
+
+/* the instance's block of config text in m->plugin_attr */
+static const char* config_block(const mjModel* m, int instance, int* size) {
+  int start = m->plugin_attradr[instance];
+  int end = instance + 1 < m->nplugin ? m->plugin_attradr[instance + 1] : m->npluginattr;
+  *size = end - start;
+  return m->plugin_attr + start;
+}
+
+/* parse one attribute into *out; on error write a message into err and return -1 */
+static int parse(const mjModel* m, int instance, int attr, mjtNum low, int low_open,
+                 mjtNum high, int optional, mjtNum* out, char* err, size_t nerr) {
+  const char* text = mj_getPluginConfig(m, instance, kAttributes[attr]);
+  if (!text || !text[0] || !strcmp(text, "none")) {
+    if (optional) {
+      *out = INFINITY;
+      return 0;
+    }
+    snprintf(err, nerr, "%s: config attribute %s is missing (plugin instance %d)",
+             DDWMR_PLUGIN_NAME, kAttributes[attr], instance);
+    return -1;
+  }
+  char* end = NULL;
+  errno = 0;
+  double v = strtod(text, &end);
+  while (end && (*end == ' ' || *end == '\t')) end++;
+  if (errno || !end || end == text || *end || !isfinite(v) || (low_open ? v <= low : v < low)
+      || v > high) {
+    snprintf(err, nerr, "%s: config attribute %s = '%s' is invalid (plugin instance %d): "
+             "expected a number in %s%g, %g]%s", DDWMR_PLUGIN_NAME, kAttributes[attr], text,
+             instance, low_open ? "(" : "[", low, high, optional ? " or none" : "");
+    return -1;
+  }
+  *out = v;
+  return 0;
+}
+
+/* constants of the motor from m's config; 0 or -1 with a message in err */
+static int load(const mjModel* m, int instance, Motor* mo, char* err, size_t nerr) {
+  mjtNum r, l, kt, ke, ratio, eta, bm, supply, ilim;
+  if (parse(m, instance, ATTR_R, 0, 1, 1e6, 0, &r, err, nerr) ||
+      parse(m, instance, ATTR_L, 0, 1, 1e3, 0, &l, err, nerr) ||
+      parse(m, instance, ATTR_KT, 0, 1, 1e3, 0, &kt, err, nerr) ||
+      parse(m, instance, ATTR_KE, 0, 1, 1e3, 0, &ke, err, nerr) ||
+      parse(m, instance, ATTR_GEAR, 0, 1, 1e4, 0, &ratio, err, nerr) ||
+      parse(m, instance, ATTR_ETA, 0, 1, 1, 0, &eta, err, nerr) ||
+      parse(m, instance, ATTR_BM, 0, 0, 1e3, 0, &bm, err, nerr) ||
+      parse(m, instance, ATTR_SUPPLY, 0, 1, 1e4, 0, &supply, err, nerr) ||
+      parse(m, instance, ATTR_ILIM, 0, 1, 1e5, 1, &ilim, err, nerr)) {
+    return -1;
+  }
+  int size;
+  const char* block = config_block(m, instance, &size);
+  char* copy = (char*)malloc(size > 0 ? (size_t)size : 1);
+  if (!copy) {
+    snprintf(err, nerr, "%s: out of memory", DDWMR_PLUGIN_NAME);
+    return -1;
+  }
+  if (size > 0) memcpy(copy, block, (size_t)size);
+  free(mo->config);
+  mo->config = copy;
+  mo->nconfig = size;
+  mo->r = r;
+  mo->l = l;
+  mo->ratio = ratio;
+  mo->ke = ke;
+  mo->ginv = 1.0 / r;
+  mo->eta_ratio = eta * ratio;
+  mo->kt = kt;
+  mo->bm = bm;
+  mo->supply = supply;
+  mo->ilim = ilim;
+  mo->dt = m->opt.timestep;
+  mo->decay = exp(-mo->dt * r / l);
+  return 0;
+}
+
+static int nstate(const mjModel* m, int instance) {
+  (void)m;
+  (void)instance;
+  return DDWMR_NSTATE;
+}
+
+static void reset(const mjModel* m, mjtNum* state, void* data, int instance) {
+  (void)m;
+  (void)data;
+  (void)instance;
+  memset(state, 0, DDWMR_NSTATE * sizeof(mjtNum));
+}
+
+static int init(const mjModel* m, mjData* d, int instance) {
+  int actuator = -1, count = 0;
+  for (int i = 0; i < m->nu; i++) {
+    if (m->actuator_plugin[i] == instance) {
+      actuator = i;
+      count++;
+    }
+  }
+  if (count != 1) {
+    mju_warning("%s: plugin instance %d drives %d actuators; it must drive exactly one",
+                DDWMR_PLUGIN_NAME, instance, count);
+    return -1;
+  }
+  if (m->actuator_actnum[actuator] != 0) {
+    mju_warning("%s: actuator %d has actdim %d; it must be 0 (the current is plugin state)",
+                DDWMR_PLUGIN_NAME, actuator, m->actuator_actnum[actuator]);
+    return -1;
+  }
+  Motor* mo = (Motor*)calloc(1, sizeof(Motor));
+  if (!mo) {
+    mju_warning("%s: out of memory", DDWMR_PLUGIN_NAME);
+    return -1;
+  }
+  char err[400];
+  if (load(m, instance, mo, err, sizeof(err))) {
+    mju_warning("%s", err);
+    free(mo->config);
+    free(mo);
+    return -1;
+  }
+  mo->actuator = actuator;
+  d->plugin_data[instance] = (uintptr_t)mo;
+  return 0;
+}
+
+static void destroy(mjData* d, int instance) {
+  Motor* mo = (Motor*)d->plugin_data[instance];
+  if (mo) {
+    free(mo->config);
+    free(mo);
+  }
+  d->plugin_data[instance] = 0;
+}
+
+static void copy(mjData* dest, const mjModel* m, const mjData* src, int instance) {
+  (void)m;
+  const Motor* from = (const Motor*)src->plugin_data[instance];
+  Motor* mo = (Motor*)dest->plugin_data[instance];   /* dest's own, if it has one */
+  if (!from) return;
+  if (!mo) {
+    mo = (Motor*)calloc(1, sizeof(Motor));
+    if (!mo) mju_error("%s: out of memory", DDWMR_PLUGIN_NAME);
+    dest->plugin_data[instance] = (uintptr_t)mo;
+  }
+  char* text = (char*)malloc(from->nconfig > 0 ? (size_t)from->nconfig : 1);
+  if (!text) mju_error("%s: out of memory", DDWMR_PLUGIN_NAME);
+  if (from->nconfig > 0) memcpy(text, from->config, (size_t)from->nconfig);
+  free(mo->config);
+  *mo = *from;
+  mo->config = text;
+}
+
+/* the constants match m (a batch may step this mjData with another model) */
+static void refresh(const mjModel* m, int instance, Motor* mo) {
+  int size;
+  const char* block = config_block(m, instance, &size);
+  if (size != mo->nconfig || memcmp(block, mo->config, (size_t)size)) {
+    char err[400];
+    if (load(m, instance, mo, err, sizeof(err))) mju_error("%s", err);
+    mo->actuator = -1;
+    for (int i = 0; i < m->nu; i++) {
+      if (m->actuator_plugin[i] == instance) mo->actuator = i;
+    }
+    if (mo->actuator < 0) mju_error("%s: no actuator for plugin instance %d",
+                                    DDWMR_PLUGIN_NAME, instance);
+  } else if (m->opt.timestep != mo->dt) {
+    mo->dt = m->opt.timestep;
+    mo->decay = exp(-mo->dt * mo->r / mo->l);
+  }
+}
+
+static void compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
+  (void)capability_bit;
+  Motor* mo = (Motor*)d->plugin_data[instance];
+  mjtNum* s = d->plugin_state + m->plugin_stateadr[instance];
+  mjtNum tau;
+  if (m->opt.integrator == mjINT_RK4 && d->time != s[3]) {
+    tau = s[2];                         /* an RK4 stage: the torque is held over the step */
+  } else {
+    refresh(m, instance, mo);
+    mjtNum u = d->ctrl[mo->actuator];
+    u = u < -mo->supply ? -mo->supply : (u > mo->supply ? mo->supply : u);
+    mjtNum w = mo->ratio * d->actuator_velocity[mo->actuator];
+    mjtNum ss = (u - mo->ke * w) * mo->ginv;
+    mjtNum i = ss + (s[0] - ss) * mo->decay;
+    if (i < -mo->ilim) {
+      i = -mo->ilim;
+    } else if (i > mo->ilim) {
+      i = mo->ilim;
+    }
+    tau = mo->eta_ratio * (mo->kt * i - mo->bm * w);
+    s[1] = i;
+    s[2] = tau;
+  }
+  d->actuator_force[mo->actuator] = tau;
+}
+
+static void advance(const mjModel* m, mjData* d, int instance) {
+  mjtNum* s = d->plugin_state + m->plugin_stateadr[instance];
+  s[0] = s[1];
+  s[3] = d->time;
+}
+
+mjPLUGIN_LIB_INIT(ddwmr_dcmotor) {
+  int running = mj_version();
+  if (running != DDWMR_BUILT_FOR_MJVERSION) {
+    snprintf(g_status, sizeof(g_status),
+             "%s was built for MuJoCo %d.%d.%d but is loaded into MuJoCo %s: not registered; "
+             "rebuild it against this MuJoCo", DDWMR_PLUGIN_NAME,
+             DDWMR_BUILT_FOR_MJVERSION / 1000000, DDWMR_BUILT_FOR_MJVERSION / 1000 % 1000,
+             DDWMR_BUILT_FOR_MJVERSION % 1000, mj_versionString());
+    fprintf(stderr, "%s\n", g_status);
+    return;
+  }
+  if (mjp_getPlugin(DDWMR_PLUGIN_NAME, NULL)) {
+    snprintf(g_status, sizeof(g_status),
+             "a plugin named %s is already registered (by another copy of the library): not "
+             "registered again", DDWMR_PLUGIN_NAME);
+    return;
+  }
+  mjpPlugin p;
+  mjp_defaultPlugin(&p);
+  p.name = DDWMR_PLUGIN_NAME;
+  p.capabilityflags |= mjPLUGIN_ACTUATOR;
+  p.nattribute = NATTR;
+  p.attributes = kAttributes;
+  p.nstate = nstate;
+  p.init = init;
+  p.destroy = destroy;
+  p.copy = copy;
+  p.reset = reset;
+  p.compute = compute;
+  p.advance = advance;
+  mjp_registerPlugin(&p);
+  g_status[0] = '\0';
+}
