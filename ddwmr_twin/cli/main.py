@@ -68,8 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--list", action="store_true", help="list the built-in scenarios and exit")
     p.add_argument("--plant", choices=("mujoco", "analytic"), help="plant to simulate "
                    "(default: the scenario's, normally mujoco)")
-    p.add_argument("--actuator", choices=("python", "native"), help="actuator layer of the "
-                   "MuJoCo plant: python (ours, default) or native (MuJoCo's dcmotor)")
+    p.add_argument("--actuator", choices=("plugin", "python", "native"), help="actuator "
+                   "layer of the MuJoCo plant: plugin (ours as a MuJoCo actuator plugin, "
+                   "default), python (ours in Python) or native (MuJoCo's dcmotor)")
     p.add_argument("--compare", action="store_true", help="run both plants and report their "
                    "agreement")
     p.add_argument("--duration", type=_positive_float, metavar="S",
@@ -202,7 +203,7 @@ def _study(args: argparse.Namespace, scenario) -> int:
     return cli_study(args, scenario, print_summary=not args.quiet)
 
 
-SUBCOMMANDS: dict[str, str] = {}
+SUBCOMMANDS: dict[str, str] = {"plugin": "ddwmr_twin.cli.plugin:main"}
 """Commands other than running a scenario: first argument → ``module:function``. The function
 takes the remaining arguments (``list[str]``) and returns the exit code; it is imported only
 when its command is given (start-up time)."""

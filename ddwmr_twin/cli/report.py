@@ -16,8 +16,9 @@ def _f(v: Any, unit: str = "", scale: float = 1.0, digits: int = 2) -> str:
 
 def print_summary_table(m: dict[str, Any]) -> None:
     """Print the metrics ``m`` of one run (as :func:`ddwmr_twin.sim.metrics.metrics` gives)."""
-    print(f"scenario {m['scenario']}  plant {m['plant']}  {m['sim_time_s']:.1f} s simulated "
-          f"in {m['wall_time_s']:.2f} s")
+    motor = f" ({m['actuator']} motors)" if m.get("actuator") else ""
+    print(f"scenario {m['scenario']}  plant {m['plant']}{motor}  {m['sim_time_s']:.1f} s "
+          f"simulated in {m['wall_time_s']:.2f} s")
     if "rrmse_percent" in m:
         r = m["rrmse_percent"]
         print(f"  {'':<22}{'X':>9}{'Y':>9}{'theta':>9}")

@@ -188,6 +188,9 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
     general = chain is not None or schedule is not None
     store = _Store(n + 1, measured=general)
     info: dict[str, Any] = {}
+    motor = getattr(plant_obj, "actuator", None)
+    if motor is not None:                    # the MuJoCo plant: the motor layer that ran
+        info["actuator"] = motor.name
     if not sensor_cfg.is_ideal:
         info["sensors"] = sensor_cfg
     if fault_list:

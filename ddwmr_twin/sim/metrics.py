@@ -136,6 +136,7 @@ def metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
     out: dict[str, Any] = {
         "scenario": result.scenario,
         "plant": result.plant,
+        "actuator": result.info.get("actuator"),
         "mode": result.mode,
     }
     if result.mode == "tracking":

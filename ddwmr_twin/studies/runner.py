@@ -35,6 +35,7 @@ from typing import Any
 from ddwmr_twin.errors import ScenarioError
 from ddwmr_twin.model.uncertainty import UncertaintySpec
 from ddwmr_twin.sim.scenario import Scenario
+from ddwmr_twin.studies import batched
 from ddwmr_twin.studies.sample import DEFAULT_SERIES_RATE_HZ, SampleOutcome, run_sample, spec_for
 from ddwmr_twin.studies.summary import summarize
 
@@ -151,7 +152,14 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
     t0 = time.perf_counter()
     bar = _progress(len(jobs), progress, f"{scenario.name} x{n}")
     try:
-        if executor is None:
+        if (executor is None or isinstance(executor, cf.ProcessPoolExecutor)) \
+                and batched.unsupported_reason(scenario, plant) is None:
+            # the fast path (studies/batched.py): all samples at once, `workers` threads
+            nominal, outcomes = batched.run_batched(
+                scenario, sp, plant=plant, series_rate_hz=series_rate_hz,
+                threads=workers or 1, on_progress=bar.update)
+            done = {None: nominal, **dict(enumerate(outcomes))}
+        elif executor is None:
             for k in jobs:
                 done[k] = run_sample(scenario, sp, k, plant=plant,
                                      series_rate_hz=series_rate_hz)
