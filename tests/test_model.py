@@ -21,6 +21,7 @@ from ddwmr_twin.plants.mujoco.model import (
     compile_spec,
 )
 from ddwmr_twin.plants.mujoco.plant import MujocoPlant
+from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin
 
 NAMES = {
     mujoco.mjtObj.mjOBJ_BODY: ("chassis", "right_wheel", "left_wheel"),
@@ -128,6 +129,7 @@ def test_every_named_element_exists() -> None:
 
 
 def test_raw_xml_loads_and_holds_nominal_values() -> None:
+    ensure_plugin()                       # the file's wheel actuators are plugin instances
     m = mujoco.MjModel.from_xml_path(str(model_path()))
     for kind, names in NAMES.items():
         for name in names:
@@ -168,7 +170,7 @@ def test_compile_failure_is_model_error() -> None:
 
 
 def test_native_configure_spec_without_actuator_is_model_error() -> None:
-    spec = build_spec(PAPER_PARAMS)
+    spec = build_spec(PAPER_PARAMS, wheel_actuators="torque")
     spec.delete(spec.actuator("right_wheel_torque"))
     with pytest.raises(ModelError, match="right_wheel_torque"):
         NativeDCMotor(PAPER_PARAMS).configure_spec(spec)
@@ -207,7 +209,8 @@ def test_native_refuses_current_limit() -> None:
         make_actuator("native", p)
     with pytest.raises(ParameterError, match="current_limit_a"):
         MujocoPlant(p, actuator="native")
-    MujocoPlant(p, actuator="python")          # ours supports it
+    MujocoPlant(p, actuator="python")          # ours supports it, in Python
+    MujocoPlant(p, actuator="plugin")          # and as the plugin
 
 
 def test_unknown_actuator_is_parameter_error() -> None:
