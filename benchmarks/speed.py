@@ -1,16 +1,25 @@
-"""Speed of the twin's 30 s circle against its floor and a python-control peer.
+"""Speed of the twin's 30 s circle against its C floor and a python-control peer.
 
-Measured in one run, each the median of --repeat repetitions (wall time of the simulation
-loop alone: no imports, no model compilation):
+Measured in one run, interleaved, each as the minimum and the median of --repeat repetitions
+(wall time of the simulation loop alone: no imports, no model compilation):
 
-- twin: ``ddwmr_twin.run`` of the built-in ``circle`` on the MuJoCo plant with our DC-motor
-  layer (the default), controller at 500 Hz;
-- bare mj_step: a plain Python loop of ``mujoco.mj_step`` on the same model and timestep for
-  the same number of steps (the floor for this design: physics with nothing around it);
+- twin: ``ddwmr_twin.run`` of the built-in ``circle`` on the MuJoCo plant with our DC motors
+  as the MuJoCo actuator plugin (the default), controller at 500 Hz;
+- twin, Python motor layer: the same with ``actuator = "python"`` (the motor equations in a
+  Python loop around ``mj_step``, one iteration per physics step);
+- C floor: one ``mujoco.mj_step(model, data, nstep=N)`` call on the twin's own model (plugin
+  actuators, same timestep and integrator) for the run's N physics steps, the robot at rest
+  under zero voltage: physics in C with nothing around it;
+- C replay: ``mujoco.rollout`` of the same model under the twin run's own voltages, one per
+  physics step: the run's physics (same motion, same contacts) in C, without the controller
+  and without any Python per control period;
 - twin, analytic plant: the same scenario on our analytic plant;
 - python-control peer: the analytic model and the same cascaded controller (continuous-time)
   as one ``control.nlsys``, simulated with ``control.input_output_response`` over 30 s with
   output at 500 Hz (what a python-control user would write).
+
+The ratios use the minima (the least disturbed repetition on a shared machine); the medians
+are printed beside them. Target: twin / C floor <= 1.25.
 
 Usage: python benchmarks/speed.py [--repeat N] [--json PATH]
 """
@@ -18,6 +27,7 @@ Usage: python benchmarks/speed.py [--repeat N] [--json PATH]
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import statistics
@@ -26,6 +36,7 @@ import time
 import control
 import mujoco
 import numpy as np
+from mujoco import rollout
 
 from ddwmr_twin import load_scenario, run
 from ddwmr_twin.controllers.cascaded import CascadedController
@@ -34,15 +45,40 @@ from ddwmr_twin.plants.mujoco.plant import MujocoPlant
 from ddwmr_twin.sim.metrics import rrmse_percent
 
 
-def _bare_mj_step(scenario, n_steps: int) -> float:
+def _plant(scenario) -> MujocoPlant:
     plant = MujocoPlant(scenario.params, timestep_s=scenario.plant.timestep_s,
-                        integrator=scenario.plant.integrator)
-    m, d = plant.model, plant.data
-    step = mujoco.mj_step
+                        integrator=scenario.plant.integrator, actuator="plugin")
+    if plant.actuator.name != "plugin":
+        raise SystemExit("the DC-motor plugin is unavailable here: nothing to measure")
+    plant.reset(scenario.initial_pose)
+    return plant
+
+
+def _c_floor(scenario, n_steps: int) -> float:
+    """One mj_step(nstep=N) on the twin's model, at rest under zero voltage [s]."""
+    plant = _plant(scenario)
     t0 = time.perf_counter()
-    for _ in range(n_steps):
-        step(m, d)
+    mujoco.mj_step(plant.model, plant.data, nstep=n_steps)
     return time.perf_counter() - t0
+
+
+def _c_replay(scenario, result) -> tuple[float, float]:
+    """mujoco.rollout of the twin's model under the run's voltages (one row per physics
+    step): (wall time [s], largest |x|, |y| difference from the run's final pose [m])."""
+    plant = _plant(scenario)
+    m, d = plant.model, plant.data
+    per = plant.steps_for(scenario.controller.period_s)
+    controls = np.repeat(result.voltage_v[:-1], per, axis=0)[None]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state0, spec)
+    t0 = time.perf_counter()
+    states, _ = rollout.rollout(m, mujoco.MjData(m), state0[None], controls)
+    wall = time.perf_counter() - t0
+    # the run's reading at its last tick is the state one physics step before its end
+    # (MuJoCo computes the sensors before integrating the last step)
+    q = states[0, -2, 1:3]
+    return wall, float(max(abs(q[0] - result.x_m[-1]), abs(q[1] - result.y_m[-1])))
 
 
 def python_control_peer(scenario) -> tuple[float, dict[str, float]]:
@@ -89,15 +125,23 @@ def python_control_peer(scenario) -> tuple[float, dict[str, float]]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", metavar="PATH")
     args = ap.parse_args()
     sc = load_scenario("circle")
+    python_layer = sc.with_changes(plant=dataclasses.replace(sc.plant, actuator="python"))
     n_steps = round(sc.duration_s / sc.plant.timestep_s)
-    twin, bare, analytic, peer = [], [], [], []
+    twin, pyl, floor, replay, analytic, peer = [], [], [], [], [], []
+    replay_dev = math.nan
     for _ in range(args.repeat):
-        twin.append(run(sc).wall_time_s)
-        bare.append(_bare_mj_step(sc, n_steps))
+        result = run(sc)
+        if result.info.get("actuator") != "plugin":
+            raise SystemExit("the twin did not run on the plugin: nothing to measure")
+        twin.append(result.wall_time_s)
+        pyl.append(run(python_layer).wall_time_s)
+        floor.append(_c_floor(sc, n_steps))
+        w, replay_dev = _c_replay(sc, result)
+        replay.append(w)
         analytic.append(run(sc, plant="analytic").wall_time_s)
         w, peer_rrmse = python_control_peer(sc)
         peer.append(w)
@@ -106,17 +150,37 @@ def main() -> None:
         "scenario": "circle", "sim_time_s": sc.duration_s,
         "physics_timestep_s": sc.plant.timestep_s, "physics_steps": n_steps,
         "control_rate_hz": sc.controller.rate_hz, "repeat": args.repeat,
-        "twin_mujoco_s": med(twin), "bare_mj_step_loop_s": med(bare),
-        "twin_over_bare_ratio": med(twin) / med(bare),
+        "mujoco_version": mujoco.mj_versionString(),
+        "twin_plugin_s": {"min": min(twin), "median": med(twin)},
+        "twin_python_layer_s": {"min": min(pyl), "median": med(pyl)},
+        "c_floor_mj_step_nstep_s": {"min": min(floor), "median": med(floor)},
+        "c_replay_rollout_s": {"min": min(replay), "median": med(replay)},
+        "c_replay_final_pose_difference_m": replay_dev,
+        "twin_over_c_floor": min(twin) / min(floor),
+        "python_layer_over_c_floor": min(pyl) / min(floor),
+        "twin_over_c_replay": min(twin) / min(replay),
+        "twin_over_c_floor_medians": med(twin) / med(floor),
         "twin_analytic_s": med(analytic), "python_control_nlsys_s": med(peer),
         "analytic_over_python_control_ratio": med(analytic) / med(peer),
         "python_control_peer_rrmse_percent": peer_rrmse,
     }
+
+    def row(label: str, key: str) -> str:
+        v = fig[key]
+        return f"  {label:<52}{v['min']:7.3f} / {v['median']:7.3f} s"
+
     print(f"30 s circle, dt {sc.plant.timestep_s * 1e3:g} ms ({n_steps} physics steps), "
-          f"control {sc.controller.rate_hz:g} Hz, median of {args.repeat}")
-    print(f"  twin (MuJoCo + our DC-motor layer)  {fig['twin_mujoco_s']:7.3f} s")
-    print(f"  bare Python mj_step loop            {fig['bare_mj_step_loop_s']:7.3f} s"
-          f"   twin / bare = {fig['twin_over_bare_ratio']:.2f} (target <= 2)")
+          f"control {sc.controller.rate_hz:g} Hz, MuJoCo {fig['mujoco_version']}; "
+          f"min / median of {args.repeat}")
+    print(row("twin, DC motors as the MuJoCo plugin (default)", "twin_plugin_s")
+          + f"   twin / C floor = {fig['twin_over_c_floor']:.2f} (target <= 1.25)")
+    print(row("twin, Python motor layer", "twin_python_layer_s")
+          + f"   Python layer / C floor = {fig['python_layer_over_c_floor']:.2f}")
+    print(row(f"C floor: mj_step(nstep={n_steps}), same model, at rest",
+              "c_floor_mj_step_nstep_s"))
+    print(row("C replay of the run's voltages (mujoco.rollout)", "c_replay_rollout_s")
+          + f"   twin / C replay = {fig['twin_over_c_replay']:.2f} (replay ends "
+          f"{replay_dev * 1e3:.1g} mm from the run)")
     print(f"  twin, analytic plant                {fig['twin_analytic_s']:7.3f} s")
     print(f"  python-control nlsys + input_output_response {fig['python_control_nlsys_s']:7.3f} s"
           f"   analytic / peer = {fig['analytic_over_python_control_ratio']:.2f} (target < 1)")

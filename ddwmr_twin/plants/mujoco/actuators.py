@@ -304,6 +304,7 @@ class PluginDCMotor:
                                  "instance; build the model with wheel_actuators='plugin'")
             adr.append(int(model.plugin_stateadr[inst]))
         self._state_adr = (adr[0], adr[1])
+        self._state, self._ctrl = data.plugin_state, data.ctrl    # live views
         self._bound = True
 
     def reset(self) -> None:
@@ -315,17 +316,21 @@ class PluginDCMotor:
 
     def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
         """Hold terminal voltages [V], supply-clipped (the plugin clips the same way)."""
-        self._u = [_clip(float(u_right_v), self._supply), _clip(float(u_left_v), self._supply)]
+        lim = self._supply
+        ur, ul = float(u_right_v), float(u_left_v)
+        ur = -lim if ur < -lim else (lim if ur > lim else ur)
+        ul = -lim if ul < -lim else (lim if ul > lim else ul)
+        self._u = [ur, ul]
         if self._bound:
-            ctrl = self._data.ctrl
-            ctrl[self._act[0]] = self._u[0]
-            ctrl[self._act[1]] = self._u[1]
-        return self._u[0], self._u[1]
+            ctrl = self._ctrl
+            ctrl[self._act[0]] = ur
+            ctrl[self._act[1]] = ul
+        return ur, ul
 
     def currents(self) -> tuple[float, float]:
         """Armature currents (right, left) [A]: the plugin's state."""
-        s = self._data.plugin_state
-        return float(s[self._state_adr[0]]), float(s[self._state_adr[1]])
+        s = self._state
+        return s.item(self._state_adr[0]), s.item(self._state_adr[1])
 
     def advance(self, nstep: int) -> None:
         """``nstep`` MuJoCo steps in one call (the plugin integrates the currents)."""

@@ -89,6 +89,9 @@ class MujocoPlant:
         self.actuator.bind(self.model, self.data, self.handles)
         self._warn_count = self.data.warning.number      # live view, one count per kind
         self._warn_idx = tuple(int(k) for k in _INSTABILITY)
+        self._sensordata = self.data.sensordata          # live views, looked up once
+        self._qpos = self.data.qpos
+        self._steps: dict[float, int] = {}
         self.timestep_s = float(self.model.opt.timestep)
         self._z0 = 0.5 * (params.right.wheel_radius_m + params.left.wheel_radius_m)
         self._theta_prev = 0.0
@@ -126,7 +129,9 @@ class MujocoPlant:
 
     def advance(self, duration_s: float) -> None:
         """Integrate ``duration_s`` [s]; SimulationError on MuJoCo instability or tip-over."""
-        n = self.steps_for(duration_s)
+        n = self._steps.get(duration_s)
+        if n is None:
+            n = self._steps[duration_s] = self.steps_for(duration_s)
         t_start = self.time_s
         self.actuator.advance(n)
         self.time_s = float(self.data.time)
@@ -136,7 +141,7 @@ class MujocoPlant:
             for kind in _INSTABILITY:
                 if count[int(kind)]:
                     self._instability(kind, t_start, n)
-        q = self.data.qpos
+        q = self._qpos
         a = self.handles.free_qpos + 3
         qx, qy = q[a + 1], q[a + 2]
         if not 1.0 - 2.0 * (qx * qx + qy * qy) >= _COS_TIP:   # also catches NaN
@@ -167,7 +172,7 @@ class MujocoPlant:
         return f"{dof} = {name}"
 
     def read(self) -> Reading:
-        s = self.data.sensordata
+        s = self._sensordata.tolist()                   # Python floats, one call
         h = self.handles
         pa, qa = h.pos_adr, h.quat_adr
         yaw = yaw_of(s[qa], s[qa + 1], s[qa + 2], s[qa + 3])
@@ -175,17 +180,17 @@ class MujocoPlant:
         self._theta_prev = yaw
         self._theta_unwrapped += step
         i_r, i_l = self.actuator.currents()
-        return Reading(float(s[pa]), float(s[pa + 1]), self._theta_unwrapped,
-                       float(s[h.wheel_speed_adr[0]]), float(s[h.wheel_speed_adr[1]]), i_r, i_l)
+        wr, wl = h.wheel_speed_adr
+        return Reading(s[pa], s[pa + 1], self._theta_unwrapped, s[wr], s[wl], i_r, i_l)
 
     def body_velocity(self) -> tuple[float, float]:
-        s = self.data.sensordata
+        s = self._sensordata.tolist()
         h = self.handles
         qa = h.quat_adr
         yaw = yaw_of(s[qa], s[qa + 1], s[qa + 2], s[qa + 3])
         c, sn = math.cos(yaw), math.sin(yaw)
         la = h.linvel_adr
-        return (float(c * s[la] + sn * s[la + 1]), float(s[h.angvel_adr + 2]))
+        return (c * s[la] + sn * s[la + 1], s[h.angvel_adr + 2])
 
     # ------------------------------------------------------ for the sensor and fault layers
 
