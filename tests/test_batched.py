@@ -121,16 +121,19 @@ def test_batched_study_equals_the_per_sample_study(name: str) -> None:
     _same_statistics(fast, ref)
 
 
-def test_threads_and_chunks_do_not_change_a_batched_study(monkeypatch) -> None:
+def test_threads_processes_and_chunks_do_not_change_a_batched_study(monkeypatch) -> None:
     sc = load_scenario("eight").with_changes(duration_s=1.0)
     spec = UncertaintySpec(samples=5, seed=4, spread=0.1)
-    one = mc.run_study(sc, spec=spec, workers=1)
-    two = mc.run_study(sc, spec=spec, workers=2)
+    one = mc.run_study(sc, spec=spec)                            # one batch, this thread
+    nominal, outcomes = batched.run_batched(sc, spec, series_rate_hz=50.0, threads=2)
+    threads = dataclasses.replace(one, nominal=nominal, outcomes=outcomes)
+    with mc.process_executor(2) as pool:                         # a batch per process
+        procs = mc.run_study(sc, spec=spec, executor=pool, workers=2)
     ticks = round(sc.duration_s * sc.controller.rate_hz) + 1
     monkeypatch.setattr(batched, "MEMORY_BUDGET_BYTES", 2 * ticks * 13 * 8)  # chunks of 2
-    chunked = mc.run_study(sc, spec=spec, workers=2)
-    _same_outcomes(one, two)
-    _same_outcomes(one, chunked)
+    chunked = mc.run_study(sc, spec=spec)
+    for other in (threads, procs, chunked):
+        _same_outcomes(one, other)
 
 
 def test_diverging_samples_leave_the_batch_with_their_exact_outcome(monkeypatch) -> None:

@@ -176,7 +176,7 @@ plants = st.fixed_dictionaries({}, optional={
     "type": maybe(st.sampled_from(["analytic", "analytic", "analytic", "mujoco"])),
     "timestep_s": maybe(st.sampled_from([0.00025, 0.0005, 0.001, 0.002])),
     "integrator": maybe(st.sampled_from(["euler", "implicit", "implicitfast", "rk4"])),
-    "actuator": maybe(st.sampled_from(["python", "native"])),
+    "actuator": maybe(st.sampled_from(["plugin", "python", "native"])),
 })
 
 parameters = st.fixed_dictionaries({}, optional={
@@ -331,7 +331,7 @@ def _options(workdir: Path):
                                 "/nonexistent-dir/o.rrd"])
     return st.one_of(
         st.tuples(st.just("--plant"), st.sampled_from(["mujoco", "analytic", "gazebo", ""])),
-        st.tuples(st.just("--actuator"), st.sampled_from(["python", "native", "rust"])),
+        st.tuples(st.just("--actuator"), st.sampled_from(["plugin", "python", "native", "rust"])),
         st.tuples(st.just("--duration"), num),
         st.tuples(st.just("--json"), path_json),
         st.tuples(st.just("--record"), path_rrd),

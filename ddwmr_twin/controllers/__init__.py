@@ -1,5 +1,6 @@
 """Controllers: from a reading and the reference to terminal voltages. ``config``: the
-settings, readable without python-control; ``cascaded``: the paper's dual-loop controller.
+settings, readable without python-control; ``cascaded``: the paper's dual-loop controller;
+``batched``: the same controller for many robots at once (NumPy), for batched studies.
 
 May import: ``model``, ``plants.base`` (the Reading it is given), python-control, numpy.
 Never mujoco, the simulation loop or the sinks.
@@ -10,4 +11,5 @@ from ddwmr_twin._lazy import exports
 __all__, __getattr__, __dir__ = exports(__name__, {
     "config": ("ControllerConfig",),
     "cascaded": ("CascadedController", "OuterLoop", "InnerLoop"),
+    "batched": ("BatchedController",),
 })

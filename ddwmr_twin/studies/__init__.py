@@ -1,6 +1,7 @@
 """Many simulations of one scenario: parameter uncertainty (``uncertainty``), the work unit
-run in a worker (``sample``), the runner over any executor (``runner``) and the figures over
-the samples (``summary``).
+run in a worker (``sample``), the runner over any executor (``runner``), the fast path that
+steps every sample in one MuJoCo batch (``batched``) and the figures over the samples
+(``summary``).
 
 May import: ``sim`` and below. Never the sinks or the CLI.
 """
@@ -11,5 +12,6 @@ __all__, __getattr__, __dir__ = exports(__name__, {
     "uncertainty": ("UncertaintySpec", "apply_factors"),
     "sample": ("SampleOutcome", "SampleSeries", "run_sample", "simulate_sample", "spec_for"),
     "runner": ("StudyResult", "run_study", "process_executor"),
+    "batched": ("run_batched", "unsupported_reason"),
     "summary": ("summarize", "envelopes"),
 })

@@ -24,6 +24,7 @@ chunks that keep the stored time series under :data:`MEMORY_BUDGET_BYTES`. A sam
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -44,7 +45,7 @@ from ddwmr_twin.sim.scenario import Scenario
 from ddwmr_twin.sim.sensors import config_of
 from ddwmr_twin.studies.sample import SampleOutcome, _series, is_stable, run_sample
 
-__all__ = ["unsupported_reason", "run_batched", "MEMORY_BUDGET_BYTES"]
+__all__ = ["unsupported_reason", "run_batched", "run_jobs", "MEMORY_BUDGET_BYTES"]
 
 MEMORY_BUDGET_BYTES = 256 * 2**20
 """Bound on the time series a chunk of samples stores while it runs [bytes] (13 float64 per
@@ -84,6 +85,7 @@ class _Plant:
 
 def run_batched(scenario: Scenario, spec: UncertaintySpec, *, plant: str | None = None,
                 series_rate_hz: float | None, threads: int = 1,
+                executor: cf.Executor | None = None, groups: int = 1,
                 on_progress: Callable[[float], None] | None = None
                 ) -> tuple[SampleOutcome, tuple[SampleOutcome, ...]]:
     """Run the nominal plant and the ``spec.samples`` samples of ``scenario`` batched.
@@ -93,7 +95,10 @@ def run_batched(scenario: Scenario, spec: UncertaintySpec, *, plant: str | None 
         spec: the uncertainty (N = ``spec.samples``).
         plant: plant override (must be ``"mujoco"`` or ``None``).
         series_rate_hz: rate of the decimated per-sample series [Hz]; ``None``: none.
-        threads: threads of MuJoCo's batch (the study's workers).
+        threads: threads of each MuJoCo batch.
+        executor: ``None``: one batch in this process; else ``groups`` batches of about
+            (N + 1) / groups samples each, one per :func:`run_jobs` submitted to it.
+        groups: number of batches on ``executor`` (its worker count).
         on_progress: called with the number of runs newly done (fractions while they run).
 
     Returns:
@@ -103,17 +108,45 @@ def run_batched(scenario: Scenario, spec: UncertaintySpec, *, plant: str | None 
     if why is not None:
         raise ValueError(f"this study cannot be batched: {why}")
     jobs: list[int | None] = [None, *range(spec.samples)]
+    if executor is None:
+        done = run_jobs(scenario, spec, jobs, plant=plant, series_rate_hz=series_rate_hz,
+                        threads=threads, on_progress=on_progress)
+    else:
+        g = max(1, min(int(groups), len(jobs)))
+        parts = [jobs[i::g] for i in range(g)]       # interleaved: like costs in each part
+        futures = {executor.submit(run_jobs, scenario, spec, part, plant=plant,
+                                   series_rate_hz=series_rate_hz, threads=threads): part
+                   for part in parts}
+        done = {}
+        try:
+            for fut in cf.as_completed(futures):
+                done.update(fut.result())
+                if on_progress is not None:
+                    on_progress(float(len(futures[fut])))
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+    return done[None], tuple(done[k] for k in range(spec.samples))
+
+
+def run_jobs(scenario: Scenario, spec: UncertaintySpec, jobs: Sequence[int | None], *,
+             plant: str | None = None, series_rate_hz: float | None, threads: int = 1,
+             on_progress: Callable[[float], None] | None = None
+             ) -> dict[int | None, SampleOutcome]:
+    """The outcomes of samples ``jobs`` (``None``: the nominal plant) batched in this process:
+    the work unit of a batched study (picklable arguments, outcomes back)."""
     ts = scenario.controller.period_s
     n = round(scenario.duration_s / ts)
     per_sample = (n + 1) * 13 * 8
     size = max(1, min(len(jobs), MEMORY_BUDGET_BYTES // per_sample))
     done: dict[int | None, SampleOutcome] = {}
     for start in range(0, len(jobs), size):
-        chunk = jobs[start:start + size]
+        chunk = list(jobs[start:start + size])
         done.update(_run_chunk(scenario, spec, chunk, plant=plant,
                                series_rate_hz=series_rate_hz, threads=threads,
                                on_progress=on_progress))
-    return done[None], tuple(done[k] for k in range(spec.samples))
+    return done
 
 
 def _run_chunk(scenario: Scenario, spec: UncertaintySpec, jobs: Sequence[int | None], *,

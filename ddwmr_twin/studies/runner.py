@@ -154,10 +154,12 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
     try:
         if (executor is None or isinstance(executor, cf.ProcessPoolExecutor)) \
                 and batched.unsupported_reason(scenario, plant) is None:
-            # the fast path (studies/batched.py): all samples at once, `workers` threads
+            # the fast path (studies/batched.py): the samples batched in C, one batch per
+            # worker process
             nominal, outcomes = batched.run_batched(
-                scenario, sp, plant=plant, series_rate_hz=series_rate_hz,
-                threads=workers or 1, on_progress=bar.update)
+                scenario, sp, plant=plant, series_rate_hz=series_rate_hz, executor=executor,
+                groups=workers or getattr(executor, "_max_workers", 1),
+                on_progress=bar.update)
             done = {None: nominal, **dict(enumerate(outcomes))}
         elif executor is None:
             for k in jobs:
