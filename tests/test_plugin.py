@@ -310,9 +310,9 @@ def test_stale_cache_entry_is_rebuilt_not_loaded(tmp_path: Path) -> None:
 
 
 def test_mujoco_entry_point_loads_a_built_library_and_never_builds(tmp_path: Path) -> None:
-    code = ("from ddwmr_twin.plants.mujoco.plugin.library import load_for_mujoco, "
-            "loaded_library\n"
+    code = ("from ddwmr_twin.plants.mujoco.plugin.entry import load_for_mujoco\n"
             "load_for_mujoco()\n"
+            "from ddwmr_twin.plants.mujoco.plugin.library import loaded_library\n"
             "print(loaded_library())\n")
     proc = _python(code, DDWMR_TWIN_CACHE_DIR=str(tmp_path))       # empty cache
     assert proc.returncode == 0 and proc.stdout.strip() == "None" and proc.stderr == ""

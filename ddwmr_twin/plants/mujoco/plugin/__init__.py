@@ -11,6 +11,7 @@ from ddwmr_twin._lazy import exports
 __all__, __getattr__, __dir__ = exports(__name__, {
     "build": ("PluginUnavailable", "build", "cache_dir", "find_compiler", "SOURCE"),
     "config": ("PLUGIN_NAME", "ATTRIBUTES", "NSTATE", "motor_config"),
-    "library": ("ensure_plugin", "load_library", "loaded_library", "plugin_available",
-                "note_fallback", "load_for_mujoco"),
+    "library": ("ensure_plugin", "load_library", "load_cached", "loaded_library",
+                "plugin_available", "note_fallback"),
+    "entry": ("load_for_mujoco",),
 })

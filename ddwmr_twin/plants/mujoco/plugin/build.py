@@ -37,12 +37,11 @@ import sysconfig
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-
-import mujoco
+from types import ModuleType
 
 from ddwmr_twin.errors import TwinError
 
-__all__ = ["PluginUnavailable", "Manifest", "SOURCE", "source_sha256", "cache_dir",
+__all__ = ["PluginUnavailable", "Manifest", "SOURCE", "source_sha256", "cache_dir", "mujoco_module",
            "entry_paths", "find_compiler", "mujoco_files", "build", "MANIFEST_FORMAT"]
 
 SOURCE = Path(__file__).with_name("dcmotor.c")
@@ -56,6 +55,15 @@ _FLAGS = ("-O2", "-std=c11", "-fPIC", "-ffp-contract=off", "-fno-fast-math")
 arithmetic is the Python layer's, operation for operation (IEEE double)."""
 
 _BUILD_TIMEOUT_S = 120.0
+
+
+def mujoco_module() -> ModuleType:
+    """The mujoco module. Imported on first use, not with this module: ``import mujoco`` runs
+    the package's plugin entry point (:mod:`.entry`), which imports this module, so importing
+    mujoco from here at import time would leave this module half-initialised for it."""
+    import mujoco  # lazy: see the docstring (import order with mujoco's entry point)
+
+    return mujoco
 
 
 class PluginUnavailable(TwinError):
@@ -120,7 +128,8 @@ def cache_dir() -> Path:
     else:
         xdg = os.environ.get("XDG_CACHE_HOME")
         base = (Path(xdg) if xdg else Path.home() / ".cache") / "ddwmr-twin"
-    return base / "plugin" / f"mujoco-{mujoco.mj_versionString()}-{sysconfig.get_platform()}"
+    version = mujoco_module().mj_versionString()
+    return base / "plugin" / f"mujoco-{version}-{sysconfig.get_platform()}"
 
 
 def _suffix() -> str:
@@ -129,9 +138,10 @@ def _suffix() -> str:
 
 def entry_paths(compiler: tuple[str, ...]) -> tuple[Path, Path]:
     """(library, manifest) paths of the cache entry for this source, compiler and mujoco."""
+    mj = mujoco_module()
     key = hashlib.sha256("\0".join(
-        (source_sha256(), *compiler, *_FLAGS, mujoco.mj_versionString(),
-         str(mujoco.mj_version()))).encode()).hexdigest()[:16]
+        (source_sha256(), *compiler, *_FLAGS, mj.mj_versionString(),
+         str(mj.mj_version()))).encode()).hexdigest()[:16]
     folder = cache_dir()
     return folder / f"ddwmr_dcmotor-{key}{_suffix()}", folder / f"ddwmr_dcmotor-{key}.json"
 
@@ -163,12 +173,12 @@ def mujoco_files() -> tuple[Path, Path]:
         PluginUnavailable: the wheel has no headers or no libmujoco (e.g. a mujoco built
             without them).
     """
-    root = Path(mujoco.__file__).resolve().parent
+    root = Path(mujoco_module().__file__).resolve().parent
     include = root / "include"
     if not (include / "mujoco" / "mujoco.h").is_file():
         raise PluginUnavailable(f"the mujoco package at {root} ships no C headers "
                                 "(include/mujoco/mujoco.h)")
-    version = mujoco.mj_versionString()
+    version = mujoco_module().mj_versionString()
     patterns = ([f"libmujoco.{version}.dylib", "libmujoco*.dylib"] if sys.platform == "darwin"
                 else [f"libmujoco.so.{version}", "libmujoco.so*"])
     for pattern in patterns:
@@ -213,8 +223,9 @@ def build(*, force: bool = False, extra_flags: tuple[str, ...] = (),
     else:
         lib_path = Path(destination)
         man_path = lib_path.with_suffix(".json")
-    manifest = Manifest(format=MANIFEST_FORMAT, mujoco_version=mujoco.mj_versionString(),
-                        mj_version=int(mujoco.mj_version()), libmujoco=str(lib),
+    mj = mujoco_module()
+    manifest = Manifest(format=MANIFEST_FORMAT, mujoco_version=mj.mj_versionString(),
+                        mj_version=int(mj.mj_version()), libmujoco=str(lib),
                         source_sha256=source_sha256(), compiler=compiler,
                         flags=(*_FLAGS, *extra_flags),
                         platform=sysconfig.get_platform())

@@ -13,9 +13,9 @@ Two checks stand between a library and a libmujoco it was not built for:
   compiled against and registers nothing on a mismatch; :func:`load_library` then reads its
   ``ddwmr_dcmotor_status()`` and refuses it with that message.
 
-:func:`load_for_mujoco` is the ``mujoco.plugins`` entry point (``import mujoco`` calls it): it
-loads an already-built cache entry so that MuJoCo's own viewer (``python -m mujoco.viewer
---mjcf models/ddwmr.xml``) finds the plugin; it never compiles and never raises.
+:func:`load_cached` loads an already-built cache entry without compiling; the
+``mujoco.plugins`` entry point (:mod:`.entry`, called by ``import mujoco``) uses it so that
+MuJoCo's own viewer (``python -m mujoco.viewer --mjcf models/ddwmr.xml``) finds the plugin.
 """
 
 from __future__ import annotations
@@ -25,8 +25,6 @@ import os
 import sys
 from pathlib import Path
 
-import mujoco
-
 from ddwmr_twin.plants.mujoco.plugin.build import (
     Manifest,
     PluginUnavailable,
@@ -34,12 +32,13 @@ from ddwmr_twin.plants.mujoco.plugin.build import (
     entry_paths,
     find_compiler,
     mujoco_files,
+    mujoco_module,
     source_sha256,
 )
 from ddwmr_twin.plants.mujoco.plugin.config import PLUGIN_NAME
 
-__all__ = ["ensure_plugin", "load_library", "loaded_library", "plugin_available",
-           "note_fallback", "load_for_mujoco", "FALLBACK_ENV"]
+__all__ = ["ensure_plugin", "load_library", "load_cached", "loaded_library",
+           "plugin_available", "note_fallback", "FALLBACK_ENV"]
 
 FALLBACK_ENV = "DDWMR_TWIN_PLUGIN_FALLBACK_NOTED"
 """Set once the fallback line was printed, so that worker processes do not repeat it."""
@@ -66,6 +65,7 @@ def _check_manifest(path: Path) -> None:
         m = Manifest.from_file(man)
     except ValueError as exc:
         raise PluginUnavailable(str(exc)) from None
+    mujoco = mujoco_module()
     if m.mujoco_version != mujoco.mj_versionString() or m.mj_version != mujoco.mj_version():
         raise PluginUnavailable(
             f"plugin library {path} was built for MuJoCo {m.mujoco_version} but this is "
@@ -159,15 +159,15 @@ def note_fallback(reason: str) -> None:
     print(line, file=sys.stderr)
 
 
-def load_for_mujoco() -> None:
-    """``mujoco.plugins`` entry point: load an already-built cache entry, if there is one.
+def load_cached() -> Path | None:
+    """Load the cache entry of the plugin for this MuJoCo if it is built; never compiles.
 
-    Never compiles, never raises, prints nothing (``python -m ddwmr_twin plugin`` builds the
-    library and says where it is).
+    Returns the library's path, or ``None`` when there is no complete cache entry.
+
+    Raises:
+        PluginUnavailable: the entry is there but refused (another MuJoCo) or does not load.
     """
-    try:
-        lib, man = entry_paths(find_compiler())
-        if lib.is_file() and man.is_file():
-            load_library(lib)
-    except Exception:   # whatever happens, ``import mujoco`` must not break
-        return
+    lib, man = entry_paths(find_compiler())
+    if lib.is_file() and man.is_file():
+        return load_library(lib)
+    return None
