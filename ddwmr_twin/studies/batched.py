@@ -25,9 +25,12 @@ chunks that keep the stored time series under :data:`MEMORY_BUDGET_BYTES`. A sam
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import math
+import multiprocessing
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -114,28 +117,50 @@ def run_batched(scenario: Scenario, spec: UncertaintySpec, *, plant: str | None 
     else:
         g = max(1, min(int(groups), len(jobs)))
         parts = [jobs[i::g] for i in range(g)]       # interleaved: like costs in each part
-        futures = {executor.submit(run_jobs, scenario, spec, part, plant=plant,
-                                   series_rate_hz=series_rate_hz, threads=threads): part
-                   for part in parts}
-        done = {}
-        try:
-            for fut in cf.as_completed(futures):
-                done.update(fut.result())
-                if on_progress is not None:
-                    on_progress(float(len(futures[fut])))
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
+        with contextlib.ExitStack() as stack:
+            queue = None
+            if on_progress is not None:    # the workers report their progress through it
+                manager = stack.enter_context(multiprocessing.get_context("spawn").Manager())
+                queue = manager.Queue()
+            done = _gather([executor.submit(
+                run_jobs, scenario, spec, part, plant=plant, series_rate_hz=series_rate_hz,
+                threads=threads, progress_queue=queue) for part in parts], queue, on_progress)
     return done[None], tuple(done[k] for k in range(spec.samples))
+
+
+def _gather(futures: list[cf.Future], queue: Any,
+            on_progress: Callable[[float], None] | None) -> dict[int | None, SampleOutcome]:
+    """The outcomes of ``futures``, forwarding the progress the workers put in ``queue``."""
+    done: dict[int | None, SampleOutcome] = {}
+    pending = set(futures)
+    try:
+        while pending:
+            finished, pending = cf.wait(pending, timeout=0.25,
+                                        return_when=cf.FIRST_COMPLETED)
+            if queue is not None and on_progress is not None:
+                while not queue.empty():
+                    on_progress(queue.get_nowait())
+            for fut in finished:
+                done.update(fut.result())
+    except BaseException:
+        for fut in futures:
+            fut.cancel()
+        raise
+    if queue is not None and on_progress is not None:
+        while not queue.empty():
+            on_progress(queue.get_nowait())
+    return done
 
 
 def run_jobs(scenario: Scenario, spec: UncertaintySpec, jobs: Sequence[int | None], *,
              plant: str | None = None, series_rate_hz: float | None, threads: int = 1,
-             on_progress: Callable[[float], None] | None = None
-             ) -> dict[int | None, SampleOutcome]:
+             on_progress: Callable[[float], None] | None = None,
+             progress_queue: Any = None) -> dict[int | None, SampleOutcome]:
     """The outcomes of samples ``jobs`` (``None``: the nominal plant) batched in this process:
-    the work unit of a batched study (picklable arguments, outcomes back)."""
+    the work unit of a batched study (picklable arguments, outcomes back). Progress (runs
+    done, fractions while they run) goes to ``on_progress`` or is put in ``progress_queue``."""
+    if on_progress is None and progress_queue is not None:
+        on_progress = progress_queue.put
     ts = scenario.controller.period_s
     n = round(scenario.duration_s / ts)
     per_sample = (n + 1) * 13 * 8

@@ -159,7 +159,7 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
             nominal, outcomes = batched.run_batched(
                 scenario, sp, plant=plant, series_rate_hz=series_rate_hz, executor=executor,
                 groups=workers or getattr(executor, "_max_workers", 1),
-                on_progress=bar.update)
+                on_progress=bar.update if progress else None)
             done = {None: nominal, **dict(enumerate(outcomes))}
         elif executor is None:
             for k in jobs:
