@@ -111,6 +111,7 @@ def run_batched(scenario: Scenario, spec: UncertaintySpec, *, plant: str | None 
     if why is not None:
         raise ValueError(f"this study cannot be batched: {why}")
     jobs: list[int | None] = [None, *range(spec.samples)]
+    on_progress = _whole_runs(on_progress, len(jobs))
     if executor is None:
         done = run_jobs(scenario, spec, jobs, plant=plant, series_rate_hz=series_rate_hz,
                         threads=threads, on_progress=on_progress)
@@ -126,6 +127,24 @@ def run_batched(scenario: Scenario, spec: UncertaintySpec, *, plant: str | None 
                 run_jobs, scenario, spec, part, plant=plant, series_rate_hz=series_rate_hz,
                 threads=threads, progress_queue=queue) for part in parts], queue, on_progress)
     return done[None], tuple(done[k] for k in range(spec.samples))
+
+
+def _whole_runs(report: Callable[[int], Any] | None,
+                total: int) -> Callable[[float], None] | None:
+    """``report`` called with whole numbers of runs as the fractions add up (a progress bar
+    then counts runs, and reaches ``total`` exactly when everything is done)."""
+    if report is None:
+        return None
+    state = {"sum": 0.0, "told": 0}
+
+    def add(runs: float) -> None:
+        state["sum"] += runs
+        whole = min(total, int(state["sum"] + 1e-9))
+        if whole > state["told"]:
+            report(whole - state["told"])
+            state["told"] = whole
+
+    return add
 
 
 def _gather(futures: list[cf.Future], queue: Any,
