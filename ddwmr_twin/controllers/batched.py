@@ -90,26 +90,27 @@ class BatchedController:
         a_along = c * ux + s * uy
         a_normal = -s * ux + c * uy
         wmax, amax = self._wmax, self._amax
+        # np.clip(x, lo, hi) is the scalar law's `hi if x > hi else (lo if x < lo else x)`,
+        # NaN included
+        nmin = self._nmin
+        den = np.where(np.abs(nu) >= nmin, nu, np.where(nu >= 0.0, nmin, -nmin))
+        omega = np.clip(a_normal / den, -wmax, wmax)
+        if not self._reverse:      # acceleration behind a robot at rest: turn on the spot
+            turn = (nu <= 0.0) & (a_along < 0.0)
+            if turn.any():
+                omega = np.where(turn, np.where(a_normal >= 0.0, wmax, -wmax), omega)
+        nu_dot = np.clip(a_along, -amax, amax)
+        nu_new = np.clip(nu + nu_dot * self._ts, self._vmin, self._vmax)
         # the robots whose reference is at rest and reached come to rest, without turning
         if rdx * rdx + rdy * rdy < 1e-6:
             stop = (rx - x) ** 2 + (ry - y) ** 2 < self._stop2
-        else:
-            stop = np.zeros(nu.shape, dtype=bool)
-        step = amax * self._ts
-        nu_stop = np.where(nu > step, nu - step, np.where(nu < -step, nu + step, 0.0))
-        turn = (nu <= 0.0) & (a_along < 0.0) if not self._reverse else np.zeros(nu.shape, bool)
-        nmin = self._nmin
-        den = np.where(np.abs(nu) >= nmin, nu, np.where(nu >= 0.0, nmin, -nmin))
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            omega = a_normal / den
-        omega = np.where(omega > wmax, wmax, np.where(omega < -wmax, -wmax, omega))
-        omega = np.where(turn, np.where(a_normal >= 0.0, wmax, -wmax), omega)
-        nu_dot = np.where(a_along > amax, amax, np.where(a_along < -amax, -amax, a_along))
-        nxt = nu + nu_dot * self._ts
-        nu_new = np.where(nxt > self._vmax, self._vmax, np.where(nxt < self._vmin, self._vmin,
-                                                                   nxt))
-        self._nu = np.where(stop, nu_stop, nu_new)
-        return nu, np.where(stop, 0.0, omega)
+            if stop.any():
+                step = amax * self._ts
+                nu_stop = np.where(nu > step, nu - step, np.where(nu < -step, nu + step, 0.0))
+                self._nu = np.where(stop, nu_stop, nu_new)
+                return nu, np.where(stop, 0.0, omega)
+        self._nu = nu_new
+        return nu, omega
 
     def update(self, t: float, x: np.ndarray, y: np.ndarray, theta: np.ndarray,
                wheel_speed_right: np.ndarray, wheel_speed_left: np.ndarray,
@@ -143,11 +144,14 @@ class BatchedController:
         lim = self._umax
         inside = (-lim <= u_r) & (u_r <= lim) & (-lim <= u_l) & (u_l <= lim)
         ts = self._its
+        xi0_in, xi1_in = xi0 + ts * e_nu, xi1 + ts * e_om
+        if inside.all():
+            self._xi0, self._xi1 = xi0_in, xi1_in
+            return u_r, u_l
         # anti-windup where saturated: hold the integrator where it gives the clipped voltage
-        cr = np.where(u_r < -lim, -lim, np.where(u_r > lim, lim, u_r))
-        cl = np.where(u_l < -lim, -lim, np.where(u_l > lim, lim, u_l))
+        cr, cl = np.clip(u_r, -lim, lim), np.clip(u_l, -lim, lim)
         (b11, b12), (b21, b22) = self._k1i
         vr, vl = -(cr + ux2), -(cl + uy2)
-        self._xi0 = np.where(inside, xi0 + ts * e_nu, b11 * vr + b12 * vl)
-        self._xi1 = np.where(inside, xi1 + ts * e_om, b21 * vr + b22 * vl)
+        self._xi0 = np.where(inside, xi0_in, b11 * vr + b12 * vl)
+        self._xi1 = np.where(inside, xi1_in, b21 * vr + b22 * vl)
         return np.where(inside, u_r, cr), np.where(inside, u_l, cl)

@@ -246,11 +246,12 @@ def _simulate(scenario: Scenario, batch: mjbatch.Batch, plant: MujocoPlant,
     sd, ps = batch.bind("sensordata"), batch.bind("plugin_state")
     ctrl, qpos, warn = batch.bind("ctrl"), batch.bind("qpos"), batch.warning
     batch.forward()          # the derived fields (sensors) at the initial state, as reset does
-    st_r, st_l = (int(plant.model.plugin_stateadr[plant.model.actuator_plugin[a]])
-                  for a in h.actuator)
+    st = [int(plant.model.plugin_stateadr[plant.model.actuator_plugin[a]]) for a in h.actuator]
     act_r, act_l = h.actuator
     pa, qa, la, aa = h.pos_adr, h.quat_adr, h.linvel_adr, h.angvel_adr
-    wa_r, wa_l = h.wheel_speed_adr
+    # sensor columns: x, y, quaternion (4), wheel speeds (2), linear velocity x, y, yaw rate
+    cols = np.array([pa, pa + 1, qa, qa + 1, qa + 2, qa + 3, *h.wheel_speed_adr, la, la + 1,
+                     aa + 2])
     tilt = h.free_qpos + 3
     supply = np.array([float(p.supply_voltage_v) for p in params])
     controller = None
@@ -269,51 +270,50 @@ def _simulate(scenario: Scenario, batch: mjbatch.Batch, plant: MujocoPlant,
     u_r = u_l = np.zeros(nsim)
     report = max(1, n // 200)
     reported = 0
+    # A failure is detected conservatively (any non-finite sensor value or current, a runaway
+    # speed, a MuJoCo warning, a tilt): the simulation is then rerun alone, which gives its
+    # exact outcome, so detecting more than the sequential loop would costs time, not truth.
     with np.errstate(all="ignore"):
         for k in range(n + 1):
             t = k * ts
-            x, y = sd[:, pa].copy(), sd[:, pa + 1].copy()
-            qw, qx, qy, qz = sd[:, qa], sd[:, qa + 1], sd[:, qa + 2], sd[:, qa + 3]
-            yaw = _atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz), failed)
-            theta = theta + _remainder(yaw - theta_prev, failed)
+            sv = sd[:, cols].T                       # (11, nsim)
+            cur = ps[:, st].T                        # (2, nsim)
+            x, y, qw, qx, qy, qz, ws_r, ws_l, vx, vy, w = sv
+            yaw = _atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+            theta = theta + _remainder(yaw - theta_prev)
             theta_prev = yaw
-            ws_r, ws_l = sd[:, wa_r].copy(), sd[:, wa_l].copy()
-            i_r, i_l = ps[:, st_r].copy(), ps[:, st_l].copy()
-            bad = ~(np.isfinite(x) & np.isfinite(y) & np.isfinite(theta) & np.isfinite(ws_r)
-                    & np.isfinite(ws_l) & np.isfinite(i_r) & np.isfinite(i_l))
-            bad |= (np.abs(ws_r) > lim) | (np.abs(ws_l) > lim)
-            failed |= bad
-            ok = ~failed
+            failed |= ~(np.isfinite(sv).all(axis=0) & np.isfinite(cur).all(axis=0)
+                        & (np.abs(sv[6:8]) <= lim).all(axis=0))
             if k < n:
                 if controller is not None:
-                    th = np.where(ok, theta, 0.0)
-                    u_r, u_l = controller.update(t, x, y, th, ws_r, ws_l, i_r, i_l)
+                    u_r, u_l = controller.update(t, x, y, theta, ws_r, ws_l, cur[0], cur[1])
                     nu_ref, om_ref = controller.nu_ref, controller.omega_ref
                 else:
                     v0, v1 = loop._profile_voltage(scenario, t)
                     u_r, u_l = np.full(nsim, float(v0)), np.full(nsim, float(v1))
-                u_r = np.where(u_r < -supply, -supply, np.where(u_r > supply, supply, u_r))
-                u_l = np.where(u_l < -supply, -supply, np.where(u_l > supply, supply, u_l))
+                u_r = np.clip(u_r, -supply, supply)   # the scalar clip, NaN included
+                u_l = np.clip(u_l, -supply, supply)
                 ctrl[:, act_r] = u_r
                 ctrl[:, act_l] = u_l
-            c = _map_ok(math.cos, yaw, failed)
-            s = _map_ok(math.sin, yaw, failed)
-            v = c * sd[:, la] + s * sd[:, la + 1]
-            w = sd[:, aa + 2].copy()
-            failed |= ~(np.isfinite(v) & np.isfinite(w) & (np.abs(v) <= vlim)
-                        & (np.abs(w) <= wlim))
+            v = math_map(math.cos, yaw) * vx + math_map(math.sin, yaw) * vy
+            failed |= ~((np.abs(v) <= vlim) & (np.abs(w) <= wlim))
             r = rows[k]
-            r[0], r[1], r[2], r[3], r[4], r[5], r[6] = x, y, theta, ws_r, ws_l, i_r, i_l
+            r[0:2] = sv[0:2]
+            r[2] = theta
+            r[3:5] = sv[6:8]
+            r[5:7] = cur
             r[7], r[8], r[9], r[10], r[11], r[12] = v, w, nu_ref, om_ref, u_r, u_l
             if k < n:
-                ids = np.flatnonzero(~failed)
-                if ids.size == 0:
+                some = failed.any()
+                if some and failed.all():
                     break
                 try:
-                    batch.step(ids if ids.size < nsim else None, nstep=steps)
+                    batch.step(np.flatnonzero(~failed) if some else None, nstep=steps)
                 except mjbatch.SimulationError as exc:    # MuJoCo raised in some simulations
                     failed[np.asarray(exc.ids)] = True
-                failed |= (warn[:, _INSTABILITY, 1] != 0).any(axis=1)
+                counts = warn[:, _INSTABILITY, 1]
+                if counts.any():
+                    failed |= counts.any(axis=1)
                 qxx, qyy = qpos[:, tilt + 1], qpos[:, tilt + 2]
                 failed |= ~(1.0 - 2.0 * (qxx * qxx + qyy * qyy) >= _COS_TIP)
             if on_progress is not None and (k % report == 0 or k == n):
@@ -323,21 +323,20 @@ def _simulate(scenario: Scenario, batch: mjbatch.Batch, plant: MujocoPlant,
     return rows, failed
 
 
-def _map_ok(func, x: np.ndarray, failed: np.ndarray) -> np.ndarray:
-    """``math`` function ``func`` per element; 0 where the simulation failed (whose values
-    may be non-finite and are not used)."""
-    return math_map(func, np.where(failed, 0.0, x))
-
-
-def _atan2(a: np.ndarray, b: np.ndarray, failed: np.ndarray) -> np.ndarray:
-    a, b = np.where(failed, 0.0, a), np.where(failed, 1.0, b)
+def _atan2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``math.atan2`` elementwise (NumPy's may differ in the last bit); never raises."""
     return np.fromiter(map(math.atan2, a.tolist(), b.tolist()), dtype=float, count=a.size)
 
 
-def _remainder(d: np.ndarray, failed: np.ndarray) -> np.ndarray:
-    d = np.where(failed | ~np.isfinite(d), 0.0, d)
-    return np.fromiter(map(math.remainder, d.tolist(), [_TWO_PI] * d.size), dtype=float,
-                       count=d.size)
+def _remainder(d: np.ndarray) -> np.ndarray:
+    """``math.remainder(d, 2π)`` elementwise: ``d`` itself where |d| <= π (exactly what the
+    IEEE remainder gives there), ``math.remainder`` for the rest (a heading wrap, NaN)."""
+    wide = ~(np.abs(d) <= math.pi)
+    if wide.any():
+        d = d.copy()
+        idx = np.flatnonzero(wide)
+        d[idx] = [math.remainder(v, _TWO_PI) for v in d[idx].tolist()]
+    return d
 
 
 def _outcome(scenario: Scenario, spec: UncertaintySpec, k: int | None, rows: np.ndarray,
