@@ -73,7 +73,7 @@ def _visual_spec(params: RobotParams, *, ghost: bool = False) -> mujoco.MjSpec:
     draws it (the loader draws collision geoms only for bodies that have no visual geom).
     ``ghost``: every part in :data:`GHOST_RGBA` (the analytic robot beside the twin)."""
 
-    spec = build_spec(params)
+    spec = build_spec(params, wheel_actuators="torque")   # drawing: no plugin needed
     caster = spec.geom("caster")
     if caster is not None:
         caster.contype = 0
