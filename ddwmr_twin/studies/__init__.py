@@ -1,7 +1,6 @@
 """Many simulations of one scenario: parameter uncertainty (``uncertainty``), the work unit
 run in a worker (``sample``), the runner over any executor that survives lost workers
-(``runner``), the fast path that steps every sample in one MuJoCo batch (``batched``), the
-journal of finished runs a study resumes from (``journal``), its progress on stderr
+(``runner``), the journal of finished runs a study resumes from (``journal``), its progress on stderr
 (``progress``) and the figures over the samples (``summary``).
 
 May import: ``sim`` and below. Never the sinks or the CLI.
@@ -15,6 +14,5 @@ __all__, __getattr__, __dir__ = exports(__name__, {
     "runner": ("StudyResult", "StudyInterrupted", "ProcessPool", "run_study",
                "process_executor"),
     "journal": ("Journal", "journal_path"),
-    "batched": ("run_batched", "unsupported_reason"),
     "summary": ("summarize", "envelopes"),
 })

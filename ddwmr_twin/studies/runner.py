@@ -54,7 +54,6 @@ from typing import Any
 from ddwmr_twin.errors import ScenarioError, StudyError
 from ddwmr_twin.model.uncertainty import UncertaintySpec
 from ddwmr_twin.sim.scenario import Scenario
-from ddwmr_twin.studies import batched
 from ddwmr_twin.studies.journal import Journal
 from ddwmr_twin.studies.progress import Progress
 from ddwmr_twin.studies.sample import DEFAULT_SERIES_RATE_HZ, SampleOutcome, run_sample, spec_for
@@ -399,16 +398,7 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
                                series_rate_hz=series_rate_hz)
 
     try:
-        if (executor is None or isinstance(executor, cf.ProcessPoolExecutor)) \
-                and batched.unsupported_reason(scenario, plant) is None:
-            # the fast path (studies/batched.py): the samples batched in C, one batch per
-            # worker process
-            nominal, outcomes = batched.run_batched(
-                scenario, sp, plant=plant, series_rate_hz=series_rate_hz, executor=executor,
-                groups=workers or getattr(executor, "_max_workers", 1),
-                on_progress=bar.update if progress else None)
-            done = {None: nominal, **dict(enumerate(outcomes))}
-        elif executor is None:
+        if executor is None:
             for k in jobs:
                 finish(k, run_sample(scenario, sp, k, plant=plant,
                                      series_rate_hz=series_rate_hz))
