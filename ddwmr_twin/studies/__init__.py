@@ -1,7 +1,7 @@
 """Many simulations of one scenario: parameter uncertainty (``uncertainty``), the work unit
 run in a worker (``sample``), the runner over any executor that survives lost workers
-(``runner``), the journal of finished runs a study resumes from (``journal``), its progress on stderr
-(``progress``) and the figures over the samples (``summary``).
+(``runner``), the journal of finished runs a study resumes from (``journal``), its progress
+on stderr (``progress``) and the figures over the samples (``summary``).
 
 May import: ``sim`` and below. Never the sinks or the CLI.
 """
