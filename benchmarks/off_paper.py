@@ -15,6 +15,10 @@ Cases (controller defaults, MuJoCo twin unless said):
 6. the built-in model-mismatch scenario.
 
 Usage: python benchmarks/off_paper.py [--cases 1,2,3,4,5,6]
+
+It also runs against an older checkout (``PYTHONPATH=<old tree> python
+benchmarks/off_paper.py``) for the figures before: what that version does not report prints as
+n/a.
 """
 
 from __future__ import annotations
@@ -48,6 +52,20 @@ def _reversals(voltage: np.ndarray, supply: float) -> int:
     return int(np.sum(((a >= hi) & (b <= -hi)) | ((a <= -hi) & (b >= hi))))
 
 
+def _slip(m: dict, r, sc) -> str:
+    """The largest wheel slip [m/s]: the metric, or (a version without it) the largest
+    |r·φ̇ − (ν ± W ω)| of the result, marked "implied"."""
+    if m.get("max_wheel_slip_m_s") is not None:
+        return f"{m['max_wheel_slip_m_s']:.4f} m/s"
+    if r.plant != "mujoco":
+        return "n/a"
+    p = sc.params
+    v = (r.nu_m_s + p.half_track_m * r.omega_rad_s, r.nu_m_s - p.half_track_m * r.omega_rad_s)
+    implied = max(float(np.abs(r.wheel_speed_rad_s[:, k] * d.wheel_radius_m - v[k]).max())
+                  for k, d in enumerate((p.right, p.left)))
+    return f"{implied:.4f} m/s (implied)"
+
+
 def resting_ends() -> None:
     print("1. resting ends (final errors against the last waypoint and the path's last heading)")
     push = [{"type": "push", "time_s": 8.0, "force_n": [300.0, 0.0], "duration_s": 0.1}]
@@ -68,13 +86,13 @@ def resting_ends() -> None:
                   f", heading {head:+.4f} rad, yaw turned after the end "
                   f"{abs(r.theta_rad[-1] - r.theta_rad[k]):.4f} rad (max |ω| "
                   f"{np.abs(r.omega_rad_s[k:]).max():.3f} rad/s), θ RMSE after 5 s "
-                  f"{m['steady_rmse']['theta_rad']:.4f} rad, slip "
-                  f"{m['max_wheel_slip_m_s'] or 0.0:.3f} m/s")
+                  f"{m['steady_rmse']['theta_rad']:.4f} rad, slip {_slip(m, r, sc)}")
             for ev in m.get("faults", {}).get("events", []):
                 print(f"   {'':<30} {ev['kind']} at {ev['time_s']:g} s: peak "
                       f"{ev['peak_position_error_m'] * 1e3:.1f} mm at {ev['peak_time_s']:.2f} s, "
                       f"heading {ev['peak_heading_error_rad']:.3f} rad, recovery "
-                      f"{ev['recovery_time_s']} s ({m['faults']['attribution']})")
+                      f"{ev['recovery_time_s']} s "
+                      f"({m['faults'].get('attribution', 'tracking error')})")
 
 
 def start_headings() -> None:
@@ -88,7 +106,7 @@ def start_headings() -> None:
         supply = sc.params.supply_voltage_v
         print(f"   θ0 = {theta0:+.3f} rad: reversals twin {_reversals(twin.voltage_v, supply)}, "
               f"analytic {_reversals(analytic.voltage_v, supply)}; max |u| "
-              f"{m['max_abs_voltage_v']:.1f} V; max wheel slip {m['max_wheel_slip_m_s']:.4f} m/s; "
+              f"{m['max_abs_voltage_v']:.1f} V; max wheel slip {_slip(m, twin, sc)}; "
               f"twin vs analytic {ag['position_rms_m'] * 1e3:.2f} mm RMS, "
               f"{ag['position_max_m'] * 1e3:.2f} mm max; θ RMSE {m['rmse']['theta_rad']:.4f} rad")
 
@@ -119,8 +137,8 @@ def too_fast() -> None:
     sc = _user({"type": "circle", "period_s": 3.0}, 10.0,
                initial_pose={"x_m": 0.8, "y_m": 0.0, "theta_rad": 0.0})
     m = scenario_metrics(sc, run(sc))
-    print(f"   tracking {m['tracking']}: final error {m['final_error']['position_m']:.3f} m "
-          f"(limit {m['max_final_error_m']} m); the CLI exits 1")
+    print(f"   tracking {m.get('tracking', 'n/a')}: final error "
+          f"{m['final_error']['position_m']:.3f} m (limit {m.get('max_final_error_m', 'n/a')} m)")
 
 
 def heading_branch() -> None:
@@ -142,7 +160,11 @@ def heading_branch() -> None:
 
 def mismatch() -> None:
     print("6. heavy_payload_mismatch: controller on Table 2, plant 25 kg heavier (eight)")
-    sc = load_scenario("heavy_payload_mismatch")
+    try:
+        sc = load_scenario("heavy_payload_mismatch")
+    except ScenarioError as exc:
+        print(f"   n/a: {exc}")
+        return
     for label, s in (("mismatched", sc), ("designed on the plant", sc.with_changes(
             controller_model={}))):
         m = scenario_metrics(s, run(s))
@@ -150,7 +172,7 @@ def mismatch() -> None:
         print(f"   {label:<22} θ RMSE {m['rmse']['theta_rad']:.4f} rad, RRMSE {rr['x']:.2f} / "
               f"{rr['y']:.2f} / {rr['theta']:.2f} %, steady "
               f"{m['steady_rmse']['position_m'] * 1e3:.2f}"
-              f" mm, max |i| {m['max_abs_current_a']:.1f} A, tracking {m['tracking']}")
+              f" mm, max |i| {m['max_abs_current_a']:.1f} A, tracking {m.get('tracking', 'n/a')}")
 
 
 CASES = {"1": resting_ends, "2": start_headings, "3": rates, "4": too_fast,

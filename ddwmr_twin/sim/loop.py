@@ -16,8 +16,9 @@ loop runs with the measured reading equal to the true one.
 
 Divergence (a non-finite or runaway state) is caught at every control tick, so within one
 control period; the MuJoCo plant adds its own instability and tip-over checks at the end of
-every period. Samples are stored in NumPy blocks (about 100 bytes per control tick: one hour
-at 500 Hz holds ≈ 190 MB), not in a Python list per tick.
+every period. Samples are stored in NumPy blocks (120 bytes per control tick, 176 with a
+sensor chain or faults: one hour at 500 Hz holds ≈ 220 MB, resp. 320 MB), not in a Python list
+per tick.
 """
 
 from __future__ import annotations
