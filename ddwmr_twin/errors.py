@@ -38,3 +38,9 @@ class SimulationError(TwinError, RuntimeError):
 
 class OutputError(TwinError, OSError):
     """An output path (JSON, recording, plots) cannot be written."""
+
+
+class LogError(TwinError, ValueError):
+    """A robot log (CSV or ROS 2 bag) is malformed, or unusable for what was asked of it
+    (a missing column, time not increasing, NaN, a voltage beyond the supply, too short, no
+    excitation)."""

@@ -39,6 +39,7 @@ from ddwmr_twin.sim.faults.schedule import FaultSchedule, faults_of
 from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import PLANTS, Scenario
 from ddwmr_twin.sim.sensors import SensorChain, config_of
+from ddwmr_twin.sim.voltage import VoltageSeries
 
 __all__ = ["make_plant", "run", "reference_series", "RUNAWAY_WHEEL_SPEED_RAD_S",
            "RUNAWAY_SPEED_M_S", "RUNAWAY_YAW_RATE_RAD_S"]
@@ -91,7 +92,10 @@ def reference_series(scenario: Scenario, t: np.ndarray,
 
 
 def _profile_voltage(scenario: Scenario, t: float) -> tuple[float, float]:
-    for seg in scenario.voltage_profile:
+    profile = scenario.voltage_profile
+    if isinstance(profile, VoltageSeries):     # an excitation or a logged sequence (ZOH)
+        return profile.at(t)
+    for seg in profile:
         if t < seg.until_s - 1e-12:
             return seg.voltage_v
     return (0.0, 0.0)

@@ -160,6 +160,8 @@ def scenario_metrics(scenario: Scenario, result: SimulationResult) -> dict[str, 
     per-fault figures when faults took place."""
     m = metrics(result, settling_time_s=scenario.metrics.settling_time_s,
                 settle_band_m=scenario.metrics.settle_band_m)
+    if not isinstance(scenario.voltage_profile, tuple):
+        m.pop("step_response", None)    # a voltage series (excitation, replay) is no step
     if result.events:
         m["faults"] = fault_metrics(result, band_m=scenario.metrics.settle_band_m)
     return m

@@ -33,8 +33,10 @@ from ddwmr_twin.model.references import Lissajous, Reference, WaypointSpline, ci
 from ddwmr_twin.plants.base import Pose
 from ddwmr_twin.sim import sensors
 from ddwmr_twin.sim.faults import schedule as fault_schedule
+from ddwmr_twin.sim.voltage import VoltageSeries, excitation_series, parse_excitation
 
-__all__ = ["Scenario", "PlantConfig", "VoltageSegment", "MetricsConfig", "load_scenario",
+__all__ = ["Scenario", "PlantConfig", "VoltageSegment", "VoltageSeries", "MetricsConfig",
+           "load_scenario",
            "scenario_from_dict", "builtin_scenarios", "PLANTS", "MODES", "REFERENCE_TYPES"]
 
 PLANTS = PLANT_NAMES
@@ -93,7 +95,9 @@ class Scenario:
         initial_pose: start pose (at rest).
         reference: X, Y reference (tracking mode), else ``None``.
         reference_spec: the reference table as given (for reports).
-        voltage_profile: open-loop voltage segments (open-loop mode), else empty.
+        voltage_profile: open-loop voltages (open-loop mode): segments, or a
+            :class:`~ddwmr_twin.sim.voltage.VoltageSeries` (an excitation signal, a logged
+            sequence); else empty.
         controller: controller settings (its ``rate_hz`` is the sampling rate in both modes).
         plant: plant settings.
         params: robot parameters after overrides.
@@ -110,7 +114,7 @@ class Scenario:
     initial_pose: Pose = _ORIGIN
     reference: Reference | None = None
     reference_spec: dict[str, Any] = field(default_factory=dict)
-    voltage_profile: tuple[VoltageSegment, ...] = ()
+    voltage_profile: tuple[VoltageSegment, ...] | VoltageSeries = ()
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     params: RobotParams = PAPER_PARAMS
@@ -206,8 +210,15 @@ def _reference(table: Any) -> Reference:
     return WaypointSpline(np.array(tt), np.array(pp).reshape(-1, 2) if pp else np.zeros((0, 2)))
 
 
-def _open_loop(table: Any) -> tuple[VoltageSegment, ...]:
-    t = _check_keys(table, ("segments",), "open_loop")
+def _open_loop(table: Any) -> tuple[VoltageSegment, ...] | dict[str, Any]:
+    """The segments, or the excitation table (turned into a series once the control rate
+    and the duration are known)."""
+    t = _check_keys(table, ("segments", "excitation"), "open_loop")
+    if ("segments" in t) == ("excitation" in t):
+        raise ScenarioError("[open_loop] needs either segments or an [open_loop.excitation] "
+                            "table, not both")
+    if "excitation" in t:
+        return t["excitation"]
     segs = t.get("segments")
     if not isinstance(segs, list) or not segs:
         raise ScenarioError("open_loop.segments must be a non-empty list of "
@@ -284,7 +295,8 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
                         low=-1e3, high=1e3))
     reference = None
     ref_spec: dict[str, Any] = {}
-    profile: tuple[VoltageSegment, ...] = ()
+    profile: tuple[VoltageSegment, ...] | VoltageSeries = ()
+    excitation: dict[str, Any] | None = None
     if mode == "tracking":
         if "reference" not in data:
             raise ScenarioError("a tracking scenario needs a [reference] table "
@@ -298,7 +310,11 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
             raise ScenarioError("[reference] is only for mode = \"tracking\"")
         if "open_loop" not in data:
             raise ScenarioError("an open_loop scenario needs [open_loop] segments")
-        profile = _open_loop(data["open_loop"])
+        opened = _open_loop(data["open_loop"])
+        if isinstance(opened, dict):
+            excitation = opened
+        else:
+            profile = opened
     controller = _controller(data.get("controller", {}))
     plant = _plant(data.get("plant", {}))
     params = _params(data.get("parameters", {}))
@@ -314,6 +330,13 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
     if abs(ticks - round(ticks)) > 1e-6:
         raise ScenarioError(f"duration_s = {duration:g} must be a whole number of control "
                             f"periods ({period:g} s)")
+    if excitation is not None:
+        profile = excitation_series(parse_excitation(excitation), duration_s=duration,
+                                    period_s=period)
+        if profile.peak_v > params.supply_voltage_v:
+            raise ScenarioError(
+                f"open_loop.excitation.amplitude_v = {profile.peak_v:g} V exceeds the supply "
+                f"voltage {params.supply_voltage_v:g} V")
     extra = {k: _extension(k, data[k]) for k in EXTENSIONS if k in data}
     return Scenario(name=nm, description=desc, mode=mode, duration_s=duration,
                     initial_pose=pose, reference=reference, reference_spec=ref_spec,

@@ -91,7 +91,8 @@ def _paper_reference(scenario: Scenario) -> dict[str, Any] | None:
             return {"reference": kind, "rrmse_percent": PAPER_TRACKING_RRMSE[kind]}
         return None
     prof = scenario.voltage_profile
-    if prof and prof[0].voltage_v[0] != 0.0 and prof[0].voltage_v[1] == 0.0:
+    if (isinstance(prof, tuple) and prof and prof[0].voltage_v[0] != 0.0
+            and prof[0].voltage_v[1] == 0.0):
         return {"figure": "Fig. 12 (u_aR step)", "step_response": PAPER_STEP}
     return None
 

@@ -98,9 +98,15 @@ def scenario_markdown(scenario: Scenario, results: Sequence[SimulationResult],
                   f"duration_s    = {scenario.duration_s:g}",
                   f"initial_pose  = x {p.x_m:g} m, y {p.y_m:g} m, θ {p.theta_rad:g} rad",
                   f"reference     = {json.dumps(scenario.reference_spec, default=str)}",
-                  "voltage_profile = "
-                  f"{[(v.until_s, v.voltage_v) for v in scenario.voltage_profile]}",
+                  f"voltage_profile = {_profile_text(scenario.voltage_profile)}",
                   f"controller    = {scenario.controller}",
                   f"plant         = {scenario.plant}",
                   "```"]
     return "\n".join(lines)
+
+
+def _profile_text(profile: Any) -> str:
+    if isinstance(profile, tuple):
+        return str([(v.until_s, v.voltage_v) for v in profile])
+    return (f"{profile.description or 'voltage series'} ({profile.time_s.size} samples, "
+            f"peak {profile.peak_v:g} V)")
