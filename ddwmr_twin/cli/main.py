@@ -15,7 +15,14 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from ddwmr_twin.cli.report import print_agreement, print_summary_table
-from ddwmr_twin.errors import OutputError, ParameterError, ScenarioError, SimulationError, TwinError
+from ddwmr_twin.errors import (
+    LogError,
+    OutputError,
+    ParameterError,
+    ScenarioError,
+    SimulationError,
+    TwinError,
+)
 from ddwmr_twin.io.json_out import write_json
 from ddwmr_twin.io.outputs import check_output_dir, check_output_file
 
@@ -62,7 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the CLI."""
     p = _Parser(prog=PROG, description=(
         "Digital twin of a differential-drive robot: run a scenario (a built-in name or a "
-        "TOML file) on the MuJoCo twin or the paper's analytic model."))
+        "TOML file) on the MuJoCo twin or the paper's analytic model. Other commands: "
+        "'fit LOG' (calibrate the twin from a robot's log) and 'replay LOG' (the twin "
+        "driven by a log); see 'fit --help', 'replay --help'."))
     p.add_argument("scenario", nargs="?", help="built-in scenario name (see --list) or a "
                    "path to a scenario .toml file")
     p.add_argument("--list", action="store_true", help="list the built-in scenarios and exit")
@@ -103,6 +112,13 @@ def build_parser() -> argparse.ArgumentParser:
     s = p.add_argument_group("Sensors")
     s.add_argument("--sensors", choices=("ideal", "realistic"),
                    help="sensor chain (default: the scenario's, normally ideal)")
+    lg = p.add_argument_group("Robot logs and parameters (docs/calibration.md)")
+    lg.add_argument("--log", metavar="PATH.csv", help="write the run as a robot log (CSV: "
+                    "voltages, wheel speeds, currents, pose as the sensors saw them)")
+    lg.add_argument("--bag", metavar="PATH.mcap", help="write the run as a ROS 2 bag (.mcap "
+                    "or .db3)")
+    lg.add_argument("--params", metavar="FILE.toml", help="robot parameters: the "
+                    "[parameters] table of FILE (e.g. from fit --toml) over the scenario's")
     return p
 
 
@@ -126,6 +142,15 @@ def _list_scenarios() -> int:
 def _check_outputs(args: argparse.Namespace) -> None:
     if args.json:
         check_output_file(args.json, "--json")
+    if args.log:
+        check_output_file(args.log, "--log", suffix=".csv")
+    if args.bag:
+        from ddwmr_twin.io.log_bag import BAG_SUFFIXES  # lazy: start-up
+
+        if Path(args.bag).suffix not in BAG_SUFFIXES:
+            raise OutputError(f"--bag {args.bag!r}: the file name must end in "
+                              f"{' or '.join(BAG_SUFFIXES)}")
+        check_output_file(args.bag, "--bag")
     if args.record:
         check_output_file(args.record, "--record", suffix=".rrd")
     if args.plots:
@@ -141,6 +166,14 @@ def _scenario(args: argparse.Namespace):
 
     sc = load_scenario(args.scenario)
     changes: dict[str, Any] = {}
+    if args.params:
+        from ddwmr_twin.io.params_toml import read_parameters_file  # lazy: start-up
+
+        table = read_parameters_file(args.params)
+        try:
+            changes["params"] = sc.params.with_overrides(table)
+        except ParameterError as exc:
+            raise ParameterError(f"--params {args.params!r}: {exc}") from None
     if args.actuator:
         changes["plant"] = dataclasses.replace(sc.plant, actuator=args.actuator)
     if args.duration is not None:
@@ -194,6 +227,26 @@ def _sinks(args: argparse.Namespace, scenario, results: list, metrics: dict[str,
         from ddwmr_twin.sinks.plots.run import write_plots  # lazy: matplotlib when asked for
 
         write_plots(results, Path(args.plots), metrics=metrics)
+    if args.log or args.bag:
+        _write_logs(args, results[0])
+
+
+def _write_logs(args: argparse.Namespace, result) -> None:
+    """The run as the robot's sensors saw it, as CSV (``--log``) and as a bag (``--bag``)."""
+    from ddwmr_twin.calibration.logs import log_from_result  # lazy: start-up
+
+    log = log_from_result(result)
+    if args.log:
+        from ddwmr_twin.io.log_csv import write_csv_log  # lazy: start-up
+
+        write_csv_log(log, args.log)
+    if args.bag:
+        from ddwmr_twin.io.log_bag import write_bag_log  # lazy: rosbags when asked for
+
+        p = result.info["params"]
+        write_bag_log(log, args.bag, wheel_radius_m=(p.right.wheel_radius_m,
+                                                     p.left.wheel_radius_m),
+                      half_track_m=p.half_track_m)
 
 
 def _study(args: argparse.Namespace, scenario) -> int:
@@ -202,7 +255,10 @@ def _study(args: argparse.Namespace, scenario) -> int:
     return cli_study(args, scenario, print_summary=not args.quiet)
 
 
-SUBCOMMANDS: dict[str, str] = {}
+SUBCOMMANDS: dict[str, str] = {
+    "fit": "ddwmr_twin.cli.fit:cli_fit",
+    "replay": "ddwmr_twin.cli.replay:cli_replay",
+}
 """Commands other than running a scenario: first argument → ``module:function``. The function
 takes the remaining arguments (``list[str]``) and returns the exit code; it is imported only
 when its command is given (start-up time)."""
@@ -233,6 +289,9 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(2, "a scenario is required: a built-in name (see --list) or a .toml path")
     if args.compare and args.plant:
         return _fail(2, "--compare runs both plants; drop --plant")
+    if (args.log or args.bag) and (args.samples is not None or args.sample is not None):
+        return _fail(2, "--log and --bag write one run; they do not go with --samples or "
+                        "--sample")
     try:
         _check_outputs(args)
         scenario = _scenario(args)
@@ -249,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
                 print_summary_table(metrics["analytic"])
                 print_agreement(metrics["agreement"])
         return 0
-    except (ScenarioError, ParameterError, OutputError) as exc:
+    except (ScenarioError, ParameterError, OutputError, LogError) as exc:
         return _fail(2, str(exc))
     except SimulationError as exc:
         return _fail(1, f"simulation failed: {exc}")

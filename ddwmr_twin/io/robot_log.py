@@ -81,7 +81,7 @@ class RobotLog:
         for name, col in self.columns().items():
             bad = np.flatnonzero(~np.isfinite(col))
             if bad.size:
-                raise LogError(f"{self._where()}column {name} is {col[bad[0]]!r} at row "
+                raise LogError(f"{self._where()}column {name} is {float(col[bad[0]])!r} at row "
                                f"{bad[0] + 1} (data rows counted from 1): every value must be "
                                "a finite number")
         steps = np.diff(t)
@@ -162,15 +162,23 @@ class RobotLog:
                    wheel_speed_rad_s=pair("wheel_speed_right_rad_s", "wheel_speed_left_rad_s"),
                    current_a=groups[0], pose=groups[1], source=source)
 
-    def same_samples(self, other: RobotLog, *, time_tol_s: float = 0.0) -> bool:
-        """True if ``other`` has the same columns and values (bit for bit), and times within
-        ``time_tol_s`` (a bag stores times in whole nanoseconds)."""
+    def same_samples(self, other: RobotLog, *, time_tol_s: float = 0.0,
+                     heading_tol_rad: float = 0.0) -> bool:
+        """True if ``other`` has the same columns and values: bit for bit, but for times
+        within ``time_tol_s`` (a bag stores whole nanoseconds) and headings within
+        ``heading_tol_rad`` (a bag stores a quaternion)."""
         a, b = self.columns(), other.columns()
         if a.keys() != b.keys() or self.n_samples != other.n_samples:
             return False
-        if not np.all(np.abs(a["time_s"] - b["time_s"]) <= time_tol_s):
-            return False
-        return all(np.array_equal(a[k], b[k]) for k in a if k != "time_s")
+        tols = {"time_s": time_tol_s, "theta_rad": heading_tol_rad}
+        for k in a:
+            tol = tols.get(k, 0.0)
+            if tol == 0.0:
+                if not np.array_equal(a[k], b[k]):
+                    return False
+            elif not np.all(np.abs(a[k] - b[k]) <= tol):
+                return False
+        return True
 
     def describe(self) -> str:
         """One line for people: samples, duration, rate, the optional signals present."""

@@ -1,0 +1,75 @@
+"""Logs and the twin: a run as a log (what its sensors saw), and the checks a log must pass
+before a fit or a replay.
+
+A twin run becomes a log of the signals a real robot would record: the applied terminal
+voltages, and the wheel speeds, currents and pose *as measured* (through the run's sensor
+chain: encoders, current noise, pose fixes held between fixes; the true values with ideal
+sensors).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ddwmr_twin.errors import LogError
+from ddwmr_twin.io.robot_log import RobotLog
+from ddwmr_twin.sim.result import SimulationResult
+
+__all__ = ["log_from_result", "check_for_fit", "check_supply", "MIN_SAMPLES", "MIN_DURATION_S"]
+
+MIN_SAMPLES = 100
+"""Fewest samples a fit accepts."""
+MIN_DURATION_S = 1.0
+"""Shortest log a fit accepts [s] (about twenty mechanical time constants of Table 2's
+robot; the excitation scenario lasts 20 s)."""
+
+
+def log_from_result(result: SimulationResult) -> RobotLog:
+    """The log a robot running ``result`` would have recorded (see the module docstring)."""
+    meas = result.info.get("measured") if isinstance(result.info, dict) else None
+    if meas is not None:
+        speeds, currents = meas["wheel_speed_rad_s"], meas["current_a"]
+        pose = np.column_stack([meas["x_m"], meas["y_m"], meas["theta_rad"]])
+    else:
+        speeds, currents = result.wheel_speed_rad_s, result.current_a
+        pose = np.column_stack([result.x_m, result.y_m, result.theta_rad])
+    return RobotLog(time_s=result.time_s, voltage_v=result.voltage_v,
+                    wheel_speed_rad_s=speeds, current_a=currents, pose=pose,
+                    source=f"twin run of {result.scenario} ({result.plant})")
+
+
+def _where(log: RobotLog) -> str:
+    return f"log {log.source!r}: " if log.source else "log: "
+
+
+def check_supply(log: RobotLog, supply_v: float) -> None:
+    """LogError if a logged voltage exceeds the supply (naming the column, row and value)."""
+    u = log.voltage_v
+    over = np.abs(u) > supply_v * (1.0 + 1e-9)
+    if over.any():
+        k, side = np.argwhere(over)[0]
+        col = ("voltage_right_v", "voltage_left_v")[side]
+        raise LogError(f"{_where(log)}{col} = {u[k, side]:g} V at row {k + 1} is beyond the "
+                       f"supply of ±{supply_v:g} V; give the robot's supply with --fix "
+                       "supply_voltage_v=VOLTS (or in --params)")
+
+
+def check_for_fit(log: RobotLog, *, supply_v: float) -> None:
+    """LogError unless ``log`` can be fitted: long enough, voltages within the supply, each
+    side's voltage varying and its wheel turning."""
+    where = _where(log)
+    if log.n_samples < MIN_SAMPLES or log.duration_s < MIN_DURATION_S:
+        raise LogError(f"{where}too short: {log.n_samples} samples over {log.duration_s:g} s; "
+                       f"a fit needs at least {MIN_SAMPLES} samples and {MIN_DURATION_S:g} s "
+                       "(the excitation scenario logs 20 s)")
+    check_supply(log, supply_v)
+    for k, side in enumerate(("right", "left")):
+        u = log.voltage_v[:, k]
+        if np.ptp(u) <= 1e-9 * max(1.0, float(np.abs(u).max())):
+            raise LogError(f"{where}constant voltage on the {side} side ({u[0]:g} V throughout): "
+                           "resistance and back-EMF cannot be told apart; drive the robot "
+                           "with a varying voltage (the excitation scenario)")
+        w = log.wheel_speed_rad_s[:, k]
+        if np.ptp(w) == 0.0:
+            raise LogError(f"{where}the {side} wheel speed never changes ({w[0]:g} rad/s "
+                           "throughout): no encoder reading, or a blocked wheel")

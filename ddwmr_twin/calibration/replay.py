@@ -1,0 +1,158 @@
+"""Replay a log against the twin: drive it with the logged voltages from the logged initial
+pose, with the nominal and (optionally) the fitted parameters, and compare signal by signal.
+
+The twin runs open loop (:class:`~ddwmr_twin.sim.voltage.VoltageSeries`, zero-order hold)
+at the log's sample rate: the control period is the median sample interval and the MuJoCo
+timestep the largest one ≤ 0.25 ms that divides it. The twin starts at rest at the logged
+initial pose (the origin without a pose); a log that does not start at rest is said so in
+the result. The comparison interpolates the twin's true signals to the log's times; for
+each signal the RMS and the largest |twin − log|, and for the wheel speeds also the RMS as
+a percentage of the log's peak |speed|.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ddwmr_twin.calibration.logs import check_supply
+from ddwmr_twin.io.robot_log import RobotLog
+from ddwmr_twin.model.params import RobotParams
+from ddwmr_twin.plants.base import Pose
+from ddwmr_twin.sim.loop import run
+from ddwmr_twin.sim.result import SimulationResult
+from ddwmr_twin.sim.scenario import PlantConfig, Scenario
+from ddwmr_twin.sim.voltage import VoltageSeries
+
+__all__ = ["ReplayResult", "replay_scenario", "replay_log", "replay_json", "differences",
+           "REST_SPEED_RAD_S"]
+
+REST_SPEED_RAD_S = 0.05
+"""A log starts at rest when both first wheel speeds are below this [rad/s]."""
+_MAX_TIMESTEP_S = 2.5e-4
+
+
+@dataclass(frozen=True, eq=False)
+class ReplayResult:
+    """The log, the twin runs on its voltages, and their differences.
+
+    Attributes:
+        log: the log replayed.
+        scenario: the open-loop scenario the twin ran (nominal parameters).
+        runs: label (``"nominal"``, ``"fitted"``) → the twin's result.
+        differences: label → signal → ``{"rms", "max"[, "rms_percent_of_peak"]}`` (SI).
+        peak: signal → largest |value| in the log.
+        starts_at_rest: whether the log's first wheel speeds are below
+            :data:`REST_SPEED_RAD_S`.
+        params_source: label → where its parameters came from.
+    """
+
+    log: RobotLog
+    scenario: Scenario
+    runs: dict[str, SimulationResult]
+    differences: dict[str, dict[str, dict[str, float]]]
+    peak: dict[str, float]
+    starts_at_rest: bool
+    params_source: dict[str, str]
+
+
+def _timing(log: RobotLog) -> tuple[float, float, int]:
+    """(control period, MuJoCo timestep, ticks) of the replay."""
+    period = log.sample_interval_s
+    steps = max(1, math.ceil(period / _MAX_TIMESTEP_S - 1e-9))
+    ticks = max(1, round(log.duration_s / period))
+    return period, period / steps, ticks
+
+
+def replay_scenario(log: RobotLog, params: RobotParams, *, plant: str = "mujoco") -> Scenario:
+    """The open-loop scenario that drives the twin with ``log``'s voltages."""
+    from ddwmr_twin.controllers.config import ControllerConfig
+
+    period, dt, ticks = _timing(log)
+    t = log.time_s - log.time_s[0]
+    series = VoltageSeries(t, log.voltage_v, description=f"voltages of {log.source or 'a log'}")
+    pose = Pose(0.0, 0.0, 0.0)
+    if log.pose is not None:
+        pose = Pose(float(log.pose[0, 0]), float(log.pose[0, 1]), float(log.pose[0, 2]))
+    return Scenario(name="replay", description=f"replay of {log.source or 'a log'}",
+                    mode="open_loop", duration_s=ticks * period, initial_pose=pose,
+                    voltage_profile=series, controller=ControllerConfig(rate_hz=1.0 / period),
+                    plant=PlantConfig(type=plant, timestep_s=dt), params=params)
+
+
+def _signals_of(result: SimulationResult) -> dict[str, np.ndarray]:
+    return {"wheel_speed_right_rad_s": result.wheel_speed_rad_s[:, 0],
+            "wheel_speed_left_rad_s": result.wheel_speed_rad_s[:, 1],
+            "current_right_a": result.current_a[:, 0], "current_left_a": result.current_a[:, 1],
+            "x_m": result.x_m, "y_m": result.y_m, "theta_rad": result.theta_rad}
+
+
+def _log_signals(log: RobotLog) -> dict[str, np.ndarray]:
+    from ddwmr_twin.calibration.model import measured_signals
+
+    return measured_signals(log)
+
+
+def differences(log: RobotLog, result: SimulationResult) -> dict[str, dict[str, float]]:
+    """Per signal of the log: RMS and max of |twin − log| at the log's times; for the wheel
+    speeds also the RMS in percent of the log's peak; with a pose also ``position_m`` (the
+    distance between the twin's and the logged position)."""
+    t = log.time_s - log.time_s[0]
+    twin = {k: np.interp(t, result.time_s, v) for k, v in _signals_of(result).items()}
+    out: dict[str, dict[str, float]] = {}
+    for name, m in _log_signals(log).items():
+        d = twin[name] - m
+        row = {"rms": float(np.sqrt(np.mean(d**2))), "max": float(np.max(np.abs(d)))}
+        if name.startswith("wheel_speed"):
+            peak = float(np.max(np.abs(m)))
+            row["rms_percent_of_peak"] = 100.0 * row["rms"] / peak if peak > 0 else math.nan
+        out[name] = row
+    if log.pose is not None:
+        dp = np.hypot(twin["x_m"] - log.pose[:, 0], twin["y_m"] - log.pose[:, 1])
+        out["position_m"] = {"rms": float(np.sqrt(np.mean(dp**2))), "max": float(dp.max())}
+    return out
+
+
+def replay_log(log: RobotLog, *, nominal: RobotParams, fitted: RobotParams | None = None,
+               plant: str = "mujoco", sources: dict[str, str] | None = None) -> ReplayResult:
+    """Run the twin on ``log`` with the ``nominal`` and the ``fitted`` parameters.
+
+    Raises:
+        LogError: a logged voltage beyond a parameter set's supply.
+        SimulationError: the twin diverged.
+    """
+    sets = {"nominal": nominal} if fitted is None else {"nominal": nominal, "fitted": fitted}
+    runs: dict[str, SimulationResult] = {}
+    scenario = None
+    for label, params in sets.items():
+        check_supply(log, params.supply_voltage_v)
+        sc = replay_scenario(log, params, plant=plant)
+        scenario = scenario or sc
+        runs[label] = run(sc)
+    assert scenario is not None
+    diffs = {label: differences(log, r) for label, r in runs.items()}
+    peak = {k: float(np.max(np.abs(v))) for k, v in _log_signals(log).items()}
+    rest = bool(np.all(np.abs(log.wheel_speed_rad_s[0]) < REST_SPEED_RAD_S))
+    src = {"nominal": "Table 2", **({"fitted": "fitted"} if fitted is not None else {})}
+    src.update(sources or {})
+    return ReplayResult(log=log, scenario=scenario, runs=runs, differences=diffs, peak=peak,
+                        starts_at_rest=rest, params_source=src)
+
+
+def replay_json(result: ReplayResult) -> dict[str, Any]:
+    """The replay's figures, JSON-ready."""
+    log = result.log
+    return {
+        "log": {"path": log.source, "samples": log.n_samples, "duration_s": log.duration_s,
+                "sample_interval_s": log.sample_interval_s,
+                "starts_at_rest": result.starts_at_rest},
+        "plant": result.scenario.plant.type,
+        "physics_timestep_s": result.scenario.plant.timestep_s,
+        "peak": result.peak,
+        "runs": {label: {"parameters": result.params_source[label],
+                         "differences": result.differences[label]}
+                 for label in result.runs},
+    }

@@ -1,0 +1,111 @@
+"""A fit as data: the ``fit.json`` layout and the ``[parameters]`` table of ``fitted.toml``.
+
+``fit.json`` (strict JSON, docs/calibration.md):
+
+- ``parameters``: every key of a scenario's ``[parameters]`` table in its layout (chassis
+  keys; ``right`` / ``left`` / ``contact`` tables), fitted or held;
+- ``status``: the same layout, ``"fitted"``, ``"fixed"`` (``--fix``), ``"held: why"`` (a
+  degeneracy the log leaves open) or ``"held"`` (never fitted);
+- ``intervals_95``, ``std_errors``: the same layout, for the fitted keys;
+- ``combinations``: what the log determines where single parameters are not;
+- ``residual_rms``: per signal, RMS of model − log at the fit and at the start;
+- ``measurement``: the wheel-speed averaging window and the initial pose found;
+- ``identifiability``: held parameters and why, poorly determined ones, the Jacobian's
+  condition number, the correlation matrix of the fitted parameters;
+- ``log``, ``optimizer``, ``wall_time_s``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ddwmr_twin.calibration.fit import FitResult
+from ddwmr_twin.calibration.intervals import Z95
+from ddwmr_twin.calibration.model import SIGNAL_UNITS
+from ddwmr_twin.calibration.parameters import (
+    FIT_NAMES,
+    UNITS,
+    parameters_table,
+    side_keys,
+    top_keys,
+)
+from ddwmr_twin.model.names import SIDES
+
+__all__ = ["fit_json", "fit_status", "nested", "fitted_toml_table"]
+
+
+def nested(values: dict[str, Any]) -> dict[str, Any]:
+    """Names → values as the ``[parameters]`` nesting (``right.x`` under ``right``)."""
+    out: dict[str, Any] = {}
+    for name, v in values.items():
+        side, _, key = name.rpartition(".")
+        if side:
+            out.setdefault(side, {})[key] = v
+        else:
+            out[key] = v
+    return out
+
+
+def fit_status(result: FitResult) -> dict[str, str]:
+    """Name → status of every parameter of the ``[parameters]`` layout (flat names)."""
+    out: dict[str, str] = {}
+    names = list(top_keys()) + [f"{s}.{k}" for s in SIDES for k in side_keys()]
+    for n in names:
+        if n in result.free:
+            out[n] = "fitted"
+        elif n in result.fixed:
+            out[n] = "fixed (--fix)"
+        elif n in result.held:
+            out[n] = f"held: {result.held[n]}"
+        elif n.endswith(".gear_efficiency"):
+            out[n] = ("held: only the products K_t·η_G and η_G·B_m enter the model "
+                      "(see combinations)")
+        else:
+            out[n] = "held (not fitted)" if n not in FIT_NAMES else "held"
+    return out
+
+
+def fit_json(result: FitResult) -> dict[str, Any]:
+    """The whole fit, JSON-ready (layout in the module docstring)."""
+    log = result.log
+    table = parameters_table(result.params)
+    status = fit_status(result)
+    st = nested(status)
+    st["contact"] = {k: "held (not fitted)" for k in table["contact"]}
+    pose = None
+    if result.initial_pose is not None:
+        pose = dict(zip(("x_m", "y_m", "theta_rad"), result.initial_pose, strict=True))
+    return {
+        "log": {"path": log.source, "samples": log.n_samples, "duration_s": log.duration_s,
+                "sample_interval_s": log.sample_interval_s,
+                "signals": list(result.residual_rms)},
+        "parameters": table,
+        "status": st,
+        "intervals_95": nested({n: list(v) for n, v in result.interval_95.items()}),
+        "std_errors": nested(result.std_error),
+        "start": nested({n: result.start_value(n) for n in result.free}),
+        "combinations": result.combinations,
+        "residual_rms": {s: {**v, "unit": SIGNAL_UNITS[s]}
+                         for s, v in result.residual_rms.items()},
+        "measurement": {
+            "wheel_speed_window_s": result.window_s,
+            "wheel_speed_window_interval_95_s": [result.window_s - Z95 * result.window_std_s,
+                                                 result.window_s + Z95 * result.window_std_s],
+            "initial_pose": pose},
+        "identifiability": {
+            "held": dict(result.held), "fixed": list(result.fixed),
+            "poorly_determined": list(result.poorly_determined),
+            "condition_number": result.condition_number,
+            "covariance_bandwidth_samples": result.bandwidth,
+            "correlation": {"names": list(result.free),
+                            "matrix": result.correlation.tolist()}},
+        "units": {n: UNITS[n.rpartition(".")[2]] for n in result.free},
+        "optimizer": result.optimizer,
+        "wall_time_s": result.wall_time_s,
+    }
+
+
+def fitted_toml_table(result: FitResult) -> dict[str, Any]:
+    """The ``[parameters]`` table of ``fitted.toml`` (every key; no current limit: left
+    out)."""
+    return parameters_table(result.params)

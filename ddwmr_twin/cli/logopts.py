@@ -1,0 +1,114 @@
+"""Options shared by the log commands (``fit``, ``replay``): where a bag's signals are, the
+starting parameters, and the one-line error handling of a subcommand."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ddwmr_twin.errors import (
+    LogError,
+    OutputError,
+    ParameterError,
+    ScenarioError,
+    SimulationError,
+    TwinError,
+)
+
+__all__ = ["add_log_options", "bag_topics", "load_params", "run_guarded", "SubParser"]
+
+
+class _UsageError(Exception):
+    pass
+
+
+class SubParser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2 through :func:`run_guarded`)."""
+
+    def error(self, message: str) -> Any:
+        raise _UsageError(message)
+
+
+def add_log_options(p: argparse.ArgumentParser) -> None:
+    """``LOG``, ``--topic KEY=TOPIC`` and ``--joints RIGHT,LEFT``."""
+    p.add_argument("log", help="the log: a .csv file or a ROS 2 bag (.mcap, .db3, or a rosbag2 "
+                   "folder)")
+    g = p.add_argument_group("ROS 2 bags (defaults in docs/calibration.md)")
+    g.add_argument("--topic", action="append", default=[], metavar="KEY=TOPIC",
+                   help="topic of joint_states (wheel speeds), voltages, currents or pose "
+                   "(nav_msgs/Odometry or /tf); repeatable")
+    g.add_argument("--joints", metavar="RIGHT,LEFT",
+                   help="wheel joint names in the JointState (default right_wheel,left_wheel)")
+
+
+def bag_topics(args: argparse.Namespace) -> Any:
+    """The :class:`~ddwmr_twin.io.log_bag.BagTopics` of ``--topic`` and ``--joints``."""
+    from ddwmr_twin.io.log_bag import BagTopics  # lazy: start-up
+
+    overrides: dict[str, str] = {}
+    for item in args.topic:
+        key, eq, topic = item.partition("=")
+        if not eq:
+            raise LogError(f"--topic {item!r}: expected KEY=TOPIC, e.g. voltages=/cmd_volts")
+        overrides[key.strip()] = topic.strip()
+    topics = BagTopics().with_overrides(overrides)
+    if args.joints:
+        names = [n.strip() for n in args.joints.split(",")]
+        if len(names) != 2 or not all(names):
+            raise LogError(f"--joints {args.joints!r}: expected RIGHT,LEFT joint names")
+        import dataclasses
+
+        topics = dataclasses.replace(topics, right_joint=names[0], left_joint=names[1])
+    return topics
+
+
+def load_params(path: str | None, option: str = "--params") -> Any:
+    """Table 2 (``None``), or Table 2 overridden by the ``[parameters]`` table of ``path``."""
+    from ddwmr_twin.io.params_toml import read_parameters_file  # lazy: start-up
+    from ddwmr_twin.model.params import PAPER_PARAMS
+
+    if path is None:
+        return PAPER_PARAMS
+    table = read_parameters_file(path, option)
+    try:
+        return PAPER_PARAMS.with_overrides(table)
+    except ParameterError as exc:
+        raise ParameterError(f"{option} {path!r}: {exc}") from None
+
+
+def run_guarded(prog: str, parser: argparse.ArgumentParser, argv: list[str],
+                body: Callable[[argparse.Namespace], int]) -> int:
+    """Parse ``argv`` and run ``body``; errors become one line on stderr and an exit code
+    (2 bad input, 1 the simulation failed, 130 interrupted)."""
+    import sys
+
+    def fail(code: int, message: str) -> int:
+        print(f"{prog}: error: {' '.join(str(message).split())}", file=sys.stderr)
+        return code
+
+    try:
+        args = parser.parse_args(argv)
+    except _UsageError as exc:
+        return fail(2, str(exc))
+    except SystemExit as exc:        # --help
+        return int(exc.code or 0)
+    try:
+        return body(args)
+    except (LogError, ParameterError, ScenarioError, OutputError) as exc:
+        return fail(2, str(exc))
+    except SimulationError as exc:
+        return fail(1, f"simulation failed: {exc}")
+    except TwinError as exc:
+        return fail(1, str(exc))
+    except KeyboardInterrupt:
+        return fail(130, "interrupted; no output written")
+
+
+def check_log_path(path: str) -> Path:
+    """``path`` exists (a file or a bag folder); LogError otherwise."""
+    p = Path(path)
+    if not p.exists():
+        raise LogError(f"log {path!r} does not exist")
+    return p

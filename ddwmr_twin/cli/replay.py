@@ -1,0 +1,106 @@
+"""``python -m ddwmr_twin replay LOG``: the twin driven by a log's voltages, beside the log.
+
+Runs the twin (MuJoCo by default) open loop on the logged voltages from the logged initial
+pose with the nominal parameters (Table 2, or ``--nominal FILE``) and, with ``--params
+FILE`` (e.g. ``fit --toml``), the fitted ones; prints per signal the RMS and largest
+difference to the log (wheel speeds also as % of their peak); ``--json`` writes them,
+``--record`` puts log and twins in one Rerun recording.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from ddwmr_twin.cli.logopts import SubParser, add_log_options, bag_topics, load_params, run_guarded
+from ddwmr_twin.io.format import format_number
+from ddwmr_twin.io.outputs import check_output_file
+
+__all__ = ["cli_replay", "build_replay_parser"]
+
+PROG = "ddwmr-twin replay"
+
+
+def build_replay_parser() -> argparse.ArgumentParser:
+    p = SubParser(prog=PROG, description=(
+        "Drive the twin with a log's voltages from its initial pose, with the nominal and "
+        "the fitted parameters, and compare it with the log signal by signal."))
+    add_log_options(p)
+    p.add_argument("--params", metavar="FILE.toml", help="fitted parameters ([parameters] "
+                   "table, e.g. from fit --toml)")
+    p.add_argument("--nominal", metavar="FILE.toml", help="nominal parameters (default: "
+                   "Table 2)")
+    p.add_argument("--plant", choices=("mujoco", "analytic"), default="mujoco",
+                   help="plant of the twin (default mujoco)")
+    p.add_argument("--json", metavar="PATH", help="write the differences as JSON")
+    p.add_argument("--record", metavar="PATH.rrd", help="save log and twins in one Rerun "
+                   "recording")
+    p.add_argument("--log-rate", type=float, default=50.0, metavar="HZ",
+                   help="logging rate of the recording [Hz] (default 50)")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    return p
+
+
+def print_replay(result: Any) -> None:
+    """The replay's differences for people."""
+    from ddwmr_twin.calibration.model import SIGNAL_UNITS  # lazy: start-up
+
+    log = result.log
+    print(f"replay of {log.source or 'log'} on the {result.scenario.plant.type} twin: "
+          f"{log.describe()}")
+    if not result.starts_at_rest:
+        w = log.wheel_speed_rad_s[0]
+        print(f"  note: the log does not start at rest (wheel speeds {w[0]:.3g}, {w[1]:.3g} "
+              "rad/s); the twin does")
+    labels = list(result.runs)
+    head = "".join(f"{lb + ' RMS':>16}{lb + ' max':>14}" for lb in labels)
+    print(f"  {'signal':<26}{'log peak':>12}{head}")
+    units = dict(SIGNAL_UNITS, position_m="m")
+    for name in result.differences[labels[0]]:
+        row = f"  {name:<26}"
+        row += f"{format_number(result.peak.get(name), 4):>12}" if name in result.peak \
+            else f"{'':>12}"
+        for lb in labels:
+            d = result.differences[lb][name]
+            rms = format_number(d["rms"], 4)
+            if "rms_percent_of_peak" in d:
+                rms += f" ({d['rms_percent_of_peak']:.2f} %)"
+            row += f"{rms:>16}{format_number(d['max'], 4):>14}"
+        print(row + f"  {units[name]}")
+
+
+def _body(args: argparse.Namespace) -> int:
+    from ddwmr_twin.calibration.replay import replay_json, replay_log  # lazy: mujoco
+    from ddwmr_twin.io.json_out import write_json
+    from ddwmr_twin.io.log_files import read_log
+
+    if args.json:
+        check_output_file(args.json, "--json")
+    if args.record:
+        check_output_file(args.record, "--record", suffix=".rrd")
+    if not args.log_rate > 0:
+        from ddwmr_twin.errors import ScenarioError
+
+        raise ScenarioError(f"--log-rate must be > 0, got {args.log_rate!r}")
+    nominal = load_params(args.nominal, "--nominal")
+    fitted = load_params(args.params) if args.params else None
+    log = read_log(args.log, topics=bag_topics(args))
+    sources = {"nominal": args.nominal or "Table 2"}
+    if args.params:
+        sources["fitted"] = args.params
+    result = replay_log(log, nominal=nominal, fitted=fitted, plant=args.plant, sources=sources)
+    if args.json:
+        write_json(args.json, replay_json(result))
+    if args.record:
+        from ddwmr_twin.sinks.rerun.calibration import record_replay  # lazy: rerun
+
+        record_replay(result, path=Path(args.record), log_rate_hz=args.log_rate)
+    if not args.quiet:
+        print_replay(result)
+    return 0
+
+
+def cli_replay(argv: list[str]) -> int:
+    """Run ``replay`` with ``argv``; returns the exit code."""
+    return run_guarded(PROG, build_replay_parser(), argv, _body)
