@@ -15,6 +15,11 @@ __version__ = "0.1.0"
 
 __all__, __getattr__, __dir__ = exports(__name__, {
     "api": ("compare_plants",),
+    "calibration.fit": ("fit_log", "FitResult"),
+    "calibration.logs": ("log_from_result",),
+    "calibration.replay": ("replay_log",),
+    "io.log_files": ("read_log",),
+    "io.robot_log": ("RobotLog",),
     "controllers.cascaded": ("CascadedController",),
     "controllers.config": ("ControllerConfig",),
     "errors": ("ModelError", "OutputError", "ParameterError", "ScenarioError",

@@ -5,8 +5,9 @@ The residuals are, per logged signal, (model − log)/σ_signal over the log
 voltages, the pose dead-reckoned from the logged wheel speeds. Free are the parameters of
 :data:`~ddwmr_twin.calibration.parameters.FIT_NAMES` that are neither fixed (``--fix``) nor
 held to break a structural degeneracy (:mod:`ddwmr_twin.calibration.identifiability`), plus
-nuisance parameters: the averaging window of the logged wheel speeds and the initial pose. Each σ is the
-signal's residual RMS, found in a second pass (the first weighs each signal by its own RMS).
+nuisance parameters: the averaging window of the logged wheel speeds and the initial pose.
+Each σ is the signal's residual RMS, found in a second pass (the first weighs each signal by
+its own RMS).
 With currents logged, the electrical parameters start from an equation-error estimate
 (u = R i + L di/dt + K_e ω_m by linear least squares) instead of the starting values.
 

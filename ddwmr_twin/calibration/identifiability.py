@@ -114,7 +114,7 @@ def choose_held(degeneracies: Sequence[Degeneracy], fixed: set[str]) -> dict[str
             break
         if name in held:
             continue
-        trial = held + [name]
+        trial = [*held, name]
         r = _rank(g[:, [index[n] for n in trial]])
         if r > rank:
             held, rank = trial, r

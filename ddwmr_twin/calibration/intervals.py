@@ -5,8 +5,8 @@ speeds are count differences (neighbouring errors anti-correlated), pose fixes a
 and any mismatch of the model is slow. So the covariance is the sandwich
 (JᵀJ)⁻¹ S (JᵀJ)⁻¹ with S the long-run covariance of the per-sample scores
 g_k = Σ_signals J_kᵀ r_k, estimated with the Bartlett kernel (Newey & West 1987) and the
-bandwidth of Andrews (1991, AR(1) plug-in, the largest over the parameters). For independent residuals of the right scale it
-reduces to (JᵀJ)⁻¹.
+bandwidth of Andrews (1991, AR(1) plug-in, the largest over the parameters). For
+independent residuals of the right scale it reduces to (JᵀJ)⁻¹.
 """
 
 from __future__ import annotations

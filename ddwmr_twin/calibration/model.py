@@ -21,7 +21,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline
 
 from ddwmr_twin.calibration.simulate import simulate_zoh
 from ddwmr_twin.io.robot_log import RobotLog

@@ -9,7 +9,7 @@ block boundaries are stepped one after another, so a 10 000-sample log costs a f
 milliseconds instead of a Python loop of 10 000 steps. Non-uniform logs (jittered time
 stamps) take the plain recursion; the exponential of an interval h = h₀ + δ near the median
 h₀ is e^{M h₀} e^{M δ} with e^{M δ} from its Taylor series (|M δ| ≤ 0.05: error below
-1e-12), others are computed exactly (and cached per nanosecond).
+1e-12), others are computed exactly (and cached per interval).
 """
 
 from __future__ import annotations
@@ -86,13 +86,13 @@ def _per_interval(a: np.ndarray, b: np.ndarray,
     m5 = m4 @ big
     d = delta[near][:, None, None]
     taylor = eye + d * big + d**2 / 2 * m2 + d**3 / 6 * m3 + d**4 / 24 * m4 + d**5 / 120 * m5
-    out = np.empty((dts.size,) + big.shape)
+    out = np.empty((dts.size, *big.shape))
     out[near] = e0 @ taylor
-    cache: dict[int, np.ndarray] = {}
+    cache: dict[float, np.ndarray] = {}
     for k in np.flatnonzero(~near):
-        key = int(round(dts[k] * 1e9))
+        key = float(dts[k])
         if key not in cache:
-            cache[key] = scipy.linalg.expm(big * (key * 1e-9))
+            cache[key] = scipy.linalg.expm(big * key)
         out[k] = cache[key]
     return out[:, :n, :n], out[:, :n, n:]
 

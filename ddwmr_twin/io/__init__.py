@@ -1,5 +1,6 @@
 """Files in and out: output paths checked before a run and written atomically, the one strict
-JSON writer, the number formatter of tables, and where the shipped model and scenarios are.
+JSON writer, the number formatter of tables, where the shipped model and scenarios are, robot
+logs (CSV, ROS 2 bags) and ``[parameters]`` tables as TOML.
 
 May import: the standard library, numpy, ``errors``. Nothing of the physics.
 """
@@ -11,4 +12,9 @@ __all__, __getattr__, __dir__ = exports(__name__, {
     "json_out": ("jsonable", "dumps", "write_json"),
     "format": ("format_number",),
     "resources": ("model_path", "scenario_dir"),
+    "robot_log": ("RobotLog",),
+    "log_files": ("read_log",),
+    "log_csv": ("read_csv_log", "write_csv_log"),
+    "log_bag": ("BagTopics", "read_bag_log", "write_bag_log"),
+    "params_toml": ("read_parameters_file", "write_parameters_toml", "parameters_toml"),
 })

@@ -13,4 +13,5 @@ __all__, __getattr__, __dir__ = exports(__name__, {
     "result": ("SimulationResult", "Event"),
     "metrics": ("metrics", "scenario_metrics", "rrmse_percent", "agreement"),
     "sensors": ("SensorConfig", "SensorChain"),
+    "voltage": ("VoltageSeries", "ExcitationSpec"),
 })

@@ -109,11 +109,13 @@ def _log_fit(rec: rr.RecordingStream, result: FitResult) -> None:
     send_series(rec, "/fit/voltage", t, log.voltage_v, ["u right [V]", "u left [V]"],
                 [(214, 39, 40), (31, 119, 180)])
     if log.pose is not None:
-        rec.log("/top/log", rr.LineStrips2D([log.pose[:, :2]], colors=[LOG_COLOR],
-                                            radii=0.004), static=True)
+        pts = log.pose[fresh, :2]
+        rec.log("/top/log", rr.Points2D(pts, colors=[LOG_COLOR],
+                                        radii=rr.Radius.ui_points(1.5)), static=True)
         fit_xy = np.column_stack([result.prediction["x_m"], result.prediction["y_m"]])
         rec.log("/top/odometry_fitted", rr.LineStrips2D([fit_xy], colors=[FIT_COLOR],
-                                                        radii=0.003), static=True)
+                                                        radii=rr.Radius.ui_points(1.5)),
+                static=True)
     rec.log("/info/fit", rr.TextDocument(_fit_markdown(result),
                                          media_type=rr.MediaType.MARKDOWN), static=True)
 
@@ -140,8 +142,8 @@ def _fit_blueprint(result: FitResult) -> rrb.Blueprint:
                                                 origin="/fit/voltage"), name="Voltages"))
     left = [rrb.TextDocumentView(name="Fit", origin="/info/fit")]
     if pose:
-        left.append(rrb.Spatial2DView(name="Top view: logged pose and fitted odometry",
-                                      origin="/top"))
+        left.append(rrb.Spatial2DView(name="Top view: logged pose fixes (dark) and the fitted "
+                                      "odometry (red)", origin="/top"))
     return rrb.Blueprint(
         rrb.Horizontal(rrb.Vertical(*left), rrb.Tabs(*tabs), column_shares=[1.0, 1.3]),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
@@ -169,7 +171,7 @@ def _replay_markdown(result: ReplayResult) -> str:
              "logged initial pose, at rest.", ""]
     if not result.starts_at_rest:
         lines += ["**The log does not start at rest; the twin does.**", ""]
-    lines += [f"Parameters: " + "; ".join(f"{lb}: {result.params_source[lb]}" for lb in labels),
+    lines += ["Parameters: " + "; ".join(f"{lb}: {result.params_source[lb]}" for lb in labels),
               ""]
     head = ["signal", "log peak"] + [f"{lb} RMS" for lb in labels] + [f"{lb} max"
                                                                        for lb in labels]
@@ -202,7 +204,8 @@ def _log_replay(rec: rr.RecordingStream, result: ReplayResult, log_rate_hz: floa
     t = log.time_s - log.time_s[0]
     if log.pose is not None:
         xy = log.pose[:, :2]
-        rec.log("/top/log/path", rr.LineStrips2D([xy], colors=[LOG_COLOR], radii=0.006,
+        rec.log("/top/log/path", rr.LineStrips2D([xy], colors=[LOG_COLOR],
+                                                 radii=rr.Radius.ui_points(2.0),
                                                  draw_order=4.0), static=True)
         rec.log("/world/log/path", rr.LineStrips3D(
             [np.column_stack([xy, np.full(len(xy), 0.003)])], colors=[LOG_COLOR],

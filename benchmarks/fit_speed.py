@@ -1,0 +1,64 @@
+"""How long ``fit`` takes on a 20 s log at 500 Hz (target ≤ 60 s on the project's 2-core
+machine); prints the figures.
+
+Run from the repository root::
+
+    PYTHONPATH=. python benchmarks/fit_speed.py
+
+The log: the ``excitation`` scenario (20 s, 500 Hz: 10 001 samples) on the MuJoCo twin of a
+robot drawn ±20 % off nominal (seed 1), through the realistic sensor chain, written as CSV.
+Timed: the whole command ``python -m ddwmr_twin fit LOG --json fit.json`` (start-up, reading
+the CSV, the fit, the JSON), once; and the fit alone (``fit_log``) in this process, twice.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import ddwmr_twin as dt
+from ddwmr_twin.calibration.fit import fit_log
+from ddwmr_twin.calibration.logs import log_from_result
+from ddwmr_twin.calibration.trials import drawn_robot, fit_target
+from ddwmr_twin.io.log_csv import read_csv_log, write_csv_log
+from ddwmr_twin.sim.sensors import SensorConfig
+
+TARGET_S = 60.0
+
+
+def main() -> None:
+    truth = drawn_robot(1)
+    sc = dt.load_scenario("excitation")
+    sc = sc.with_changes(extra={**sc.extra, "sensors": SensorConfig.preset("realistic")})
+    log = log_from_result(dt.run(sc, plant="mujoco", params=truth))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "excitation.csv"
+        write_csv_log(log, path)
+        t0 = time.perf_counter()
+        out = subprocess.run([sys.executable, "-m", "ddwmr_twin", "fit", str(path), "--json",
+                              str(Path(tmp) / "fit.json"), "--quiet"], capture_output=True,
+                             text=True)
+        command_s = time.perf_counter() - t0
+        if out.returncode != 0:
+            raise SystemExit(f"fit failed: {out.stderr}")
+        log = read_csv_log(path)
+    alone = []
+    for _ in range(2):
+        t0 = time.perf_counter()
+        f = fit_log(log)
+        alone.append(time.perf_counter() - t0)
+    worst = max(abs(f.estimate[n] / fit_target(truth, n) - 1.0) for n in f.free)
+    print(f"log: {log.describe()}")
+    print(f"fit command (start-up, CSV, fit, JSON): {command_s:.1f} s (target <= "
+          f"{TARGET_S:g} s): {'ok' if command_s <= TARGET_S else 'MISSED'}")
+    print(f"fit_log alone: {min(alone):.1f} s / {max(alone):.1f} s "
+          f"({f.optimizer['evaluations']} model evaluations, {len(f.free)} parameters + "
+          f"{f.optimizer['nuisance_parameters']} nuisance)")
+    print(f"largest error of a fitted parameter: {100 * worst:.2f} % (MuJoCo-made log)")
+
+
+if __name__ == "__main__":
+    main()

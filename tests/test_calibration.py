@@ -1,0 +1,308 @@
+"""Calibration: the fit recovers a robot drawn ±20 % off nominal (unknown to it), its 95 %
+intervals cover the truth, it says what a log cannot determine and why, and a held-out log
+replayed with the fitted parameters matches.
+
+Logs come from the analytic plant (the model class the fit assumes, so the truth is known
+exactly and the tests are fast); the held-out replay runs the MuJoCo twin.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+
+import ddwmr_twin as dt
+from ddwmr_twin.calibration.fit import fit_log
+from ddwmr_twin.calibration.logs import log_from_result
+from ddwmr_twin.calibration.parameters import FIT_NAMES, value_of, with_values
+from ddwmr_twin.calibration.replay import replay_log
+from ddwmr_twin.calibration.report import fit_json
+from ddwmr_twin.calibration.trials import drawn_robot, fit_target
+from ddwmr_twin.errors import ParameterError
+from ddwmr_twin.io.resources import scenario_dir
+from ddwmr_twin.io.robot_log import RobotLog
+from ddwmr_twin.model.params import PAPER_PARAMS
+from ddwmr_twin.sim.sensors import SensorConfig
+
+
+def draw(seed: int):
+    """A robot ±20 % off nominal (:func:`ddwmr_twin.calibration.trials.drawn_robot`)."""
+    return drawn_robot(seed, spread=0.2)
+
+
+def expected(truth, name: str) -> float:
+    """What the fit should find (K_t, B_m: their products with η, η held at nominal)."""
+    return fit_target(truth, name)
+
+
+def excitation(duration_s: float):
+    data = tomllib.loads((scenario_dir() / "excitation.toml").read_text())
+    data["duration_s"] = duration_s
+    data["plant"] = {"type": "analytic"}
+    return dt.scenario_from_dict(data, name="excitation")
+
+
+def make_log(truth, *, duration_s: float, sensors: str | None = None, seed: int = 0,
+             scenario=None, plant: str = "analytic") -> RobotLog:
+    sc = scenario if scenario is not None else excitation(duration_s)
+    if sensors:
+        sc = sc.with_changes(extra={**sc.extra,
+                                    "sensors": SensorConfig.preset(sensors, seed=seed)})
+    return log_from_result(dt.run(sc, plant=plant, params=truth, duration_s=duration_s))
+
+
+def without(log: RobotLog, *, currents: bool = False, pose: bool = False) -> RobotLog:
+    return RobotLog(time_s=log.time_s, voltage_v=log.voltage_v,
+                    wheel_speed_rad_s=log.wheel_speed_rad_s,
+                    current_a=None if currents else log.current_a,
+                    pose=None if pose else log.pose)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_noiseless_log_each_identifiable_parameter_within_2_percent(seed):
+    truth = draw(seed)
+    f = fit_log(make_log(truth, duration_s=10.0))
+    assert set(f.free) == set(FIT_NAMES) - {"chassis_mass_kg"}
+    assert "chassis_mass_kg" in f.held and "torque-to-inertia" in f.held["chassis_mass_kg"]
+    for n in f.free:
+        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02), n
+    combos = {c["name"]: c["value"] for c in f.combinations}
+    for side in ("right", "left"):
+        d = truth.side(side)
+        name = f"{side}.torque_constant_nm_per_a · {side}.gear_efficiency"
+        assert combos[name] == pytest.approx(d.torque_constant_nm_per_a * d.gear_efficiency,
+                                             rel=0.02)
+    assert abs(f.window_s) < 1e-6          # instantaneous speeds: no averaging window
+    assert not f.poorly_determined
+
+
+def test_realistic_sensors_within_5_percent_and_intervals_cover_90_percent_of_20_trials():
+    """20 robots, each through its own seeded sensor chain (4096-count encoders, current
+    noise, pose fixes at 100 Hz, one period of latency), 6 s logs."""
+    covered: dict[str, list[bool]] = {}
+    for k in range(20):
+        truth = draw(1000 + k)
+        f = fit_log(make_log(truth, duration_s=6.0, sensors="realistic", seed=k))
+        for n in f.free:
+            v = expected(truth, n)
+            assert f.estimate[n] == pytest.approx(v, rel=0.05), (k, n)
+            lo, hi = f.interval_95[n]
+            covered.setdefault(n, []).append(lo <= v <= hi)
+        # speeds from encoder counts over one sample: the fit finds that window
+        assert f.window_s == pytest.approx(f.log.sample_interval_s, rel=0.1)
+    pooled = np.mean([c for cs in covered.values() for c in cs])
+    assert pooled >= 0.90, pooled
+    # and no parameter is off systematically (a fair 95 % interval misses 5 of 20 with
+    # probability 1.6 %)
+    assert min(sum(cs) for cs in covered.values()) >= 15, covered
+
+
+def test_without_currents_resistance_is_held_and_the_combinations_are_right():
+    truth = draw(3)
+    f = fit_log(without(make_log(truth, duration_s=10.0), currents=True))
+    for side in ("right", "left"):
+        assert f"{side}.resistance_ohm" in f.held
+        assert "no currents" in f.held[f"{side}.resistance_ohm"]
+    combos = {c["name"]: c["value"] for c in f.combinations}
+    for side in ("right", "left"):
+        d = truth.side(side)
+        assert combos[f"{side}.inductance_h / {side}.resistance_ohm"] == pytest.approx(
+            d.inductance_h / d.resistance_ohm, rel=0.02)
+        kt = expected(truth, f"{side}.torque_constant_nm_per_a")
+        # both the current scale and the force scale are open: K_t·η over R_a and the mass
+        name = f"{side}.torque_constant_nm_per_a / ({side}.resistance_ohm · chassis_mass_kg)"
+        assert combos[name] == pytest.approx(kt / (d.resistance_ohm * truth.chassis_mass_kg),
+                                             rel=0.02)
+        assert f.estimate[f"{side}.back_emf_constant_vs"] == pytest.approx(d.ke_vs, rel=0.02)
+
+
+def test_without_pose_geometry_is_held_and_the_combinations_are_right():
+    truth = draw(4)
+    f = fit_log(without(make_log(truth, duration_s=10.0), pose=True))
+    assert {"half_track_m", "left.wheel_radius_m", "chassis_mass_kg"} <= set(f.held)
+    assert "no pose" in f.held["half_track_m"]
+    combos = {c["name"]: c["value"] for c in f.combinations}
+    j, m, w = (truth.chassis_yaw_inertia_kgm2, truth.chassis_mass_kg, truth.half_track_m)
+    rl = truth.left.wheel_radius_m
+    # J/(m W²) is what the wheel speeds see of the yaw inertia (up to the wheels' own
+    # mass and inertia, a few per cent of the chassis')
+    assert combos["chassis_yaw_inertia_kgm2 / (half_track_m^2 · chassis_mass_kg)"] == \
+        pytest.approx(j / (m * w * w), rel=0.05)
+    kt = expected(truth, "right.torque_constant_nm_per_a")
+    assert combos["right.torque_constant_nm_per_a / (left.wheel_radius_m^2 · chassis_mass_kg)"] \
+        == pytest.approx(kt / (rl * rl * m), rel=0.05)
+    assert combos["right.wheel_radius_m / left.wheel_radius_m"] == pytest.approx(
+        truth.right.wheel_radius_m / rl, rel=0.02)
+    for n in ("right.resistance_ohm", "left.inductance_h", "right.back_emf_constant_vs"):
+        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02)
+
+
+def test_fix_sets_a_value_and_makes_the_mass_scale_identifiable():
+    truth = with_values(draw(5), {"chassis_mass_kg": 18.0})
+    log = make_log(truth, duration_s=10.0)
+    f = fit_log(log, fix=("chassis_mass_kg=18",))
+    assert f.fixed == ("chassis_mass_kg",) and "chassis_mass_kg" not in f.held
+    for n in ("right.torque_constant_nm_per_a", "chassis_yaw_inertia_kgm2"):
+        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02)
+    # a wrong mass carries into the whole force scale, as the combinations say
+    g = fit_log(log)
+    assert g.estimate["chassis_yaw_inertia_kgm2"] == pytest.approx(
+        truth.chassis_yaw_inertia_kgm2 * 15.0 / 18.0, rel=0.05)
+    h = fit_log(log, fix=("resistance_ohm", "chassis_mass_kg=18"))
+    assert {"right.resistance_ohm", "left.resistance_ohm"} <= set(h.fixed)
+    with pytest.raises(ParameterError, match=r"unknown parameter 'resistance'.*accepted"):
+        fit_log(log, fix=("resistance=1",))
+    with pytest.raises(ParameterError, match="is not a number"):
+        fit_log(log, fix=("half_track_m=wide",))
+
+
+def test_a_straight_run_does_not_determine_yaw_inertia_and_half_track():
+    sc = excitation(8.0)
+    u = sc.voltage_profile.voltage_v
+    from ddwmr_twin.sim.voltage import VoltageSeries
+
+    sc = sc.with_changes(voltage_profile=VoltageSeries(sc.voltage_profile.time_s,
+                                                       np.column_stack([u[:, 0], u[:, 0]])))
+    f = fit_log(make_log(PAPER_PARAMS, duration_s=8.0, scenario=sc))
+    assert {"half_track_m", "chassis_yaw_inertia_kgm2"} <= set(f.poorly_determined)
+    data = json.loads(json.dumps(fit_json(f), allow_nan=True))
+    assert np.isinf(f.std_error["chassis_yaw_inertia_kgm2"])
+    assert "chassis_yaw_inertia_kgm2" in data["identifiability"]["poorly_determined"]
+
+
+def test_fit_cli_json_layout_toml_round_trip_and_determinism(tmp_path):
+    truth = draw(6)
+    from ddwmr_twin.io.log_csv import write_csv_log
+
+    write_csv_log(make_log(truth, duration_s=4.0, sensors="realistic"), tmp_path / "log.csv")
+    args = [sys.executable, "-m", "ddwmr_twin", "fit", "log.csv", "--fix",
+            "supply_voltage_v=12", "--json", "fit.json", "--toml", "fit.toml"]
+    out = subprocess.run(args, capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert "95 % interval" in out.stdout and "held [1]" in out.stdout
+    first = (tmp_path / "fit.json").read_text()
+    data = json.loads(first)
+    assert set(data["parameters"]) == set(dt.RobotParams.__dataclass_fields__)
+    for side in ("right", "left"):
+        assert set(data["parameters"][side]) == set(dt.DriveParams.__dataclass_fields__)
+    assert set(data["parameters"]["contact"]) == set(dt.ContactParams.__dataclass_fields__)
+    assert data["parameters"]["supply_voltage_v"] == 12.0
+    assert data["status"]["right"]["resistance_ohm"] == "fitted"
+    assert data["status"]["chassis_mass_kg"].startswith("held: only torque-to-inertia")
+    assert data["status"]["right"]["gear_ratio"] == "held (not fitted)"
+    assert set(data["intervals_95"]["right"]) == {
+        "resistance_ohm", "inductance_h", "back_emf_constant_vs", "torque_constant_nm_per_a",
+        "viscous_friction_nms", "wheel_radius_m"}
+    assert set(data["residual_rms"]) == {"wheel_speed_right_rad_s", "wheel_speed_left_rad_s",
+                                         "current_right_a", "current_left_a", "x_m", "y_m",
+                                         "theta_rad"}
+    table = tomllib.loads((tmp_path / "fit.toml").read_text())["parameters"]
+    loaded = PAPER_PARAMS.with_overrides(table)
+    for n in FIT_NAMES:                 # the TOML holds the JSON's values exactly
+        side, _, key = n.rpartition(".")
+        assert value_of(loaded, n) == (data["parameters"][side][key] if side
+                                       else data["parameters"][key])
+    sc = dt.load_scenario("eight").with_changes(params=loaded)
+    assert dt.run(sc, plant="analytic", duration_s=1.0).n_samples == 501
+    out = subprocess.run(args, capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert out.returncode == 0
+    again = json.loads((tmp_path / "fit.json").read_text())
+    first_data = json.loads(first)
+    for d in (again, first_data):
+        d.pop("wall_time_s")
+    assert again == first_data                  # same log, same fit, bit for bit
+
+
+def test_held_out_closed_loop_log_replayed_on_the_mujoco_twin():
+    """Fit on an excitation log of a drawn robot (MuJoCo twin, realistic sensors); replay
+    a closed-loop log of the same robot (the eight, ideal sensors) on the MuJoCo twin."""
+    truth = draw(7)
+    f = fit_log(make_log(truth, duration_s=10.0, sensors="realistic", seed=7,
+                         scenario=excitation(10.0), plant="mujoco"))
+    held_out = make_log(truth, duration_s=10.0, scenario=dt.load_scenario("eight"),
+                        plant="mujoco")
+    rep = replay_log(held_out, nominal=PAPER_PARAMS, fitted=f.params, plant="mujoco")
+    for side in ("right", "left"):
+        name = f"wheel_speed_{side}_rad_s"
+        fitted = rep.differences["fitted"][name]["rms_percent_of_peak"]
+        nominal = rep.differences["nominal"][name]["rms_percent_of_peak"]
+        assert fitted <= 2.0, (side, fitted, nominal)
+        assert nominal > 2.0 * fitted, (side, fitted, nominal)
+    assert rep.starts_at_rest
+
+
+def test_lifted_simulation_equals_the_plain_recursion_also_jittered():
+    from ddwmr_twin.calibration.simulate import discrete_zoh, simulate_zoh
+    from ddwmr_twin.model.linear_model import state_matrices
+
+    a, b, _ = state_matrices(draw(8))
+    rng = np.random.default_rng(0)
+    for jitter in (0.0, 2e-4):
+        t = 0.002 * np.arange(700) + np.concatenate(
+            [[0.0], rng.uniform(-jitter, jitter, 699)])
+        u = rng.normal(size=(700, 2))
+        x0 = np.array([0.3, -2.0, 0.1, 4.0])
+        x = simulate_zoh(a, b, t, u, x0)
+        ref = [x0]
+        for k in range(699):
+            phi, gam = discrete_zoh(a, b, t[k + 1] - t[k])
+            ref.append(phi @ ref[-1] + gam @ u[k])
+        np.testing.assert_allclose(x, np.array(ref), rtol=0, atol=1e-9)
+
+
+def test_speed_window_is_the_mean_over_the_window():
+    """Exact for a cubic angle (the Hermite interpolant's order); w → 0 gives the speed."""
+    from ddwmr_twin.calibration.model import _window_mean
+
+    t = 0.002 * np.arange(200)
+    angle = 3.0 * t**3 - t**2 + 5.0 * t
+    speed = 9.0 * t**2 - 2.0 * t + 5.0
+    for w in (1e-13, 0.0007, 0.002, 0.0051, -0.0013):
+        got = _window_mean(t, angle, speed, w)
+        # (φ(t) − φ(t − w))/w of the cubic, expanded (no cancellation)
+        want = 9.0 * t**2 - 9.0 * t * w + 3.0 * w**2 - 2.0 * t + w + 5.0
+        inside = (t - w >= t[0]) & (t - w <= t[-1])
+        np.testing.assert_allclose(got[inside], want[inside], rtol=1e-9, atol=1e-9)
+
+
+def test_fit_and_replay_recordings_and_replay_bad_input(tmp_path):
+    from rerun.chunk import RrdReader
+
+    from ddwmr_twin.io.log_csv import write_csv_log
+
+    truth = draw(9)
+    write_csv_log(make_log(truth, duration_s=2.0, sensors="realistic"), tmp_path / "a.csv")
+    run = [sys.executable, "-m", "ddwmr_twin"]
+    out = subprocess.run([*run, "fit", "a.csv", "--toml", "f.toml", "--record", "f.rrd",
+                          "--quiet"], capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert out.returncode == 0, out.stderr
+    out = subprocess.run([*run, "replay", "a.csv", "--params", "f.toml", "--plant", "analytic",
+                          "--record", "r.rrd", "--json", "r.json"], capture_output=True,
+                         text=True, cwd=tmp_path, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert "fitted RMS" in out.stdout and "% )" not in out.stdout
+    data = json.loads((tmp_path / "r.json").read_text())
+    assert set(data["runs"]) == {"nominal", "fitted"} and data["plant"] == "analytic"
+    assert data["runs"]["fitted"]["differences"]["wheel_speed_right_rad_s"][
+        "rms_percent_of_peak"] < data["runs"]["nominal"]["differences"][
+        "wheel_speed_right_rad_s"]["rms_percent_of_peak"]
+    for rrd, wanted in (("f.rrd", {"/fit/wheel_speed_right_rad_s/log",
+                                   "/fit/wheel_speed_right_rad_s/fitted",
+                                   "/fit/residual/theta_rad", "/info/fit"}),
+                        ("r.rrd", {"/replay/current_left_a/log",
+                                   "/replay/current_left_a/twin_fitted",
+                                   "/replay/error/x_m/twin_nominal", "/info/replay",
+                                   "/top/log/path"})):
+        paths = {str(ch.entity_path) for ch in RrdReader(str(tmp_path / rrd)).stream()}
+        assert wanted <= paths, wanted - paths
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[parameters]\nsupply_voltage_v = 3.0\n")
+    out = subprocess.run([*run, "replay", "a.csv", "--params", "bad.toml", "--json", "x.json"],
+                         capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert out.returncode == 2 and "beyond the supply of ±3 V" in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.json").exists()
