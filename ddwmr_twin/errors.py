@@ -48,3 +48,9 @@ class JournalError(TwinError, ValueError):
 class StudyError(TwinError, RuntimeError):
     """A study cannot go on: its worker processes keep dying, or its executor broke and
     cannot be replaced. The finished samples are kept in the journal, if any."""
+
+
+class LogError(TwinError, ValueError):
+    """A robot log (CSV or ROS 2 bag) is malformed, or unusable for what was asked of it
+    (a missing column, time not increasing, NaN, a voltage beyond the supply, too short, no
+    excitation)."""

@@ -212,6 +212,8 @@ def scenario_metrics(scenario: Scenario, result: SimulationResult, *,
     m = metrics(result, settling_time_s=scenario.metrics.settling_time_s,
                 settle_band_m=scenario.metrics.settle_band_m,
                 max_final_error_m=scenario.metrics.max_final_error_m)
+    if not isinstance(scenario.voltage_profile, tuple):
+        m.pop("step_response", None)    # a voltage series (excitation, replay) is no step
     if result.events:
         if baseline is None and result.mode == "tracking":
             baseline = fault_free_run(scenario, result)

@@ -111,6 +111,8 @@ def paper_setup(scenario: Scenario) -> dict[str, Any] | None:
                         "rrmse_percent": dict(case.rrmse_percent)}
         return None
     prof = scenario.voltage_profile
+    if not isinstance(prof, tuple):
+        return None   # a voltage series (excitation, replay) is no step
     if len(prof) != 1 or prof[0].voltage_v[0] == 0.0 or prof[0].voltage_v[1] != 0.0:
         return None
     if prof[0].until_s < scenario.duration_s - 1e-9:
