@@ -38,3 +38,25 @@ class SimulationError(TwinError, RuntimeError):
 
 class OutputError(TwinError, OSError):
     """An output path (JSON, recording, plots) cannot be written."""
+
+
+class ControllerError(TwinError, RuntimeError):
+    """A controller failed during a run: it raised, or returned voltages that are not two
+    finite numbers. Not a divergence of the plant: a study stops on it (exit 1).
+
+    Attributes:
+        controller: the controller's ``type`` as the scenario names it.
+        time_s: simulated time of the failing update [s] (``None``: at construction).
+    """
+
+    def __init__(self, message: str, *, controller: str, time_s: float | None) -> None:
+        super().__init__(message)
+        self.controller = controller
+        self.time_s = time_s
+
+    def __reduce__(self) -> tuple:  # keyword-only attributes survive a worker's pickling
+        return (_controller_error, (str(self), self.controller, self.time_s))
+
+
+def _controller_error(message: str, controller: str, time_s: float | None) -> ControllerError:
+    return ControllerError(message, controller=controller, time_s=time_s)

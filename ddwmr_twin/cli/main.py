@@ -72,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "MuJoCo plant: python (ours, default) or native (MuJoCo's dcmotor)")
     p.add_argument("--compare", action="store_true", help="run both plants and report their "
                    "agreement")
+    p.add_argument("--controller", metavar="TYPE", help="controller: paper, kanayama, mpc, "
+                   "module:Class or file.py:Class (a path from the current folder); default: "
+                   "the scenario's [controller] type")
     p.add_argument("--duration", type=_positive_float, metavar="S",
                    help="simulated time [s] (default: the scenario's)")
     p.add_argument("--json", metavar="PATH", help="write the metrics as JSON to PATH")
@@ -136,7 +139,9 @@ def _check_outputs(args: argparse.Namespace) -> None:
         viewer_url(args.connect)
 
 
-def _scenario(args: argparse.Namespace):
+def _scenario(args: argparse.Namespace, *, announce: bool = True):
+    """The scenario of ``args`` with the command line's overrides; with ``announce`` its
+    controller is resolved now and a user's file named (:func:`announce_controller`)."""
     from ddwmr_twin.sim.scenario import load_scenario  # lazy: start-up
 
     sc = load_scenario(args.scenario)
@@ -154,7 +159,50 @@ def _scenario(args: argparse.Namespace):
 
         changes["extra"] = {**sc.extra,
                             "sensors": sensors.preset_keeping_seed(sc, args.sensors)}
-    return sc.with_changes(**changes) if changes else sc
+    sc = sc.with_changes(**changes) if changes else sc
+    if getattr(args, "controller", None) is not None:
+        sc = with_controller(sc, args.controller)
+    if announce and sc.mode == "tracking":
+        announce_controller(sc, option_text=getattr(args, "controller", None))
+    return sc
+
+
+def with_controller(scenario, type_text: str, *, option: str = "--controller"):
+    """``scenario`` with the controller ``type_text`` from the command line: a relative
+    file path is taken from the current folder. The scenario's own type is kept as it is
+    (with its ``[controller.options]``); any other runs with its default options (the
+    scenario's belong to its own controller)."""
+    from ddwmr_twin.controllers.config import parse_controller_type  # lazy: start-up
+
+    try:
+        parsed = parse_controller_type(type_text, option)
+    except ParameterError as exc:
+        raise ScenarioError(str(exc)) from None
+    text = type_text
+    if parsed.kind == "file" and not Path(parsed.target).expanduser().is_absolute():
+        text = f"{Path.cwd() / parsed.target}:{parsed.attribute}"
+    cfg = scenario.controller
+    if type_text == cfg.type:       # the scenario's own (a path from the scenario's folder)
+        return scenario
+    return scenario.with_changes(controller=dataclasses.replace(cfg, type=text, options={}))
+
+
+def announce_controller(scenario, *, option_text: str | None = None,
+                        option: str = "--controller") -> None:
+    """Resolve the scenario's controller before anything runs (bad type: ScenarioError,
+    exit 2, naming ``option`` if the type came from it) and, for a user's module or file,
+    say on stderr which file was loaded."""
+    from ddwmr_twin.controllers import registry  # lazy: start-up
+
+    try:
+        resolved = registry.check(scenario)
+    except ScenarioError as exc:
+        if option_text is None:
+            raise
+        raise ScenarioError(str(exc).replace(f"controller.type {scenario.controller.type!r}",
+                                             f"{option} {option_text!r}")) from None
+    if not resolved.builtin:
+        print(f"{PROG}: {registry.describe(resolved)}", file=sys.stderr)
 
 
 def _single(args: argparse.Namespace, scenario, live) -> tuple[dict[str, Any], list]:
@@ -203,7 +251,9 @@ def _study(args: argparse.Namespace, scenario) -> int:
     return cli_study(args, scenario, print_summary=not args.quiet)
 
 
-SUBCOMMANDS: dict[str, str] = {}
+SUBCOMMANDS: dict[str, str] = {
+    "compare-controllers": "ddwmr_twin.cli.compare:compare_main",
+}
 """Commands other than running a scenario: first argument → ``module:function``. The function
 takes the remaining arguments (``list[str]``) and returns the exit code; it is imported only
 when its command is given (start-up time)."""

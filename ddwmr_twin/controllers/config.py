@@ -1,21 +1,69 @@
-"""Settings of the cascaded controller, validated; no python-control needed to read them.
+"""Settings of the controller, validated; no python-control needed to read them.
 
-:class:`ControllerConfig` is what a scenario's ``[controller]`` table becomes; the controller
-(:mod:`ddwmr_twin.controllers.cascaded`) designs its gains from it at construction.
+:class:`ControllerConfig` is what a scenario's ``[controller]`` table becomes: the control
+rate, which controller runs (``type``, resolved by :mod:`ddwmr_twin.controllers.registry`) and
+its ``[controller.options]``; the other keys are the settings of the paper's cascaded
+controller (:mod:`ddwmr_twin.controllers.cascaded`), which designs its gains from them.
 """
 
 from __future__ import annotations
 
+import keyword
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 from ddwmr_twin import validation
 from ddwmr_twin.errors import ParameterError
-from ddwmr_twin.model.names import INNER_DESIGNS, VELOCITY_FEEDBACKS
+from ddwmr_twin.model.names import CONTROLLER_TYPES, INNER_DESIGNS, VELOCITY_FEEDBACKS
 
-__all__ = ["ControllerConfig", "DESIGNS"]
+__all__ = ["ControllerConfig", "DESIGNS", "ControllerType", "parse_controller_type"]
 
 DESIGNS = INNER_DESIGNS
+
+_TYPE_HELP = (f"accepted: {', '.join(CONTROLLER_TYPES)}, 'package.module:Class' or "
+              "'file.py:Class' (a path relative to the scenario file; on the command line, to "
+              "the current folder)")
+
+
+@dataclass(frozen=True)
+class ControllerType:
+    """A parsed ``[controller] type``.
+
+    Attributes:
+        kind: ``"builtin"``, ``"module"`` or ``"file"``.
+        target: the built-in name, the dotted module name, or the file path as written.
+        attribute: the class name (``None`` for a built-in).
+    """
+
+    kind: str
+    target: str
+    attribute: str | None = None
+
+
+def _identifier(text: str) -> bool:
+    return text.isidentifier() and not keyword.iskeyword(text)
+
+
+def parse_controller_type(value: Any, where: str = "controller.type") -> ControllerType:
+    """Check the syntax of a controller type (nothing is imported) and split it.
+
+    Raises:
+        ParameterError: naming ``where`` and the accepted forms.
+    """
+    if not isinstance(value, str) or not value.strip():
+        raise ParameterError(f"{where} must be a string; {_TYPE_HELP}; got {value!r}")
+    if value in CONTROLLER_TYPES:
+        return ControllerType("builtin", value)
+    target, sep, attr = value.rpartition(":")
+    if not sep or not target or not _identifier(attr):
+        raise ParameterError(f"{where} {value!r} is unknown; {_TYPE_HELP}")
+    if target.endswith(".py"):
+        return ControllerType("file", target, attr)
+    if not all(_identifier(part) for part in target.split(".")):
+        raise ParameterError(f"{where} {value!r}: {target!r} is neither a module name nor a "
+                             f".py file; {_TYPE_HELP}")
+    return ControllerType("module", target, attr)
 
 
 def _poles(name: str, values: tuple[float, ...], count: tuple[int, ...]) -> tuple[float, ...]:
@@ -39,10 +87,18 @@ def _positive(name: str, value: float, *, high: float = math.inf) -> float:
 
 @dataclass(frozen=True, kw_only=True)
 class ControllerConfig:
-    """Settings of the cascaded controller.
+    """Settings of the controller.
 
     Attributes:
         rate_hz: control rate [Hz]; the voltage is held between updates.
+        type: which controller runs: ``"paper"`` (default: the cascaded controller of these
+            settings), ``"kanayama"``, ``"mpc"``, ``"module:Class"`` or ``"file.py:Class"``
+            (see docs/controllers.md).
+        options: the ``[controller.options]`` table, given as a dict to the controller's
+            constructor (the paper's controller takes none: its settings are the keys below).
+
+    The remaining attributes are the settings of the paper's cascaded controller:
+
         outer_poles: closed-loop poles of the outer loop [rad/s]: 2 (the same for X and Y) or
             4 (X pair, then Y pair); real and negative.
         inner_poles: the 6 closed-loop poles of the augmented inner loop, eq. (21) [rad/s].
@@ -80,9 +136,19 @@ class ControllerConfig:
     allow_reverse: bool = False
     stop_radius_m: float = 0.005
     velocity_feedback: str = "model"
+    type: str = "paper"
+    options: dict[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         _positive("controller.rate_hz", self.rate_hz, high=1e5)
+        parse_controller_type(self.type)
+        if not isinstance(self.options, dict):
+            raise ParameterError(f"[controller.options] must be a table, got {self.options!r}")
+        if self.type == "paper" and self.options:
+            raise ParameterError(
+                "[controller.options] is for the other controllers: the paper controller's "
+                "settings are the [controller] keys (outer_poles, inner_poles, ...); got "
+                f"options {', '.join(map(repr, self.options))}")
         object.__setattr__(self, "outer_poles",
                            _poles("controller.outer_poles", self.outer_poles, (2, 4)))
         object.__setattr__(self, "inner_poles",

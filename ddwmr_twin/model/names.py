@@ -8,7 +8,7 @@ MuJoCo model against :data:`INTEGRATOR_NAMES`, the actuator layer against
 from __future__ import annotations
 
 __all__ = ["PLANT_NAMES", "ACTUATOR_NAMES", "INTEGRATOR_NAMES", "MODE_NAMES",
-           "REFERENCE_TYPES", "INNER_DESIGNS", "VELOCITY_FEEDBACKS", "SIDES"]
+           "REFERENCE_TYPES", "CONTROLLER_TYPES", "INNER_DESIGNS", "VELOCITY_FEEDBACKS", "SIDES"]
 
 PLANT_NAMES = ("mujoco", "analytic")
 """``mujoco``: the MuJoCo twin; ``analytic``: the paper's model (eq. 1–4)."""
@@ -20,6 +20,10 @@ MODE_NAMES = ("tracking", "open_loop")
 """Scenario modes: closed-loop tracking or an open-loop voltage profile."""
 REFERENCE_TYPES = ("circle", "eight", "lissajous", "spline")
 """Reference trajectory types of a tracking scenario."""
+CONTROLLER_TYPES = ("paper", "kanayama", "mpc")
+"""Built-in controllers (``[controller] type``): the paper's cascaded controller, Kanayama's
+kinematic law over the same inner loop, the nonlinear MPC; a user's is ``module:Class`` or
+``file.py:Class``."""
 INNER_DESIGNS = ("place", "lqr")
 """Design methods of the inner loop."""
 VELOCITY_FEEDBACKS = ("model", "command", "measured")

@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from ddwmr_twin.controllers.cascaded import CascadedController
-from ddwmr_twin.errors import ScenarioError, SimulationError
+from ddwmr_twin.controllers import registry
+from ddwmr_twin.errors import ControllerError, ScenarioError, SimulationError
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.model.references import heading_of
 from ddwmr_twin.plants.analytic import AnalyticPlant
@@ -135,26 +135,32 @@ class _Store:
 def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | None = None,
         nominal: RobotParams | None = None, duration_s: float | None = None,
         observer: Callable[[SimulationResult], None] | None = None,
-        observer_period_s: float = 0.2) -> SimulationResult:
+        observer_period_s: float = 0.2, time_controller: bool = False) -> SimulationResult:
     """Simulate ``scenario`` and return its :class:`SimulationResult`.
 
     Args:
         scenario: what to simulate (with its sensor chain and faults, if any).
         plant: override the scenario's plant (``"mujoco"`` or ``"analytic"``).
         params: the plant's parameters (default: the scenario's); e.g. a Monte Carlo sample.
-        nominal: the parameters the controller is designed for (default: the scenario's, so a
-            sample in ``params`` leaves the controller nominal).
+        nominal: the parameters the controller is designed for (default: the scenario's design
+            model, ``controllers.registry.design_params``, so a sample in ``params`` leaves
+            the controller nominal).
         duration_s: override the scenario's duration [s] (whole control periods).
         observer: called while the run goes on, every ``observer_period_s`` of simulated
             time, with the result so far (a growing prefix of the final result, arrays as
             views): the hook of live streaming. Not called when ``None`` (the hot loop then
             flushes in large blocks).
         observer_period_s: simulated time between observer calls [s].
+        time_controller: measure the wall-clock time of every controller update
+            (``result.info["controller_update_s"]``, shape (n,) [s]).
 
     Raises:
         SimulationError: a non-finite or runaway state (or a MuJoCo instability, a robot
             tipped over), with its time and name.
-        ScenarioError: a fault the chosen plant cannot represent.
+        ScenarioError: a fault the chosen plant cannot represent; a controller type or
+            options that do not resolve.
+        ControllerError: the controller raised, or returned voltages that are not two finite
+            numbers (named, with the time).
     """
     cfg = scenario.controller
     ts = cfg.period_s
@@ -165,7 +171,7 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
                             f"control periods ({ts:g} s)")
     kind = plant or scenario.plant.type
     p = params if params is not None else scenario.params
-    ctrl_params = nominal if nominal is not None else scenario.params
+    ctrl_params = nominal if nominal is not None else registry.design_params(scenario)
     sensor_cfg = config_of(scenario)
     fault_list = faults_of(scenario)
     schedule = None
@@ -174,9 +180,17 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
     plant_obj = make_plant(scenario, plant=plant, params=params,
                            spec_edits=schedule.spec_edits() if schedule else ())
     controller = None
+    info: dict[str, Any] = {}
     if scenario.mode == "tracking":
-        controller = CascadedController(ctrl_params, scenario.reference, cfg)
-        controller.reset()
+        controller, resolved = registry.build(scenario, nominal=ctrl_params)
+        info["controller"] = {"type": resolved.type, "class": resolved.cls.__qualname__,
+                              "source": resolved.source}
+        reset = getattr(controller, "reset", None)
+        if callable(reset):
+            try:
+                reset()
+            except Exception as exc:
+                raise _controller_failed(resolved.type, 0.0, exc) from exc
     plant_obj.reset(scenario.initial_pose)
     chain = None
     if not sensor_cfg.is_ideal:
@@ -187,7 +201,6 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
         schedule.bind(plant_obj)
     general = chain is not None or schedule is not None
     store = _Store(n + 1, measured=general)
-    info: dict[str, Any] = {}
     if not sensor_cfg.is_ideal:
         info["sensors"] = sensor_cfg
     if fault_list:
@@ -202,9 +215,13 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
             observer(_result(scenario, plant_obj, store, filled - 1, ts, math.nan, ctrl_params,
                              params, dict(info), events_so_far))
 
+    timings: list[float] | None = [] if time_controller and controller is not None else None
     t0 = time.perf_counter()
-    _loop(scenario, plant_obj, controller, chain, schedule, n, ts, store, block, on_flush)
+    _loop(scenario, plant_obj, controller, chain, schedule, n, ts, store, block, on_flush,
+          timings)
     wall = time.perf_counter() - t0
+    if timings is not None:
+        info["controller_update_s"] = np.array(timings, dtype=float)
     events = tuple(schedule.events) if schedule is not None else ()
     return _result(scenario, plant_obj, store, n, ts, wall, ctrl_params, params, info, events)
 
@@ -227,6 +244,40 @@ def _check_reading(t: float, r: Reading, limit: float) -> None:
     # all finite and within limits (only their sum overflowed): not a divergence
 
 
+def _controller_failed(name: str, t: float, exc: BaseException | None = None,
+                       returned: Any = None) -> ControllerError:
+    if exc is not None:
+        what = f"raised {type(exc).__name__}: {exc}"
+    else:
+        what = f"returned {returned!r}, expected two finite voltages (u_right_v, u_left_v)"
+    return ControllerError(f"controller {name!r} failed at t = {t:.4f} s: {what}",
+                           controller=name, time_s=t)
+
+
+def _inner_refs(controller: Any, name: str, t: float) -> tuple[float, float]:
+    """The controller's optional inner references (ν_ref [m/s], ω_ref [rad/s]) as floats."""
+    try:
+        return float(controller.nu_ref), float(controller.omega_ref)
+    except (TypeError, ValueError) as exc:
+        raise ControllerError(f"controller {name!r} at t = {t:.4f} s: nu_ref and omega_ref "
+                              f"must be numbers [m/s, rad/s]: {exc}", controller=name,
+                              time_s=t) from None
+
+
+def _timed(update: Callable[[float, Reading], Any],
+           timings: list[float]) -> Callable[[float, Reading], Any]:
+    """``update`` that appends its own wall-clock time [s] to ``timings``."""
+    clock, append = time.perf_counter, timings.append
+
+    def timed(t: float, m: Reading) -> Any:
+        c0 = clock()
+        u = update(t, m)
+        append(clock() - c0)
+        return u
+
+    return timed
+
+
 def _check_body(t: float, v: float, w: float) -> None:
     for name, value, limit in (("nu_m_s", v, RUNAWAY_SPEED_M_S),
                                ("omega_rad_s", w, RUNAWAY_YAW_RATE_RAD_S)):
@@ -238,13 +289,15 @@ def _check_body(t: float, v: float, w: float) -> None:
                 f"{limit:g})", time_s=t, state=name)
 
 
-def _loop(scenario: Scenario, plant: Plant, controller: CascadedController | None,
+def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
           chain: SensorChain | None, schedule: FaultSchedule | None, n: int, ts: float,
           store: _Store, block: int = _BLOCK,
-          on_flush: Callable[[int], None] | None = None) -> None:
+          on_flush: Callable[[int], None] | None = None,
+          timings: list[float] | None = None) -> None:
     """The control loop (see the module docstring for the order of a tick). Without a
     sensor chain and faults the measured reading is the true one; names are bound once and
-    values are plain floats (the hot path)."""
+    values are plain floats (the hot path). A controller's exception or a result that is not
+    two finite numbers becomes a ControllerError naming it and the time."""
     read, set_voltage, advance = plant.read, plant.set_voltage, plant.advance
     body_velocity = plant.body_velocity
     lim = RUNAWAY_WHEEL_SPEED_RAD_S
@@ -254,6 +307,13 @@ def _loop(scenario: Scenario, plant: Plant, controller: CascadedController | Non
     nu_ref = om_ref = nan
     u = (0.0, 0.0)
     update = controller.update if controller is not None else None
+    if update is not None and timings is not None:
+        update = _timed(update, timings)
+    name = scenario.controller.type
+    refs = controller is not None and hasattr(controller, "nu_ref") \
+        and hasattr(controller, "omega_ref")
+    # the built-ins' references are floats; anyone else's are converted (and checked)
+    trusted = type(controller).__module__.startswith("ddwmr_twin.controllers.")
     measure = chain.measure if chain is not None else None
     delay = chain.delay if chain is not None else None
     step = schedule.step if schedule is not None else None
@@ -276,8 +336,21 @@ def _loop(scenario: Scenario, plant: Plant, controller: CascadedController | Non
                 m = corrupt(m)
             if k < n:
                 if update is not None:
-                    u_cmd = update(t, m)
-                    nu_ref, om_ref = controller.nu_ref, controller.omega_ref  # type: ignore[union-attr]
+                    try:
+                        u_cmd = update(t, m)
+                    except Exception as exc:
+                        raise _controller_failed(name, t, exc) from exc
+                    try:
+                        ok = len(u_cmd) == 2 and isfinite(u_cmd[0]) and isfinite(u_cmd[1])
+                    except (TypeError, ValueError):
+                        ok = False
+                    if not ok:
+                        raise _controller_failed(name, t, returned=u_cmd)
+                    if refs:
+                        if trusted:
+                            nu_ref, om_ref = controller.nu_ref, controller.omega_ref  # type: ignore[union-attr]
+                        else:
+                            nu_ref, om_ref = _inner_refs(controller, name, t)
                 else:
                     u_cmd = _profile_voltage(scenario, t)
                 if delay is not None:

@@ -28,7 +28,7 @@ from ddwmr_twin.sim.scenario import Scenario
 
 __all__ = ["SampleSeries", "SampleOutcome", "AXES", "STEP_KEYS", "DEFAULT_SERIES_RATE_HZ",
            "OPEN_LOOP_SERIES_RATE_HZ", "spec_for", "simulate_sample", "run_sample",
-           "is_stable"]
+           "is_stable", "sample_scenario"]
 
 AXES = ("x", "y", "theta")
 STEP_KEYS = ("v_peak", "v_final", "omega_peak", "omega_final")
@@ -115,6 +115,12 @@ def simulate_sample(scenario: Scenario, spec: UncertaintySpec, k: int | None, *,
     """
     params = None if k is None else spec.sample_params(scenario.params, k)
     return run(_with_sample_noise(scenario, k), plant=plant, params=params)
+
+
+def sample_scenario(scenario: Scenario, k: int | None) -> Scenario:
+    """The scenario as sample k runs it: with sample k's own sensor-noise seed (the nominal,
+    ``k = None``, keeps the scenario's). Every study and comparison uses it."""
+    return _with_sample_noise(scenario, k)
 
 
 def _with_sample_noise(scenario: Scenario, k: int | None) -> Scenario:
