@@ -162,10 +162,12 @@ def print_table(summary: dict[str, Any]) -> None:
         print(f"  {label:<27}" + "".join(f"{c:>{width}}" for c in cells))
     if not samples:
         return
+    wide = width + 8
     print("  over the samples, median [max] (stable samples only):")
+    print(f"  {'':<27}" + "".join(f"{n:>{wide}}" for n in names))
     stable = [f"{round(ctrls[n]['samples']['stable_fraction'] * samples)}/{samples}"
               for n in names]
-    print(f"  {'stable':<27}" + "".join(f"{c:>{width}}" for c in stable))
+    print(f"  {'stable':<27}" + "".join(f"{c:>{wide}}" for c in stable))
     for key, label, scale, digits in _ROWS:
         if key not in ctrls[names[0]]["samples"]:
             continue
@@ -175,7 +177,7 @@ def print_table(summary: dict[str, Any]) -> None:
             med = format_number(s["median"], digits, fixed=True, scale=scale)
             mx = format_number(s["max"], digits, fixed=True, scale=scale)
             cells.append(f"{med} [{mx}]")
-        print(f"  {label:<27}" + "".join(f"{c:>{width + 6}}" for c in cells))
+        print(f"  {label:<27}" + "".join(f"{c:>{wide}}" for c in cells))
 
 
 def _check_outputs(args: argparse.Namespace) -> None:

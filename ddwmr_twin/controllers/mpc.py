@@ -13,18 +13,23 @@ step θ advances by exactly ∫ω dt, and the position by the chord of the trave
                                + (ν_k − ν_ref,k)²/σ_ν² + (ω_k − ω_ref,k)²/σ_ω²
                                + ‖u_k − u_ff,k‖²/σ_u² + ‖u_k − u_{k−1}‖²/σ_Δu² + ‖s_k‖²/σ_s²
     subject to  |u_k| ≤ U_max (both voltages: the supply; hard),
-                |Δv_wheel| ≤ a_max h + s_k, s_k ≥ 0 (each wheel's acceleration; soft),
+                |F_wheel| ≤ f μ N (1 + s_k), |ν̇| ≤ a_max (1 + s_k), s_k ≥ 0 (soft),
 
 with the position, heading and speeds of the prediction, the terminal position weighted
 ``terminal_weight`` times, u_ff the steady voltages of (ν_ref, ω_ref) on the model, and the
-heading terms only where the reference moves. The acceleration bound is soft so the problem
-is always feasible (a push can leave the robot faster than a_max allows to correct).
+heading terms only where the reference moves. F_wheel = (m ν̇ ± J ω̇ / W)/2 is the ground
+force each wheel needs on the rolling model, bounded to a fraction f of the friction μ N it
+can carry (N its static load), so the plan does not ask for what would make a wheel slip;
+ν̇ is bounded like the paper's controller's (the caster stays on the floor). Both are
+averages over each MPC step (linear in the voltages) and soft, with an exact penalty, so the
+problem is always feasible (a push can leave the robot beyond a bound).
 
 **Solver**: ``"sqp"`` (default) — Gauss–Newton SQP on the least-squares cost: casadi's
 algorithmic derivatives give the residuals and their Jacobian, each QP is solved by DAQP
-(casadi ``conic``; dense, dual active set), at most ``sqp_iterations`` per MPC step from the
-previous solution shifted by one step (warm start); the constraints are linear in the
-voltages (the motor model is linear), so every QP keeps them exactly. ``"ipopt"`` — the same
+(casadi ``conic``; dense, dual active set), each step shortened until the cost decreases
+(backtracking line search), at most ``sqp_iterations`` per MPC step from the previous
+solution shifted by one step (warm start); the constraints are linear in the voltages (the
+motor model is linear), so every QP keeps them exactly. ``"ipopt"`` — the same
 NLP to convergence by IPOPT (warm-started), slower: a reference for the SQP.
 
 The MPC runs every ``control rate / solve_rate_hz`` control periods and holds its first
@@ -54,11 +59,16 @@ __all__ = ["MpcSettings", "MpcController", "SOLVERS"]
 SOLVERS = ("sqp", "ipopt")
 _AT_REST_M_S = 1e-3
 """Reference speed below which the reference heading is not tracked [m/s]."""
-_SLACK_TOLERANCE_M_S = 1e-3
-"""σ_s of the acceleration slack: 1 mm/s of wheel-speed change per step beyond the bound
-costs as much as σ_p of position error."""
+_SLACK_TOLERANCE = 1e-2
+"""σ_s of the slack of the force and acceleration bounds [fraction of the bound]."""
+_SLACK_PENALTY = 1e5
+"""Linear (exact) penalty on the slack [per fraction of the bound]: larger than the
+multiplier of the bounds in the runs we know, so the slack stays zero unless a bound cannot
+be met (a push, a start from a state already beyond it)."""
 _STEP_TOLERANCE_V = 1e-3
 """The SQP stops early once no voltage of the plan changes by more than this [V]."""
+_LINE_SEARCH_HALVINGS = 4
+"""Most halvings of an SQP step before the iteration stops (no descent)."""
 _NREF = 7
 """Reference values per step: x, y, cos θ, sin θ, heading weight, ν, ω."""
 
@@ -79,10 +89,14 @@ class MpcSettings:
         voltage_tolerance_v: σ_u on the deviation from the feed-forward voltages [V].
         voltage_step_tolerance_v: σ_Δu on the voltage change per MPC step [V].
         terminal_weight: factor on the position and heading terms of the last step [-].
-        accel_max_m_s2: bound on the chassis' forward acceleration ν̇ (soft) [m/s²] (the
-            paper controller's bound: the caster stays on the floor).
-        wheel_accel_max_m_s2: bound on each wheel's acceleration (soft) [m/s²] (within the
-            traction of the wheels, μ = 1.5, with a margin).
+        accel_max_m_s2: bound on the chassis' forward acceleration ν̇ [m/s²] (the paper
+            controller's bound: the caster stays on the floor).
+        traction_fraction: bound on each wheel's ground force, as a fraction of the friction
+            it can carry, μ·N (μ the design model's wheel friction, N the static load of one
+            wheel) [-]; the force is the one the rolling model needs, (m ν̇ ± J ω̇ / W)/2.
+            The bound holds for the average over an MPC step; within a step the force peaks
+            about 1.5 times higher (the current's transient), and the twin's wheels slip
+            from about 0.85 μ N in a spin on the spot: 0.5 keeps them rolling.
         voltage_max_v: bound on |u| [V] (default: the design model's supply voltage).
         disturbance_time_constant_s: time constant of the input-disturbance estimate (a
             voltage offset per side, from the one-step prediction error of the motor state)
@@ -101,7 +115,7 @@ class MpcSettings:
     voltage_step_tolerance_v: float = 10.0
     terminal_weight: float = 4.0
     accel_max_m_s2: float = 5.0
-    wheel_accel_max_m_s2: float = 8.0
+    traction_fraction: float = 0.5
     voltage_max_v: float | None = None
     disturbance_time_constant_s: float = 0.2
 
@@ -130,8 +144,8 @@ class MpcSettings:
                 terminal_weight=r.number("terminal_weight", d.terminal_weight, low=0.0,
                                          high=1e6),
                 accel_max_m_s2=r.number("accel_max_m_s2", d.accel_max_m_s2, high=1e3, **pos),
-                wheel_accel_max_m_s2=r.number("wheel_accel_max_m_s2", d.wheel_accel_max_m_s2,
-                                              high=1e3, **pos),
+                traction_fraction=r.number("traction_fraction", d.traction_fraction,
+                                           high=1e3, **pos),
                 voltage_max_v=r.optional_number("voltage_max_v", high=1e4, **pos),
                 disturbance_time_constant_s=r.number("disturbance_time_constant_s",
                                                      d.disturbance_time_constant_s, low=0.0,
@@ -174,6 +188,8 @@ class MpcController:
         nu_ref, omega_ref: the planned ν [m/s] and ω [rad/s] at the end of the current MPC
             step (the MPC has no inner loop; these are what it expects the robot to do).
         solve_times_s: wall-clock time of every MPC solve [s].
+        solve_cpu_s: CPU time of this process during every MPC solve [s] (what the solve
+            costs when other processes share the cores).
         failures: number of solves whose QP or NLP did not succeed (the previous plan,
             shifted, was kept).
     """
@@ -201,11 +217,20 @@ class MpcController:
         self._bd_pinv = np.linalg.pinv(bd)
         self._uff = _steady_voltage_map(a, b, c)
         w = params.half_track_m
-        lim_rows = np.array([[1.0, w], [1.0, -w], [1.0, 0.0]]) @ c   # v_R, v_L, ν of z
+        m, j = params.total_mass_kg, params.total_yaw_inertia_kgm2
+        load = 0.5 * m * 9.81 * (1.0 - params.com_offset_m / params.caster_distance_m)
+        force = s.traction_fraction * params.contact.wheel_friction * load      # [N]
+        # rows of the bounded quantities, each scaled by its bound: F_R, F_L (per unit of
+        # Δ(ν, ω) they are m/2 ± J/(2W) per h) and ν; |Δ row| ≤ h · bound ⇔ |Δ scaled| ≤ 1
+        lim_rows = np.diag([1.0 / (force * h), 1.0 / (force * h),
+                            1.0 / (s.accel_max_m_s2 * h)]) \
+            @ np.array([[0.5 * m, 0.5 * j / w], [0.5 * m, -0.5 * j / w], [1.0, 0.0]]) @ c
+        self.wheel_force_limit_n = force
         self._alpha = (1.0 - math.exp(-h / s.disturbance_time_constant_s)
                        if s.disturbance_time_constant_s > 0 else 0.0)
         self._build(ad, bd, phi, gam, c, lim_rows)
         self.solve_times_s: list[float] = []
+        self.solve_cpu_s: list[float] = []
         self.failures = 0
         self.reset()
 
@@ -218,7 +243,7 @@ class MpcController:
     def _build(self, ad: np.ndarray, bd: np.ndarray, phi: np.ndarray, gam: np.ndarray,
                c: np.ndarray, lim_rows: np.ndarray) -> None:
         s, n = self.settings, self._n
-        self._slack_h = 1.0 / _SLACK_TOLERANCE_M_S ** 2
+        self._slack_h = 1.0 / _SLACK_TOLERANCE ** 2
         x0 = ca.SX.sym("x0", 7)                  # x, y, θ, z (4)
         uu = ca.SX.sym("u", 2 * n)
         pr = ca.SX.sym("p", _NREF * n + 4)       # reference per step, u_prev (2), d (2)
@@ -253,6 +278,7 @@ class MpcController:
                     (u - (u_prev if k == 0 else uu[2 * k - 2:2 * k])) / s.voltage_step_tolerance_v]
         r = ca.vertcat(*res)
         residuals = ca.Function("mpc_residuals", [x0, uu, pr], [ca.jacobian(r, uu), r])
+        self._cost_of = ca.Function("mpc_cost", [x0, uu, pr], [0.5 * ca.dot(r, r)])
         # The Gauss-Newton QP of one SQP iteration, in the variables [ΔU (2n), slack (n)]:
         # H = blkdiag(JᵀJ, 1/σ_s²), g = [Jᵀr, 0]; JᵀJ as a dense product (cheaper than the
         # symbolic one), all inside casadi so only vectors cross into Python.
@@ -262,10 +288,12 @@ class MpcController:
         hess = ca.diagcat(ca.mtimes(jm.T, jm) + 1e-9 * ca.DM.eye(2 * n),
                           self._slack_h * ca.DM.eye(n))
         self._f = ca.Function("mpc_gn_qp", [mx0, mu, mp],
-                              [hess, ca.vertcat(ca.mtimes(jm.T, rm), ca.DM.zeros(n))])
-        # The bounded speeds along the horizon — wheel R, wheel L, chassis ν — are linear in
-        # (z0, U + D): Q = Ψ z0 + Θ (U + D), 3 per step; their changes ΔQ_k = Q_k − Q_{k−1}
-        # (Q_{−1} measured) are bounded by a·h + s_k, one slack s_k ≥ 0 per step.
+                              [hess, ca.vertcat(ca.mtimes(jm.T, rm),
+                                                _SLACK_PENALTY * ca.DM.ones(n))])
+        # The bounded quantities along the horizon (scaled momenta of the wheel forces and
+        # ν) are linear in (z0, U + D): Q = Ψ z0 + Θ (U + D), 3 per step; their changes
+        # ΔQ_k = Q_k − Q_{k−1} (Q_{−1} measured) are bounded by 1 + s_k, one slack s_k ≥ 0
+        # per step.
         psi = np.zeros((3 * n, 4))
         theta = np.zeros((3 * n, 2 * n))
         for k in range(n):
@@ -276,8 +304,7 @@ class MpcController:
         diff = np.eye(3 * n) - np.eye(3 * n, k=-3)
         self._psi, self._theta, self._diff, self._lim_rows = psi, theta, diff, lim_rows
         self._g_u = diff @ theta                            # ΔQ per U
-        self._bound = np.tile([s.wheel_accel_max_m_s2, s.wheel_accel_max_m_s2,
-                               s.accel_max_m_s2], n) * self.step_s
+        self._bound = np.ones(3 * n)
         slack = np.kron(np.eye(n), np.ones((3, 1)))
         self._a = ca.DM(np.vstack([np.hstack([self._g_u, slack]),      # ΔQ + s ≥ −a h
                                    np.hstack([self._g_u, -slack])]))   # ΔQ − s ≤  a h
@@ -295,7 +322,8 @@ class MpcController:
         dq0 = ca.SX.sym("dq0", 3 * n)                       # the U-independent part of ΔQ
         dq = ca.mtimes(ca.DM(self._g_u), uu) + dq0
         sl3 = ca.repmat(sl.T, 3, 1).reshape((3 * n, 1))
-        f = 0.5 * ca.dot(r, r) + 0.5 * self._slack_h * ca.dot(sl, sl)
+        f = 0.5 * ca.dot(r, r) + 0.5 * self._slack_h * ca.dot(sl, sl) \
+            + _SLACK_PENALTY * ca.sum1(sl)
         nlp = {"x": ca.vertcat(uu, sl), "p": ca.vertcat(x0, pr, dq0), "f": f,
                "g": ca.vertcat(dq + sl3, dq - sl3)}
         self._nlp = ca.nlpsol("mpc_nlp", "ipopt", nlp, {
@@ -353,7 +381,7 @@ class MpcController:
         if self._z_pred is not None and self._alpha > 0.0:
             self._d = self._d + self._alpha * (self._bd_pinv @ (z - self._z_pred))
             self._d = np.clip(self._d, -self._umax, self._umax)
-        c0 = time.perf_counter()
+        c0, p0 = time.perf_counter(), time.process_time()
         x0 = np.concatenate([[reading.x_m, reading.y_m, reading.theta_rad], z])
         p = np.concatenate([self._refs(t_s), self._u, self._d])
         plan = np.concatenate([self._plan[2:], self._plan[-2:]])      # warm start: shift
@@ -364,6 +392,7 @@ class MpcController:
         else:
             plan = self._ipopt(x0, plan, p, dq0)
         self.solve_times_s.append(time.perf_counter() - c0)
+        self.solve_cpu_s.append(time.process_time() - p0)
         self._plan = plan
         self._u = plan[:2].copy()
         self._z_pred = self._ad @ z + self._bd @ (self._u + self._d)
@@ -378,10 +407,21 @@ class MpcController:
         q_prev = np.concatenate([self._lim_rows @ z, np.zeros(3 * n - 3)])
         return self._diff @ q - q_prev
 
+    def cost(self, x0: np.ndarray, plan: np.ndarray, p: np.ndarray, dq0: np.ndarray) -> float:
+        """The NLP's cost of ``plan`` (with the least slack it needs)."""
+        n = self._n
+        excess = np.abs(self._g_u @ plan + dq0) - self._bound
+        slack = np.maximum(0.0, excess.reshape(n, 3).max(axis=1))
+        return float(self._cost_of(x0, plan, p)) + 0.5 * self._slack_h * float(slack @ slack) \
+            + _SLACK_PENALTY * float(slack.sum())
+
     def _sqp(self, x0: np.ndarray, plan: np.ndarray, p: np.ndarray,
              dq0: np.ndarray) -> np.ndarray:
+        """Gauss–Newton SQP: a QP per iteration, its step shortened (halved up to
+        :data:`_LINE_SEARCH_HALVINGS` times) until the NLP's cost decreases."""
         n, lim, bound = self._n, self._umax, self._bound
         zeros, infs = np.zeros(n), np.full(3 * n, np.inf)
+        cost = self.cost(x0, plan, p, dq0)
         for _ in range(self.settings.sqp_iterations):
             hess, grad = self._f(x0, plan, p)
             dq = self._g_u @ plan + dq0
@@ -394,7 +434,15 @@ class MpcController:
             if not self._qp.stats().get("success", False) or not np.all(np.isfinite(step)):
                 self.failures += 1
                 break
-            plan = np.clip(plan + step, -lim, lim)
+            for _ in range(_LINE_SEARCH_HALVINGS + 1):
+                trial = np.clip(plan + step, -lim, lim)
+                trial_cost = self.cost(x0, trial, p, dq0)
+                if trial_cost < cost:
+                    break
+                step = 0.5 * step
+            else:
+                break                                # no descent along the step: converged
+            plan, cost = trial, trial_cost
             if np.max(np.abs(step)) < _STEP_TOLERANCE_V:
                 break
         return plan

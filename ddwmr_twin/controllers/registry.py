@@ -174,7 +174,7 @@ def describe(resolved: ResolvedController) -> str:
     """One line for people: which controller, and which file was loaded for it."""
     if resolved.builtin:
         return f"controller {resolved.type} (built-in)"
-    return f"controller {resolved.type}: class {resolved.cls.__qualname__} loaded from " \
+    return f"controller {resolved.type!r}: class {resolved.cls.__qualname__} loaded from " \
            f"{resolved.source}"
 
 

@@ -139,6 +139,7 @@ def metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
         "mode": result.mode,
     }
     if result.mode == "tracking":
+        out["controller"] = (result.info.get("controller") or {}).get("type")
         out.update(tracking_metrics(result, settling_time_s=settling_time_s,
                                     settle_band_m=settle_band_m))
     else:
