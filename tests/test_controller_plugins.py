@@ -263,5 +263,5 @@ def test_build_refuses_bad_builtin_options_as_scenario_error():
     sc = scenario_from_dict({"mode": "tracking", "reference": {"type": "circle"},
                              "controller": {"type": "kanayama",
                                             "options": {"inner_poles": [1, 2, 3, 4, 5, 6]}}})
-    with pytest.raises(ScenarioError, match="controller.options.inner_poles"):
+    with pytest.raises(ScenarioError, match=r"controller\.options\.inner_poles"):
         build(sc)
