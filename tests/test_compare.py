@@ -54,6 +54,9 @@ def test_json_has_single_run_metrics_per_controller_and_the_sample_spread(tmp_pa
                 continue
             if key == "settling_time_s" and s["min"] is None:
                 continue                     # no sample settled in 2 s: null, not a number
+            if key.startswith("fault"):      # no faults in this scenario
+                assert s["min"] is None and key not in entry
+                continue
             assert None not in s.values(), (name, key)
             assert s["min"] <= s["median"] <= s["p95"] <= s["max"], (name, key)
     # the paper's entry is the paper's single run, bit for bit (timings aside)
@@ -202,3 +205,15 @@ def test_options_of_the_scenario_go_to_its_own_controller_only():
     np.testing.assert_array_equal(cmp.nominal["kanayama"]["result"].x_m, k2.x_m)
     default = run(with_controller(sc.with_changes(controller=type(sc.controller)()), "kanayama"))
     assert not np.array_equal(default.x_m, k2.x_m)      # k_x = 0.5 made a difference
+
+
+def test_fault_figures_come_from_the_fault_events():
+    sc = scenario_from_dict({"mode": "tracking", "duration_s": 3.0,
+                             "reference": {"type": "circle"}, "plant": {"type": "analytic"},
+                             "initial_pose": {"x_m": 1.2, "y_m": 0.3, "theta_rad": 1.5708},
+                             "faults": [{"type": "weak_motor", "time_s": 1.0, "side": "left",
+                                         "voltage_factor": 0.3}]})
+    m = comparison_metrics(sc, run(sc, time_controller=True))
+    (event,) = m["faults"]["events"]
+    assert m["fault_peak_position_m"] == event["peak_position_error_m"] > 0.0
+    assert m["fault_recovery_s"] == event["recovery_time_s"]

@@ -265,3 +265,11 @@ def test_build_refuses_bad_builtin_options_as_scenario_error():
                                             "options": {"inner_poles": [1, 2, 3, 4, 5, 6]}}})
     with pytest.raises(ScenarioError, match=r"controller\.options\.inner_poles"):
         build(sc)
+
+
+def test_the_documented_example_is_the_shipped_file():
+    """docs/controllers.md shows examples/my_controller.py in full, as it is."""
+    doc = (EXAMPLE.parents[1] / "docs" / "controllers.md").read_text(encoding="utf-8")
+    section = doc.split("### A complete example", 1)[1]
+    code = section.split("```python\n", 1)[1].split("```", 1)[0]
+    assert code == EXAMPLE.read_text(encoding="utf-8")

@@ -11,5 +11,6 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def test_ruff_clean():
     out = subprocess.run([sys.executable, "-m", "ruff", "check", "ddwmr_twin", "tests",
-                          "benchmarks"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+                          "benchmarks", "examples"], cwd=ROOT, capture_output=True, text=True,
+                         timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr

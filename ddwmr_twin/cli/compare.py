@@ -50,6 +50,8 @@ _ROWS: tuple[tuple[str, str, float, int], ...] = (
     ("steady_rmse.position_m", "steady position RMSE [mm]", 1e3, 3),
     ("steady_max.position_m", "steady position max [mm]", 1e3, 3),
     ("steady_rmse.theta_rad", "steady heading RMSE [rad]", 1.0, 4),
+    ("fault_peak_position_m", "fault: peak error [mm]", 1e3, 2),
+    ("fault_recovery_s", "fault: recovery [s]", 1.0, 2),
     ("electrical_energy_j", "energy int u*i dt [J]", 1.0, 1),
     ("voltage_saturation_s", "voltage saturation [s]", 1.0, 3),
     ("controller_update_s.median", "update median [us]", 1e6, 1),
@@ -156,7 +158,10 @@ def print_table(summary: dict[str, Any]) -> None:
     print(f"Controller comparison: scenario {summary['scenario']}, plant {summary['plant']}"
           f"{extra}: {summary['wall_time_s']:.1f} s")
     print(f"  {'':<27}" + "".join(f"{n:>{width}}" for n in names))
+    faults = any("faults" in ctrls[n] for n in names)
     for key, label, scale, digits in _ROWS:
+        if key.startswith("fault") and not faults:
+            continue
         cells = ["diverged" if ctrls[n].get("diverged") else
                  _cell(ctrls[n], key, scale, digits) for n in names]
         print(f"  {label:<27}" + "".join(f"{c:>{width}}" for c in cells))
@@ -169,7 +174,7 @@ def print_table(summary: dict[str, Any]) -> None:
               for n in names]
     print(f"  {'stable':<27}" + "".join(f"{c:>{wide}}" for c in stable))
     for key, label, scale, digits in _ROWS:
-        if key not in ctrls[names[0]]["samples"]:
+        if key not in ctrls[names[0]]["samples"] or (key.startswith("fault") and not faults):
             continue
         cells = []
         for n in names:

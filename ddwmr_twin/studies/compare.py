@@ -12,6 +12,9 @@ Per controller the figures are the metrics keys of a single run
 - ``voltage_saturation_s`` / ``voltage_saturation_fraction``: time (and share of the run)
   with either applied terminal voltage at the supply limit (|u| ≥ (1 − 10⁻⁶) U_supply of the
   plant), the voltage of sample k held over [t_k, t_k+1);
+- with faults, ``fault_peak_position_m`` (the largest position error after any fault
+  event) and ``fault_recovery_s`` (the longest time back into the settle band after an
+  event; ``null`` if the robot never got back), from ``faults.events``;
 - ``controller_update_s.{median,mean,p95,max}``: wall-clock time of one ``update`` call [s]
   (not reproducible bit for bit, like ``wall_time_s``; an MPC that solves every few periods
   has a median of a held period and a mean of its average cost).
@@ -58,6 +61,8 @@ SPREAD_FIGURES: tuple[tuple[str, str], ...] = (
     ("steady_rmse.position_m", "steady position RMSE [m]"),
     ("steady_max.position_m", "steady position max [m]"),
     ("steady_rmse.theta_rad", "steady heading RMSE [rad]"),
+    ("fault_peak_position_m", "fault: peak position error [m]"),
+    ("fault_recovery_s", "fault: recovery time [s]"),
     ("electrical_energy_j", "energy ∫u·i dt [J]"),
     ("voltage_saturation_s", "time in voltage saturation [s]"),
     ("controller_update_s.mean", "compute per update, mean [s]"),
@@ -115,6 +120,11 @@ def comparison_metrics(scenario: Scenario, result: SimulationResult) -> dict[str
     sat = int(np.count_nonzero(held.any(axis=1)))
     m["voltage_saturation_s"] = sat * ts
     m["voltage_saturation_fraction"] = sat / max(1, held.shape[0])
+    events = (m.get("faults") or {}).get("events") or []
+    if events:
+        m["fault_peak_position_m"] = max(e["peak_position_error_m"] for e in events)
+        rec = [e["recovery_time_s"] for e in events]
+        m["fault_recovery_s"] = None if any(r is None for r in rec) else max(rec)
     m["controller_update_s"] = _update_stats(result)
     return m
 

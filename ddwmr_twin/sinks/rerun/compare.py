@@ -33,6 +33,8 @@ def comparison_markdown(summary: dict[str, Any]) -> str:
                   "the JSON the spread.", ""]
     lines += ["| | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
     for key, label in SPREAD_FIGURES:
+        if key.startswith("fault") and all(figure(c, key) is None for c in ctrls.values()):
+            continue
         cells = ["diverged" if ctrls[n].get("diverged") else format_number(figure(ctrls[n], key))
                  for n in names]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
