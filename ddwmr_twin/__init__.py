@@ -17,8 +17,8 @@ __all__, __getattr__, __dir__ = exports(__name__, {
     "api": ("compare_plants",),
     "controllers.cascaded": ("CascadedController",),
     "controllers.config": ("ControllerConfig",),
-    "errors": ("ModelError", "OutputError", "ParameterError", "ScenarioError",
-               "SimulationError", "TwinError"),
+    "errors": ("ControllerError", "ModelError", "OutputError", "ParameterError",
+               "ScenarioError", "SimulationError", "TwinError"),
     "model.params": ("PAPER_PARAMS", "ContactParams", "DriveParams", "RobotParams"),
     "plants.base": ("Pose",),
     "sim.loop": ("run",),
@@ -26,5 +26,6 @@ __all__, __getattr__, __dir__ = exports(__name__, {
     "sim.result": ("SimulationResult",),
     "sim.scenario": ("Scenario", "load_scenario", "scenario_from_dict"),
     "studies.runner": ("run_study",),
+    "studies.compare": ("compare_controllers",),
     "model.uncertainty": ("UncertaintySpec",),
 })

@@ -219,10 +219,15 @@ def test_bad_controller_type_or_options_exit_2_one_line(tmp_path, capsys, type_t
     assert not out_json.exists()
 
 
-def test_bad_controller_flag_exit_2(capsys):
-    assert main(["circle", "--controller", "x.py:Nope"]) == 2
+@pytest.mark.parametrize("args, words", [
+    (["circle", "--controller", "x.py:Nope"], ["--controller 'x.py:Nope'", "does not exist"]),
+    (["circle", "--controller", "lqr"], ["--controller 'lqr' is unknown", "kanayama"]),
+    (["step", "--controller", "mpc"], ["--controller", "open_loop"]),
+])
+def test_bad_controller_flag_exit_2(capsys, args, words):
+    assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--controller 'x.py:Nope'" in err[0] and "does not exist" in err[0]
+    assert len(err) == 1 and all(w in err[0] for w in words), err
 
 
 def test_user_controller_without_optional_parts_runs_and_reports_nan_references(tmp_path):
@@ -273,3 +278,19 @@ def test_the_documented_example_is_the_shipped_file():
     section = doc.split("### A complete example", 1)[1]
     code = section.split("```python\n", 1)[1].split("```", 1)[0]
     assert code == EXAMPLE.read_text(encoding="utf-8")
+
+
+def test_study_and_replay_run_the_chosen_controller(tmp_path, capsys):
+    """--controller reaches the study's workers and the replay of one sample: sample 1
+    replayed alone equals sample 1 of the study, bit for bit, and differs from the paper's."""
+    study, one, paper = tmp_path / "s.json", tmp_path / "one.json", tmp_path / "p.json"
+    base = ["circle", "--plant", "analytic", "--duration", "1", "--samples", "2", "--quiet",
+            "--no-progress"]
+    assert main([*base, "--controller", "kanayama", "--workers", "2", "--json",
+                 str(study)]) == 0
+    assert main([*base, "--controller", "kanayama", "--sample", "1", "--json", str(one)]) == 0
+    assert main([*base, "--sample", "1", "--json", str(paper)]) == 0
+    s, o, p = (json.loads(f.read_text()) for f in (study, one, paper))
+    assert o["controller"] == "kanayama" and p["controller"] == "paper"
+    assert s["per_sample"][1]["rrmse_percent"] == o["rrmse_percent"] != p["rrmse_percent"]
+    capsys.readouterr()

@@ -161,6 +161,9 @@ def _scenario(args: argparse.Namespace, *, announce: bool = True):
                             "sensors": sensors.preset_keeping_seed(sc, args.sensors)}
     sc = sc.with_changes(**changes) if changes else sc
     if getattr(args, "controller", None) is not None:
+        if sc.mode != "tracking":
+            raise ScenarioError(f"--controller: scenario {sc.name!r} is {sc.mode} (its "
+                                "voltages are given); a controller runs only in tracking mode")
         sc = with_controller(sc, args.controller)
     if announce and sc.mode == "tracking":
         announce_controller(sc, option_text=getattr(args, "controller", None))
