@@ -280,12 +280,12 @@ class MpcController:
         residuals = ca.Function("mpc_residuals", [x0, uu, pr], [ca.jacobian(r, uu), r])
         self._cost_of = ca.Function("mpc_cost", [x0, uu, pr], [0.5 * ca.dot(r, r)])
         # The Gauss-Newton QP of one SQP iteration, in the variables [ΔU (2n), slack (n)]:
-        # H = blkdiag(JᵀJ, 1/σ_s²), g = [Jᵀr, 0]; JᵀJ as a dense product (cheaper than the
-        # symbolic one), all inside casadi so only vectors cross into Python.
+        # H = blkdiag(JᵀJ, 1/σ_s²), g = [Jᵀr, ρ]; JᵀJ as a sparse matrix product of the
+        # numeric Jacobian (far cheaper than a symbolic JᵀJ), all inside casadi so that only
+        # vectors cross into Python (converting a NumPy matrix costs more than the QP).
         mx0, mu, mp = ca.MX.sym("x0", 7), ca.MX.sym("u", 2 * n), ca.MX.sym("p", pr.shape[0])
         jm, rm = residuals(mx0, mu, mp)
-        jm = ca.densify(jm)
-        hess = ca.diagcat(ca.mtimes(jm.T, jm) + 1e-9 * ca.DM.eye(2 * n),
+        hess = ca.diagcat(ca.densify(ca.mtimes(jm.T, jm)) + 1e-9 * ca.DM.eye(2 * n),
                           self._slack_h * ca.DM.eye(n))
         self._f = ca.Function("mpc_gn_qp", [mx0, mu, mp],
                               [hess, ca.vertcat(ca.mtimes(jm.T, rm),
