@@ -22,8 +22,9 @@ __all__, __getattr__, __dir__ = exports(__name__, {
     "io.robot_log": ("RobotLog",),
     "controllers.cascaded": ("CascadedController",),
     "controllers.config": ("ControllerConfig",),
-    "errors": ("JournalError", "ModelError", "OutputError", "ParameterError",
-               "ScenarioError", "SimulationError", "StudyError", "TwinError"),
+    "errors": ("ControllerError", "JournalError", "LogError", "ModelError", "OutputError",
+               "ParameterError", "ScenarioError", "SimulationError", "StudyError",
+               "TwinError"),
     "model.params": ("PAPER_PARAMS", "ContactParams", "DriveParams", "RobotParams"),
     "plants.base": ("Pose",),
     "sim.loop": ("run",),
@@ -31,5 +32,6 @@ __all__, __getattr__, __dir__ = exports(__name__, {
     "sim.result": ("SimulationResult",),
     "sim.scenario": ("Scenario", "load_scenario", "scenario_from_dict"),
     "studies.runner": ("run_study",),
+    "studies.compare": ("compare_controllers",),
     "model.uncertainty": ("UncertaintySpec",),
 })

@@ -1,7 +1,8 @@
 """Many simulations of one scenario: parameter uncertainty (``uncertainty``), the work unit
 run in a worker (``sample``), the runner over any executor that survives lost workers
 (``runner``), the journal of finished runs a study resumes from (``journal``), its progress
-on stderr (``progress``) and the figures over the samples (``summary``).
+on stderr (``progress``) and the figures over the samples (``summary``); controllers compared
+on one scenario (``compare``).
 
 May import: ``sim`` and below. Never the sinks or the CLI.
 """
@@ -15,4 +16,5 @@ __all__, __getattr__, __dir__ = exports(__name__, {
                "process_executor"),
     "journal": ("Journal", "journal_path"),
     "summary": ("summarize", "envelopes"),
+    "compare": ("compare_controllers", "ControllerComparison"),
 })
