@@ -50,7 +50,7 @@ def _closed_stdout(*args: str) -> tuple[int, str]:
 
 
 @pytest.mark.parametrize("args", [["--help"], ["--list"],
-                                  ["circle", "--plant", "analytic", "--duration", "0.5"]])
+                                  ["circle", "--plant", "analytic", "--duration", "3"]])
 def test_closed_pipe_ends_quietly(args):
     code, err = _closed_stdout(*args)
     assert code == 0, err
@@ -59,7 +59,7 @@ def test_closed_pipe_ends_quietly(args):
 
 def test_closed_pipe_still_writes_the_outputs(tmp_path):
     js = tmp_path / "m.json"
-    code, err = _closed_stdout("circle", "--plant", "analytic", "--duration", "0.5",
+    code, err = _closed_stdout("circle", "--plant", "analytic", "--duration", "3",
                                "--json", str(js))
     assert code == 0 and "Traceback" not in err, err
     assert json.loads(js.read_text())["plant"] == "analytic"
@@ -75,7 +75,7 @@ def _size_of(line: str) -> float:
 
 def test_each_output_says_what_it_wrote(tmp_path, capsys):
     js, rrd, figs = tmp_path / "m.json", tmp_path / "run.rrd", tmp_path / "figs"
-    assert main(["circle", "--plant", "analytic", "--duration", "1", "--json",
+    assert main(["circle", "--plant", "analytic", "--duration", "3", "--json",
                  str(js), "--record", str(rrd), "--plots", str(figs)]) == 0
     out, err = capsys.readouterr()
     assert out.startswith("scenario circle")   # the summary on stdout, the lines on stderr
@@ -94,15 +94,16 @@ def test_each_output_says_what_it_wrote(tmp_path, capsys):
 
 def test_summary_then_output_lines(tmp_path, capsys):
     js = tmp_path / "m.json"
-    assert main(["circle", "--plant", "analytic", "--duration", "1", "--json", str(js)]) == 0
+    assert main(["circle", "--plant", "analytic", "--duration", "3", "--json", str(js)]) == 0
     out, err = capsys.readouterr()
     assert out.startswith("scenario circle  plant analytic")
-    assert err.strip() == f"wrote {js} (metrics JSON, {Path(js).stat().st_size} B)"
+    from ddwmr_twin.io.format import format_bytes
+    assert err.strip() == f"wrote {js} (metrics JSON, {format_bytes(Path(js).stat().st_size)})"
 
 
 def test_quiet_prints_nothing_but_writes(tmp_path, capsys):
     js = tmp_path / "m.json"
-    assert main(["circle", "--plant", "analytic", "--duration", "0.5", "--quiet", "--json",
+    assert main(["circle", "--plant", "analytic", "--duration", "3", "--quiet", "--json",
                  str(js)]) == 0
     assert capsys.readouterr() == ("", "")
     assert js.is_file()

@@ -130,6 +130,13 @@ class Raises:
         pass
     def update(self, t_s, reading):
         raise ValueError("bad gain")
+
+class Spin:
+    # full supply, opposite signs: the wheels run away (a controller that diverges)
+    def __init__(self, *, params, reference, rate_hz, options):
+        self.u = params.supply_voltage_v
+    def update(self, t_s, reading):
+        return self.u, -self.u
 """
 
 ABSURD_PAPER_GAINS = """
@@ -142,8 +149,6 @@ type = "analytic"
 [parameters]
 supply_voltage_v = 10000.0
 [controller]
-rate_hz = 50.0
-inner_poles = [-500.0, -520.0, -800.0, -840.0, -1200.0, -1240.0]
 """
 
 
@@ -153,13 +158,14 @@ def test_a_diverging_controller_is_reported_and_the_command_fails(tmp_path, caps
     (tmp_path / "zero.py").write_text(ZERO)
     (tmp_path / "absurd.toml").write_text(ABSURD_PAPER_GAINS)
     out = tmp_path / "cmp.json"
-    assert main(["compare-controllers", "absurd.toml", "--controllers", "paper,zero.py:Zero",
-                 "--json", str(out), "--quiet"]) == 1
+    assert main(["compare-controllers", "absurd.toml", "--controllers",
+                 "paper,zero.py:Spin,zero.py:Zero", "--json", str(out), "--quiet"]) == 1
     err = capsys.readouterr().err
-    assert "controller paper" in err and "diverged" in err
+    assert "controller Spin" in err and "diverged" in err
     j = json.loads(out.read_text())
-    assert j["controllers"]["paper"]["diverged"] is True
-    assert "runaway" in j["controllers"]["paper"]["error"]
+    assert j["controllers"]["Spin"]["diverged"] is True
+    assert "runaway" in j["controllers"]["Spin"]["error"]
+    assert j["controllers"]["paper"]["diverged"] is False
     assert j["controllers"]["Zero"]["diverged"] is False
     assert j["controllers"]["Zero"]["final_error"]["position_m"] > 0.3   # it never moved
 

@@ -216,7 +216,7 @@ def test_a_reference_too_fast_to_follow_is_not_success(tmp_path, capsys):
     assert main([str(p), "--json", str(out)]) == 1
     cap = capsys.readouterr()
     assert "tracking: NO" in cap.out
-    err = cap.err.strip().splitlines()
+    err = [ln for ln in cap.err.strip().splitlines() if not ln.startswith("wrote ")]
     assert len(err) == 1 and "did not track" in err[0] and "max_final_error_m = 0.1" in err[0]
     j = json.loads(out.read_text())              # written: the run can be looked at
     assert j["tracking"] is False and j["final_error"]["position_m"] > 0.1

@@ -216,7 +216,7 @@ def test_without_a_compiler_the_twin_falls_back_with_one_line(tmp_path: Path) ->
                                    for c in ("cc", "gcc", "clang")):
             continue      # a compiler next to the interpreter: this variant cannot hide it
         proc = subprocess.run(
-            [sys.executable, "-m", "ddwmr_twin", "circle", "--duration", "0.5", "--quiet",
+            [sys.executable, "-m", "ddwmr_twin", "step", "--duration", "0.5", "--quiet",
              "--json", str(out)], capture_output=True, text=True, cwd=REPO, timeout=300,
             env=_env(DDWMR_TWIN_CACHE_DIR=str(tmp_path / "cache"), **env))
         assert proc.returncode == 0, proc.stderr

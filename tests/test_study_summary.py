@@ -180,12 +180,13 @@ def test_ranking_is_held_back_below_min_samples():
 @pytest.fixture(scope="module")
 def small_study():
     sc = load_scenario("eight")
-    sc = sc.with_changes(duration_s=1.0, plant=dataclasses.replace(sc.plant, type="analytic"))
+    # 4 s: long enough for every sample to reach the path (final error within 0.1 m)
+    sc = sc.with_changes(duration_s=4.0, plant=dataclasses.replace(sc.plant, type="analytic"))
     return mc.run_study(sc, samples=8, seed=1, series_rate_hz=None).summary()
 
 
 def test_study_printout(small_study, capsys):
-    assert main(["eight", "--plant", "analytic", "--duration", "1", "--samples", "8",
+    assert main(["eight", "--plant", "analytic", "--duration", "4", "--samples", "8",
                  "--seed", "1", "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert "  8/8 stable (" in out

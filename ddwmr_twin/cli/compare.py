@@ -100,7 +100,7 @@ def _scenario(args: argparse.Namespace):
     from ddwmr_twin.cli.main import _scenario as cli_scenario  # lazy: start-up
 
     ns = argparse.Namespace(scenario=args.scenario, actuator=None, duration=args.duration,
-                            sensors=args.sensors, controller=None)
+                            sensors=args.sensors, controller=None, params=None)
     return cli_scenario(ns, announce=False)
 
 

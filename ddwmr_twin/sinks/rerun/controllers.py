@@ -66,7 +66,7 @@ def record_comparison(cmp: ControllerComparison, *, summary: dict[str, Any] | No
         rec.log("/top", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
         log_world(rec, cmp.scenario, results, idx)
         for k, r in enumerate(results):
-            log_robot(rec, cmp.scenario, r, idx, opacity=None)
+            log_robot(rec, cmp.scenario, r, idx)
             log_paths(rec, r, idx, k)
             log_series(rec, r, idx, k, True)
         log_reference_series(rec, r0, idx)
