@@ -47,12 +47,13 @@ def oracle_run():
     """A 1 s MuJoCo circle with the trace at 50 Hz, and MjData's own xpos / xquat after reset
     and after every control period (recorded by wrapping ``MujocoPlant.advance``): the state
     the loop reads at each tick."""
-    states: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    states: dict[int, tuple[np.ndarray, np.ndarray, tuple[float, float]]] = {}
     mp = pytest.MonkeyPatch()
     orig_advance, orig_reset = MujocoPlant.advance, MujocoPlant.reset
 
     def keep(plant: MujocoPlant) -> None:
-        states[round(plant.time_s * 1e6)] = (plant.data.xpos.copy(), plant.data.xquat.copy())
+        states[round(plant.time_s * 1e6)] = (plant.data.xpos.copy(), plant.data.xquat.copy(),
+                                             plant.wheel_angles())
 
     def advance(self, duration_s):
         orig_advance(self, duration_s)
@@ -133,6 +134,27 @@ def test_bodies_are_mujocos_xpos_xquat_at_the_logged_times(oracle_run, twin_rrd)
         want_q = np.array([states[round(ti * 1e6)][1][body] for ti in t])   # w, x, y, z
         np.testing.assert_allclose(pos, want_p, rtol=RTOL, atol=ATOL_M, err_msg=name)
         np.testing.assert_allclose(quat, want_q[:, [1, 2, 3, 0]], atol=1e-6, err_msg=name)
+
+
+def test_wheel_angles_are_the_hinges_qpos(oracle_run):
+    """The trace's wheel angles are the hinge qpos at each tick; the wheel bodies' xquat (one
+    physics step earlier) turn by the same angle within one step of rotation."""
+    sc, res, states, _ = oracle_run
+    tr = res.trace
+    want = np.array([states[round(t * 1e6)][2] for t in tr.time_s])
+    assert np.array_equal(tr.wheel_angle_rad, want)
+    c = tr.body("chassis")
+    w = np.abs(res.wheel_speed_rad_s[tr.sample_index])
+    for k, side in enumerate(("right", "left")):
+        qc, qw = tr.body_quat_wxyz[:, c], tr.body_quat_wxyz[:, tr.body(f"{side}_wheel")]
+        # relative rotation qc⁻¹·qw is about the hinge's y axis: its angle
+        rel_w = np.sum(qc * qw, axis=1)
+        rel_y = (qc[:, 0] * qw[:, 2] + qc[:, 1] * qw[:, 3] - qc[:, 2] * qw[:, 0]
+                 - qc[:, 3] * qw[:, 1])
+        body_angle = 2.0 * np.arctan2(rel_y, rel_w)
+        diff = np.angle(np.exp(1j * (tr.wheel_angle_rad[:, k] - body_angle)))
+        assert np.all(np.abs(diff) <= w[:, k] * sc.plant.timestep_s * 1.5 + 1e-9), side
+    assert np.ptp(tr.wheel_angle_rad) > 1.0   # the wheels turned
 
 
 def test_chassis_height_and_tilt_vary_as_simulated(twin_rrd, oracle_run):

@@ -47,9 +47,11 @@ class PlantTrace:
     what the recording draws in 3D, so the viewer shows the simulated robot, not a planar
     reconstruction.
 
-    Every row is read from ``MjData`` at a control tick, before the plant advances: the body
-    poses, contacts and velocities of MuJoCo's last forward pass, which is also where the
-    result's pose sensors are read (so ``body_pos_m`` of the chassis equals the result's x, y).
+    Every row is read from ``MjData`` at a control tick t_k, before the plant advances, without
+    ``mj_forward``: the body poses, contacts and velocities of MuJoCo's last forward pass (the
+    start of the last physics step, t_k − dt), which is also where the result's pose sensors
+    are read (so ``body_pos_m`` of the chassis equals the result's x, y exactly). The wheel
+    angles are the integration state ``qpos`` at t_k, one physics step later.
 
     Attributes:
         sample_index: indices of the captured samples in the result, shape (M,).
@@ -57,7 +59,8 @@ class PlantTrace:
         body_names: the B bodies of the model except the world, in MuJoCo's order.
         body_pos_m: ``xpos`` of each body (frame origin, world frame), shape (M, B, 3) [m].
         body_quat_wxyz: ``xquat`` of each body (w, x, y, z), shape (M, B, 4).
-        wheel_angle_rad: (right, left) wheel hinge angles from ``qpos``, shape (M, 2) [rad].
+        wheel_angle_rad: (right, left) wheel hinge angles from ``qpos`` (relative to the
+            chassis, accumulating over turns, 0 at reset), shape (M, 2) [rad].
         contact_names: the C contact geoms watched (right wheel, left wheel, caster).
         contact_point_m: contact position of each (force-weighted if several), world frame,
             shape (M, C, 3) [m]; NaN while it does not touch anything.
