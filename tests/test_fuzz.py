@@ -198,6 +198,7 @@ controller = st.fixed_dictionaries({}, optional={
     "inner_design": maybe(st.sampled_from(["place", "lqr"])),
     "velocity_feedback": maybe(st.sampled_from(["measured", "command"])),
     "allow_reverse": maybe(st.booleans()),
+    "type": maybe(st.sampled_from(["paper", "kanayama", "mpc", "nope", "x.py:C", "os:path"])),
 })
 
 
