@@ -59,6 +59,7 @@ __all__ = ["MpcSettings", "MpcController", "SOLVERS"]
 SOLVERS = ("sqp", "ipopt")
 _AT_REST_M_S = 1e-3
 """Reference speed below which the reference heading is not tracked [m/s]."""
+_GRAVITY_M_S2 = 9.81
 _SLACK_TOLERANCE = 1e-2
 """σ_s of the slack of the force and acceleration bounds [fraction of the bound]."""
 _SLACK_PENALTY = 1e5
@@ -218,8 +219,12 @@ class MpcController:
         self._uff = _steady_voltage_map(a, b, c)
         w = params.half_track_m
         m, j = params.total_mass_kg, params.total_yaw_inertia_kgm2
-        load = 0.5 * m * 9.81 * (1.0 - params.com_offset_m / params.caster_distance_m)
+        load = 0.5 * m * _GRAVITY_M_S2 * (1.0 - params.com_offset_m / params.caster_distance_m)
         force = s.traction_fraction * params.contact.wheel_friction * load      # [N]
+        if not force > 0.0:
+            raise ParameterError("the mpc's traction bound needs a load on the wheels and "
+                                 f"friction: got {force:g} N (com_offset_m must be below "
+                                 "caster_distance_m, wheel_friction > 0)")
         # rows of the bounded quantities, each scaled by its bound: F_R, F_L (per unit of
         # Δ(ν, ω) they are m/2 ± J/(2W) per h) and ν; |Δ row| ≤ h · bound ⇔ |Δ scaled| ≤ 1
         lim_rows = np.diag([1.0 / (force * h), 1.0 / (force * h),
