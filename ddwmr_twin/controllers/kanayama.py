@@ -65,7 +65,7 @@ class KanayamaSettings:
     k_theta: float = 16.0
     speed_max_m_s: float = _DEFAULT.speed_max_m_s
     omega_max_rad_s: float = _DEFAULT.omega_max_rad_s
-    accel_max_m_s2: float = _DEFAULT.accel_max_m_s2
+    accel_max_m_s2: float = 5.0   # the paper controller's former fixed bound [m/s²]
     allow_reverse: bool = True
     inner_poles: tuple[float, ...] = _DEFAULT.inner_poles
     inner_design: str = _DEFAULT.inner_design

@@ -20,7 +20,7 @@ with the position, heading and speeds of the prediction, the terminal position w
 heading terms only where the reference moves. F_wheel = (m ν̇ ± J ω̇ / W)/2 is the ground
 force each wheel needs on the rolling model, bounded to a fraction f of the friction μ N it
 can carry (N its static load), so the plan does not ask for what would make a wheel slip;
-ν̇ is bounded like the paper's controller's (the caster stays on the floor). Both are
+ν̇ is bounded so the caster stays on the floor (it lifts above g·com_offset/r_W). Both are
 averages over each MPC step (linear in the voltages) and soft, with an exact penalty, so the
 problem is always feasible (a push can leave the robot beyond a bound).
 
@@ -90,8 +90,8 @@ class MpcSettings:
         voltage_tolerance_v: σ_u on the deviation from the feed-forward voltages [V].
         voltage_step_tolerance_v: σ_Δu on the voltage change per MPC step [V].
         terminal_weight: factor on the position and heading terms of the last step [-].
-        accel_max_m_s2: bound on the chassis' forward acceleration ν̇ [m/s²] (the paper
-            controller's bound: the caster stays on the floor).
+        accel_max_m_s2: bound on the chassis' forward acceleration ν̇ [m/s²] (5 keeps the
+            caster on the floor, which lifts above g·com_offset/r_W ≈ 7.3 m/s²).
         traction_fraction: bound on each wheel's ground force, as a fraction of the friction
             it can carry, μ·N (μ the design model's wheel friction, N the static load of one
             wheel) [-]; the force is the one the rolling model needs, (m ν̇ ± J ω̇ / W)/2.
