@@ -20,7 +20,7 @@ with the position, heading and speeds of the prediction, the terminal position w
 heading terms only where the reference moves. F_wheel = (m ν̇ ± J ω̇ / W)/2 is the ground
 force each wheel needs on the rolling model, bounded to a fraction f of the friction μ N it
 can carry (N its static load), so the plan does not ask for what would make a wheel slip;
-ν̇ is bounded like the paper's controller's (the caster stays on the floor). Both are
+ν̇ is bounded so the caster stays on the floor (it lifts above g·com_offset/r_W). Both are
 averages over each MPC step (linear in the voltages) and soft, with an exact penalty, so the
 problem is always feasible (a push can leave the robot beyond a bound).
 
@@ -59,6 +59,7 @@ __all__ = ["MpcSettings", "MpcController", "SOLVERS"]
 SOLVERS = ("sqp", "ipopt")
 _AT_REST_M_S = 1e-3
 """Reference speed below which the reference heading is not tracked [m/s]."""
+_GRAVITY_M_S2 = 9.81
 _SLACK_TOLERANCE = 1e-2
 """σ_s of the slack of the force and acceleration bounds [fraction of the bound]."""
 _SLACK_PENALTY = 1e5
@@ -89,8 +90,8 @@ class MpcSettings:
         voltage_tolerance_v: σ_u on the deviation from the feed-forward voltages [V].
         voltage_step_tolerance_v: σ_Δu on the voltage change per MPC step [V].
         terminal_weight: factor on the position and heading terms of the last step [-].
-        accel_max_m_s2: bound on the chassis' forward acceleration ν̇ [m/s²] (the paper
-            controller's bound: the caster stays on the floor).
+        accel_max_m_s2: bound on the chassis' forward acceleration ν̇ [m/s²] (5 keeps the
+            caster on the floor, which lifts above g·com_offset/r_W ≈ 7.3 m/s²).
         traction_fraction: bound on each wheel's ground force, as a fraction of the friction
             it can carry, μ·N (μ the design model's wheel friction, N the static load of one
             wheel) [-]; the force is the one the rolling model needs, (m ν̇ ± J ω̇ / W)/2.
@@ -218,8 +219,12 @@ class MpcController:
         self._uff = _steady_voltage_map(a, b, c)
         w = params.half_track_m
         m, j = params.total_mass_kg, params.total_yaw_inertia_kgm2
-        load = 0.5 * m * 9.81 * (1.0 - params.com_offset_m / params.caster_distance_m)
+        load = 0.5 * m * _GRAVITY_M_S2 * (1.0 - params.com_offset_m / params.caster_distance_m)
         force = s.traction_fraction * params.contact.wheel_friction * load      # [N]
+        if not force > 0.0:
+            raise ParameterError("the mpc's traction bound needs a load on the wheels and "
+                                 f"friction: got {force:g} N (com_offset_m must be below "
+                                 "caster_distance_m, wheel_friction > 0)")
         # rows of the bounded quantities, each scaled by its bound: F_R, F_L (per unit of
         # Δ(ν, ω) they are m/2 ± J/(2W) per h) and ν; |Δ row| ≤ h · bound ⇔ |Δ scaled| ≤ 1
         lim_rows = np.diag([1.0 / (force * h), 1.0 / (force * h),
