@@ -84,7 +84,7 @@ class Fault:
 
     def describe(self) -> str:
         """One line for people."""
-        raise NotImplementedError(f"{type(self).__name__} must describe itself")
+        return f"{self.kind} at t = {self.time_s:g} s"   # every fault type says more
 
     def start(self, schedule: ScheduleHooks, t: float) -> Event:
         """Apply the fault at time ``t`` [s]; returns the event to log."""
