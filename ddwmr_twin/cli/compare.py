@@ -12,24 +12,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ddwmr_twin.cli.logopts import SubParser, run_guarded
 from ddwmr_twin.cli.main import (
     PROG,
-    _fail,
     _nonneg_float,
     _nonneg_int,
-    _Parser,
     _positive_float,
     _positive_int,
-    _UsageError,
     announce_controller,
 )
 from ddwmr_twin.errors import (
-    ControllerError,
-    OutputError,
-    ParameterError,
     ScenarioError,
-    SimulationError,
-    TwinError,
 )
 from ddwmr_twin.io.format import format_number
 from ddwmr_twin.io.outputs import check_output_dir, check_output_file
@@ -63,7 +56,7 @@ _ROWS: tuple[tuple[str, str, float, int], ...] = (
 
 def build_parser() -> argparse.ArgumentParser:
     """The parser of ``compare-controllers``."""
-    p = _Parser(prog=f"{PROG} {COMMAND}", description=(
+    p = SubParser(prog=f"{PROG} {COMMAND}", description=(
         "Run one scenario under each controller — same plant, sensor chain, faults and "
         "seeded plant samples — and compare tracking, energy, saturation and compute time."))
     p.add_argument("scenario", help="built-in scenario name or a scenario .toml file")
@@ -239,22 +232,4 @@ def _run(args: argparse.Namespace) -> int:
 
 def compare_main(argv: list[str]) -> int:
     """Entry of ``compare-controllers`` (``cli.main.SUBCOMMANDS``); returns the exit code."""
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except _UsageError as exc:
-        return _fail(2, str(exc))
-    except SystemExit as exc:   # --help
-        return int(exc.code or 0)
-    try:
-        return _run(args)
-    except (ScenarioError, ParameterError, OutputError) as exc:
-        return _fail(2, str(exc))
-    except ControllerError as exc:
-        return _fail(1, str(exc))
-    except SimulationError as exc:
-        return _fail(1, f"simulation failed: {exc}")
-    except TwinError as exc:
-        return _fail(1, str(exc))
-    except KeyboardInterrupt:
-        return _fail(130, "interrupted; no output written")
+    return run_guarded(PROG, build_parser(), argv, _run)

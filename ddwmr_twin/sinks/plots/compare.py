@@ -10,8 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ddwmr_twin.errors import OutputError
-from ddwmr_twin.io.outputs import atomic_path
+from ddwmr_twin.sinks.plots.canvas import new_figure, save_png
 from ddwmr_twin.sinks.plots.run import write_plots
 from ddwmr_twin.studies.compare import ControllerComparison, figure
 
@@ -29,26 +28,12 @@ CHART_FIGURES: tuple[tuple[str, str, float], ...] = (
 _COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2")
 
 
-def _figure(rows: int, cols: int, size: tuple[float, float]) -> Any:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig, fig.subplots(rows, cols, squeeze=False)
 
 
-def _save(fig: Any, path: Path) -> Path:
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=110)
-    except OSError as exc:
-        raise OutputError(f"plot {str(path)!r} cannot be written: {exc}") from None
-    return path
 
 
 def _error_chart(cmp: ControllerComparison, path: Path) -> Path:
-    fig, ax = _figure(1, 1, (7.5, 4.0))
+    fig, ax = new_figure(1, 1, (7.5, 4.0))
     a = ax[0, 0]
     for k, r in enumerate(cmp.results()):
         e = np.hypot(r.x_m - r.x_ref_m, r.y_m - r.y_ref_m)
@@ -60,13 +45,13 @@ def _error_chart(cmp: ControllerComparison, path: Path) -> Path:
     a.legend(fontsize=8)
     a.set_title(f"{cmp.scenario.name}: position error per controller ({cmp.plant})",
                 fontsize=10)
-    return _save(fig, path)
+    return save_png(fig, path, dpi=110)
 
 
 def _figures_chart(cmp: ControllerComparison, summary: dict[str, Any], path: Path) -> Path:
     names = list(summary["controllers"])
     labels = cmp.labels()
-    fig, axes = _figure(2, 3, (11.0, 6.2))
+    fig, axes = new_figure(2, 3, (11.0, 6.2))
     for a, (key, title, scale) in zip(axes.ravel(), CHART_FIGURES, strict=True):
         nominal = [figure(summary["controllers"][n], key) for n in names]
         xs = np.arange(len(names))
@@ -88,7 +73,7 @@ def _figures_chart(cmp: ControllerComparison, summary: dict[str, Any], path: Pat
              if cmp.spec is not None else "")
     fig.suptitle(f"{cmp.scenario.name}: controllers compared on {cmp.plant}{extra}",
                  fontsize=10)
-    return _save(fig, path)
+    return save_png(fig, path, dpi=110)
 
 
 def write_comparison_plots(cmp: ControllerComparison, directory: Path, *,

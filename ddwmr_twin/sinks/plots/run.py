@@ -12,13 +12,13 @@ pyplot state) and each file is written atomically.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ddwmr_twin.errors import OutputError
 from ddwmr_twin.sim.result import SimulationResult
+from ddwmr_twin.sinks.plots.canvas import new_figure, save_png
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.axes import Axes
@@ -53,13 +53,8 @@ def figure_names(results: Sequence[SimulationResult]) -> list[str]:
 
 
 def _new_figure(rows: int, *, height: float = 2.3, width: float = 7.0) -> tuple[Figure, Any]:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width, 0.8 + height * rows), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
-    return fig, axes
+    fig, axes = new_figure(rows, 1, (width, 0.8 + height * rows), sharex=True)
+    return fig, axes[:, 0]
 
 
 def _finish_time_axes(axes: Sequence[Axes]) -> None:
@@ -188,14 +183,7 @@ def _velocities(results: Sequence[SimulationResult], *, step: bool) -> Figure:
 
 
 def _save(fig: Figure, target: Path) -> Path:
-    from ddwmr_twin.io.outputs import atomic_path
-
-    with atomic_path(target) as tmp:
-        fig.savefig(tmp, format="png", dpi=DPI)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-    return target
+    return save_png(fig, target, dpi=DPI)
 
 
 def write_plots(results: Sequence[SimulationResult], directory: Path,
@@ -230,9 +218,5 @@ def write_plots(results: Sequence[SimulationResult], directory: Path,
                 _trajectory(results, metrics)]
     out: list[Path] = []
     for fig, name in zip(figs, figure_names(results), strict=True):
-        try:
-            out.append(_save(fig, directory / name))
-        except OSError as exc:
-            raise OutputError(f"plot {str(directory / name)!r} cannot be written: {exc}") \
-                from None
+        out.append(_save(fig, directory / name))
     return out

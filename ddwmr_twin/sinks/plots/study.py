@@ -11,31 +11,21 @@ from typing import Any
 import numpy as np
 
 from ddwmr_twin.errors import OutputError
-from ddwmr_twin.io.outputs import atomic_path
+from ddwmr_twin.sinks.plots.canvas import new_figure, save_png
 from ddwmr_twin.studies.runner import StudyResult
 from ddwmr_twin.studies.summary import with_series
 
 __all__ = ["write_study_plots"]
 
 
-def _figure(rows: int, cols: int, size: tuple[float, float]) -> Any:
-    from matplotlib.figure import Figure
 
-    fig = Figure(figsize=size, layout="constrained")
-    axes = fig.subplots(rows, cols, squeeze=False)
-    return fig, axes
 
 def _save(fig: Any, path: Path) -> Path:
+    return save_png(fig, path, dpi=110)
 
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=110)
-    except OSError as exc:
-        raise OutputError(f"plot {str(path)!r} cannot be written: {exc}") from None
-    return path
 
 def _rrmse_chart(study: StudyResult, s: dict[str, Any], path: Path) -> Path:
-    fig, ax = _figure(1, 1, (7.0, 4.2))
+    fig, ax = new_figure(1, 1, (7.0, 4.2))
     a = ax[0, 0]
     labels = ("X", "Y", "θ")
     rows = [r for r in s.get("per_sample", []) if r.get("rrmse_percent")]
@@ -69,7 +59,7 @@ def _paths_chart(study: StudyResult, path: Path) -> Path:
     """Left: the paths, samples over the nominal (which is a thin dashed line, so the
     samples it coincides with stay visible). Right: each sample's distance from the nominal
     robot at the same instant, where samples that overlap on the left come apart."""
-    fig, ax = _figure(1, 2, (11.0, 5.0))
+    fig, ax = new_figure(1, 2, (11.0, 5.0))
     a, d = ax[0, 0], ax[0, 1]
     nom = study.nominal.series
     outs = with_series(study)
@@ -109,7 +99,7 @@ def _paths_chart(study: StudyResult, path: Path) -> Path:
 def _family_chart(study: StudyResult, path: Path, panels: Sequence[tuple[str, str, Any, Any]],
                   title: str, *, per_volt: float = 1.0, paper: dict[str, Any] | None = None
                   ) -> Path:
-    fig, ax = _figure(len(panels), 1, (7.5, 2.6 * len(panels)))
+    fig, ax = new_figure(len(panels), 1, (7.5, 2.6 * len(panels)))
     nom = study.nominal.series
     for i, (ylabel, key, get, ref) in enumerate(panels):
         a = ax[i, 0]
