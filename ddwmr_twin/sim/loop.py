@@ -133,9 +133,10 @@ class _Store:
 
 
 class _TraceStore:
-    """Rows of :meth:`MujocoPlant.capture` at the samples ``idx``, in preallocated arrays."""
+    """Rows of :meth:`MujocoPlant.capture` at the samples ``idx``, in preallocated arrays
+    (written in place by ``MujocoPlant.capture_into``)."""
 
-    def __init__(self, capture: Callable[[], tuple[np.ndarray, ...]],
+    def __init__(self, capture: Callable[[Sequence[np.ndarray], int], None],
                  layout: tuple[tuple[str, ...], tuple[str, ...]], idx: np.ndarray) -> None:
         self.capture = capture
         self.bodies, self.contacts = layout
@@ -153,8 +154,7 @@ class _TraceStore:
     def take(self, k: int) -> int:
         """Capture sample ``k``; returns the next sample to capture (−1: none left)."""
         j = self.j
-        for store, row in zip(self.arrays, self.capture(), strict=True):
-            store[j] = row
+        self.capture(self.arrays, j)
         self.j = j + 1
         return int(self.idx[j + 1]) if j + 1 < self.idx.size else -1
 
@@ -182,7 +182,7 @@ def _tracer(plant: Plant, n: int, rate_hz: float | None, control_rate_hz: float
             ) -> _TraceStore | None:
     if rate_hz is None:
         return None
-    capture = getattr(plant, "capture", None)
+    capture = getattr(plant, "capture_into", None)
     if capture is None:   # the analytic plant: its planar pose is all it has
         return None
     return _TraceStore(capture, plant.trace_layout(),  # type: ignore[attr-defined]

@@ -224,8 +224,19 @@ class MujocoPlant:
             (C, 3) [m] (NaN if it touches nothing), the total force on it from what it
             touches (C, 3) [N] (``mj_contactForce``, rotated to the world frame) and the
             normal part (C,) [N]; per wheel the tangential velocity of its material point at
-            the contact (2, 3) [m/s] (NaN if off the floor). All arrays are new copies.
+            the contact (2, 3) [m/s] (NaN if off the floor). New arrays.
         """
+        bodies, contacts = self.trace_layout()
+        b, c = len(bodies), len(contacts)
+        out = (np.empty((1, b, 3)), np.empty((1, b, 4)), np.empty((1, 2)), np.empty((1, c, 3)),
+               np.empty((1, c, 3)), np.empty((1, c)), np.empty((1, 2, 3)))
+        self.capture_into(out, 0)
+        return tuple(a[0] for a in out)
+
+    def capture_into(self, out: Sequence[np.ndarray], row: int) -> None:
+        """:meth:`capture` written into row ``row`` of the arrays ``out`` (the seven of
+        :meth:`capture`, each with a leading row axis): the form the simulation loop uses,
+        ~25 µs per call (plain floats: numpy costs ~1 µs per operation on 3-vectors)."""
         m, d = self.model, self.data
         if not hasattr(self, "_contacts"):
             self._contacts = self._contact_handles()
@@ -237,7 +248,7 @@ class MujocoPlant:
         acc = [[0.0] * 10 for _ in range(n_c)]
         f6 = self._f6
         ncon = int(d.ncon)
-        if ncon:   # plain floats: numpy on 3-vectors costs ~1 µs per operation
+        if ncon:
             con = d.contact
             geoms = con.geom[:ncon].tolist()
             frames = con.frame[:ncon].tolist()
@@ -251,38 +262,50 @@ class MujocoPlant:
                 else:
                     continue
                 mujoco.mj_contactForce(m, d, i, f6)
-                fn, f1, f2 = f6[0], f6[1], f6[2]
-                fr = frames[i]                    # normal (geom1 → geom2), tangent 1, 2
+                fn, f1, f2 = f6[:3].tolist()
+                # rows of the frame: normal (geom1 → geom2), tangent 1, tangent 2
+                n0, n1, n2, s0, s1, s2, t0, t1, t2 = frames[i]
+                px, py, pz = where[i]
                 a = acc[k]
-                for j in range(3):
-                    a[j] += sign * (fn * fr[j] + f1 * fr[3 + j] + f2 * fr[6 + j])
-                    a[4 + j] += fn * where[i][j]
-                    a[7 + j] = sign * fr[j]
+                a[0] += sign * (fn * n0 + f1 * s0 + f2 * t0)
+                a[1] += sign * (fn * n1 + f1 * s1 + f2 * t1)
+                a[2] += sign * (fn * n2 + f1 * s2 + f2 * t2)
                 a[3] += fn
-        arr = np.array(acc)
-        normal = arr[:, 3]
-        touching = normal > 0.0
-        point = np.full((n_c, 3), np.nan)
-        point[touching] = arr[touching, 4:7] / normal[touching, None]
-        slip = np.full((2, 3), np.nan)
+                a[4] += fn * px
+                a[5] += fn * py
+                a[6] += fn * pz
+                a[7], a[8], a[9] = sign * n0, sign * n1, sign * n2
+        nan = math.nan
+        points = []
+        for a in acc:
+            fn = a[3]
+            points.append((a[4] / fn, a[5] / fn, a[6] / fn) if fn > 0.0 else (nan, nan, nan))
+        slips = [(nan, nan, nan), (nan, nan, nan)]
         v6 = self._v6
+        xpos = d.xpos
         for k, body in enumerate(wheel_bodies):
-            if not touching[k]:
+            if not acc[k][3] > 0.0:
                 continue
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, v6, 0)
             wx, wy, wz, vx, vy, vz = v6.tolist()      # angular, linear (world frame)
-            cx, cy, cz = d.xpos[body].tolist()
-            px, py, pz = point[k].tolist()
+            cx, cy, cz = xpos[body].tolist()
+            px, py, pz = points[k]
             rx, ry, rz = px - cx, py - cy, pz - cz    # wheel centre → contact point
             vx += wy * rz - wz * ry
             vy += wz * rx - wx * rz
             vz += wx * ry - wy * rx
             nx, ny, nz = acc[k][7:10]
             vn = vx * nx + vy * ny + vz * nz
-            slip[k] = (vx - vn * nx, vy - vn * ny, vz - vn * nz)
+            slips[k] = (vx - vn * nx, vy - vn * ny, vz - vn * nz)
+        o_pos, o_quat, o_wheel, o_point, o_force, o_normal, o_slip = out
+        o_pos[row] = xpos[1:]
+        o_quat[row] = d.xquat[1:]
         jr, jl = self.handles.wheel_qpos
-        return (d.xpos[1:].copy(), d.xquat[1:].copy(), np.array([d.qpos[jr], d.qpos[jl]]),
-                point, arr[:, 0:3].copy(), normal.copy(), slip)
+        o_wheel[row] = (d.qpos[jr], d.qpos[jl])
+        o_point[row] = points
+        o_force[row] = [a[:3] for a in acc]
+        o_normal[row] = [a[3] for a in acc]
+        o_slip[row] = slips
 
     # ------------------------------------------------------ for the sensor and fault layers
 

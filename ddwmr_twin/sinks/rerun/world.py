@@ -265,11 +265,12 @@ def log_paths(rec: rr.RecordingStream, result: SimulationResult, idx: np.ndarray
     xy = np.column_stack([result.x_m, result.y_m])
     t = result.time_s[idx]
     # segment j joins logged samples j-1 and j through every full-rate sample in between
+    # (views of one array: Rerun converts contiguous views twice as fast as fresh arrays)
     seg2 = [xy[a:b + 1] for a, b in itertools.pairwise(idx)]
     if seg2:
         seg_times = [rr.TimeColumn(TIMELINE, duration=t[1:])]
-        lift = PATH_LIFT_M * (2 + k)
-        seg3 = [np.column_stack([s, np.full(len(s), lift)]) for s in seg2]
+        xyz = np.column_stack([xy, np.full(len(xy), PATH_LIFT_M * (2 + k))])
+        seg3 = [xyz[a:b + 1] for a, b in itertools.pairwise(idx)]
         rec.log(f"{base}/trail", rr.LineStrips3D.from_fields(colors=[color], radii=r3),
                 static=True)
         rec.send_columns(f"{base}/trail", indexes=seg_times,
