@@ -73,8 +73,9 @@ def _rrmse_title(metrics: dict[str, Any] | None) -> str:
         return ""
     r = metrics["rrmse_percent"]
     try:
-        return (f" — θ RMSE {metrics['rmse']['theta_rad']:.4f} rad; RRMSE X {r['x']:.2f} %, "
-                f"Y {r['y']:.2f} %, θ {r['theta']:.2f} % ({metrics.get('plant', '')})")
+        plant = metrics.get("plant", "")
+        return (f"\nθ RMSE {metrics['rmse']['theta_rad']:.4f} rad; RRMSE X {r['x']:.2f} %, "
+                f"Y {r['y']:.2f} %, θ {r['theta']:.2f} %" + (f" ({plant})" if plant else ""))
     except (KeyError, TypeError, ValueError):
         return ""
 
