@@ -283,3 +283,16 @@ def test_replay_with_an_undefined_metric_writes_null_not_a_traceback(tmp_path, c
     assert data["rrmse_percent"]["x"] is None
     assert data["rrmse_percent"]["y"] is not None
     assert data["sample"]["index"] == 0
+
+
+def test_study_stability_threshold_defaults_to_the_scenarios_tracking_threshold():
+    """One threshold for a run's "tracking" and a study's "stable": a spec that does not set
+    max_final_error_m takes metrics.max_final_error_m; one that sets it keeps its own."""
+    spec_for = mc_sample.spec_for
+    scenario = load_scenario("eight")
+    loose = scenario.with_changes(metrics=dataclasses.replace(scenario.metrics,
+                                                              max_final_error_m=0.5))
+    assert spec_for(loose).max_final_error_m == 0.5
+    assert spec_for(scenario).max_final_error_m == scenario.metrics.max_final_error_m
+    own = UncertaintySpec(samples=3, max_final_error_m=0.02)
+    assert spec_for(loose, own).max_final_error_m == 0.02

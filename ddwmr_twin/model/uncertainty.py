@@ -91,7 +91,8 @@ class UncertaintySpec:
         payload_kg: maximum mass M of an unknown payload at the chassis centre of mass [kg];
             the sample's payload is in [0, M] (0: none).
         max_final_error_m: a run that ends farther than this from the reference counts as
-            unstable (closed loop only) [m].
+            unstable (closed loop only) [m]; ``None`` (the default): the scenario's
+            ``metrics.max_final_error_m``, the threshold of a single run's "tracking".
     """
 
     spread: float = 0.10
@@ -102,7 +103,7 @@ class UncertaintySpec:
     parameters: tuple[str, ...] = DRIVE_PARAMETERS
     chassis: bool = False
     payload_kg: float = 0.0
-    max_final_error_m: float = 0.1
+    max_final_error_m: float | None = None
 
     def __post_init__(self) -> None:
         _spread(self.spread, "uncertainty.spread")
@@ -115,8 +116,9 @@ class UncertaintySpec:
             raise ScenarioError(f"uncertainty.chassis must be true or false, got "
                                 f"{self.chassis!r}")
         _real(self.payload_kg, "uncertainty.payload_kg", low=0.0, high=1e4)
-        _real(self.max_final_error_m, "uncertainty.max_final_error_m", low=0.0, high=1e3,
-              low_open=True)
+        if self.max_final_error_m is not None:
+            _real(self.max_final_error_m, "uncertainty.max_final_error_m", low=0.0, high=1e3,
+                  low_open=True)
         if self.dimensions == 0:
             raise ScenarioError("uncertainty: nothing varies; give parameters, chassis = true "
                                 "or payload_kg > 0")

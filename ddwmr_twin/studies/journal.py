@@ -45,7 +45,7 @@ from ddwmr_twin.errors import JournalError, OutputError
 from ddwmr_twin.io import exact_json
 from ddwmr_twin.model.uncertainty import UncertaintySpec
 from ddwmr_twin.sim.scenario import Scenario
-from ddwmr_twin.studies.sample import SampleOutcome, SampleSeries
+from ddwmr_twin.studies.sample import SampleOutcome, SampleSeries, spec_for
 
 try:  # POSIX only; elsewhere journals are not locked
     import fcntl
@@ -118,6 +118,7 @@ def scenario_fingerprint(scenario: Scenario) -> str:
 def study_header(scenario: Scenario, spec: UncertaintySpec, *, plant: str,
                  series_rate_hz: float | None) -> dict[str, Any]:
     """The header line of the study's journal (its identity, see the module doc)."""
+    spec = spec_for(scenario, spec)   # the thresholds as the study applies them
     return {"journal": _MAGIC, "format": FORMAT, "version": __version__,
             "scenario": scenario.name, "scenario_sha256": scenario_fingerprint(scenario),
             "plant": plant, "spread": spec.spread, "distribution": spec.distribution,

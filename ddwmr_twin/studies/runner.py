@@ -30,8 +30,9 @@ Long studies (``docs/montecarlo.md``, "Long studies"):
   the journal keeps what finished.
 
 Stability: a run is *unstable* if it diverges (:class:`~ddwmr_twin.errors.SimulationError`),
-or, in closed loop, if its final position error exceeds ``spec.max_final_error_m`` (0.1 m by
-default) or an RRMSE is not finite. JSON keys: ``docs/montecarlo.md``.
+or, in closed loop, if its final position error exceeds ``spec.max_final_error_m`` (by default
+the scenario's ``metrics.max_final_error_m``, 0.1 m) or an RRMSE is not finite.
+JSON keys: ``docs/montecarlo.md``.
 """
 
 from __future__ import annotations
@@ -139,6 +140,10 @@ def _worker_init() -> None:
                      name="ddwmr-twin orphan check").start()
 
 
+_TERMINATE_GRACE_S = 2.0
+"""How long a terminated worker has to exit before it is killed [s]."""
+
+
 class ProcessPool(cf.Executor):
     """A local process pool of ``workers`` processes that can be replaced when one dies.
 
@@ -175,21 +180,31 @@ class ProcessPool(cf.Executor):
         return self._pool.submit(fn, *args, **kwargs)
 
     def replace(self) -> None:
-        """Shut the (broken) pool down, its futures all settled, and start a fresh one."""
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        """Stop the (broken) pool, its futures all settled, and start a fresh one.
+
+        The surviving workers are terminated, not waited for: a worker that died holding the
+        pool's call-queue lock leaves the others blocked on it for ever, and a plain
+        ``shutdown(wait=True)`` (Python < 3.12 does not terminate them itself) then hangs.
+        Their runs are lost either way: a broken pool has failed all its futures."""
+        self.terminate()
         self._pool = self._start()
         self.replacements += 1
 
     def terminate(self) -> None:
         """Stop the workers now (their runs are lost) and shut the pool down."""
         pool = self._pool
-        kill = getattr(pool, "terminate_workers", None)  # Python >= 3.14
-        if kill is not None:
-            kill()
-        else:  # earlier Pythons have no public way: the pool's own table of processes
-            for proc in list((getattr(pool, "_processes", None) or {}).values()):
-                with contextlib.suppress(Exception):
-                    proc.terminate()
+        # the pool's own table of processes (Python >= 3.14 has terminate_workers(), which
+        # sends SIGTERM only): SIGTERM, then SIGKILL for one that is still there after 2 s,
+        # so that the shutdown below never waits on a worker that cannot exit
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        for proc in procs:
+            with contextlib.suppress(Exception):
+                proc.terminate()
+        for proc in procs:
+            with contextlib.suppress(Exception):
+                proc.join(_TERMINATE_GRACE_S)
+                if proc.is_alive():
+                    proc.kill()
         pool.shutdown(wait=True, cancel_futures=True)
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:

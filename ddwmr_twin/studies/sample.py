@@ -5,8 +5,8 @@ rebuilds sample k in the worker from ``(seed, k)`` (``(seed, N, k)`` for the Lat
 and sends back metrics and a few decimated time series, never MuJoCo objects.
 
 Stability: a run is *unstable* if it diverges (:class:`~ddwmr_twin.errors.SimulationError`),
-or, in closed loop, if its final position error exceeds ``spec.max_final_error_m`` (0.1 m by
-default) or an RRMSE is not finite.
+or, in closed loop, if its final position error exceeds ``spec.max_final_error_m`` (by default
+the scenario's ``metrics.max_final_error_m``, 0.1 m) or an RRMSE is not finite.
 """
 
 from __future__ import annotations
@@ -100,12 +100,16 @@ class SampleOutcome:
 def spec_for(scenario: Scenario, spec: UncertaintySpec | None = None, *,
              samples: int | None = None, seed: int | None = None) -> UncertaintySpec:
     """The study's uncertainty: ``spec``, else the scenario's ``[uncertainty]`` table, else
-    the paper's default; ``samples`` and ``seed`` override it when given."""
+    the paper's default; ``samples`` and ``seed`` override it when given. A spec without its
+    own ``max_final_error_m`` takes the scenario's ``metrics.max_final_error_m``, so a study's
+    "stable" and a single run's "tracking" use one threshold."""
     base = spec if spec is not None else scenario.extra.get("uncertainty") or DEFAULT_SPEC
     if not isinstance(base, UncertaintySpec):
         raise ScenarioError(f"the uncertainty of a study must be an UncertaintySpec, got "
                             f"{type(base).__name__}")
-    return base.with_overrides(samples=samples, seed=seed)
+    return base.with_overrides(samples=samples, seed=seed,
+                               max_final_error_m=(scenario.metrics.max_final_error_m
+                                                  if base.max_final_error_m is None else None))
 
 
 def simulate_sample(scenario: Scenario, spec: UncertaintySpec, k: int | None, *,
@@ -166,7 +170,9 @@ def is_stable(scenario: Scenario, spec: UncertaintySpec, m: dict[str, Any]) -> b
     r = m.get("rrmse_percent", {})
     finite = all(isinstance(r.get(a), float) and math.isfinite(r[a]) for a in AXES)
     final = m.get("final_error", {}).get("position_m", math.inf)
-    return finite and math.isfinite(final) and final <= spec.max_final_error_m
+    limit = (scenario.metrics.max_final_error_m if spec.max_final_error_m is None
+             else spec.max_final_error_m)
+    return finite and math.isfinite(final) and final <= limit
 
 
 def run_sample(scenario: Scenario, spec: UncertaintySpec, k: int | None, *,
