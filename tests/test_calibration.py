@@ -8,6 +8,7 @@ exactly and the tests are fast); the held-out replay runs the MuJoCo twin.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -306,3 +307,97 @@ def test_fit_and_replay_recordings_and_replay_bad_input(tmp_path):
                          capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert out.returncode == 2 and "beyond the supply of ±3 V" in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.json").exists()
+
+
+def cut(log: RobotLog, a: int, b: int, *, currents: bool = True) -> RobotLog:
+    """Rows a … b − 1 of ``log`` (its own time origin kept: a replay takes the first row's)."""
+    return RobotLog(time_s=log.time_s[a:b], voltage_v=log.voltage_v[a:b],
+                    wheel_speed_rad_s=log.wheel_speed_rad_s[a:b],
+                    current_a=log.current_a[a:b] if currents else None, pose=log.pose[a:b])
+
+
+def moving_row(log: RobotLog, after: int, *, speed_rad_s: float) -> int:
+    """The first row from ``after`` on where both wheels turn faster than ``speed_rad_s``."""
+    fast = np.all(np.abs(log.wheel_speed_rad_s) > speed_rad_s, axis=1)
+    return after + int(np.argmax(fast[after:]))
+
+
+def speed_error_percent(log: RobotLog, result, k: int) -> float:
+    """RMS of twin − log wheel speed ``k`` in % of the log's peak."""
+    w = np.interp(log.time_s - log.time_s[0], result.time_s, result.wheel_speed_rad_s[:, k])
+    m = log.wheel_speed_rad_s[:, k]
+    return 100.0 * float(np.sqrt(np.mean((w - m) ** 2)) / np.max(np.abs(m)))
+
+
+def test_replay_starts_from_the_logged_state_analytic_plant_exactly():
+    """A log cut from the middle of an analytic-plant run (moving, currents flowing) replays
+    on the analytic plant to rounding: the plant is exact and its whole state (pose, motor
+    speeds, currents) is in the log's first row. Without currents the twin starts at the
+    steady current of the first voltage and speed (wrong by the current's transient, which
+    decays with L/R = 23 ms): closer to the log than a start at rest."""
+    truth = draw(11)
+    log = make_log(truth, duration_s=6.0)
+    a = moving_row(log, 1000, speed_rad_s=1.0)
+    part = cut(log, a, a + 1000)
+    rep = replay_log(part, nominal=truth, plant="analytic")
+    assert not rep.starts_at_rest
+    d = rep.differences["nominal"]
+    for name in ("wheel_speed_right_rad_s", "wheel_speed_left_rad_s"):
+        assert d[name]["max"] < 1e-9 * rep.peak[name], (name, d[name])
+    assert d["position_m"]["max"] < 1e-9 and d["theta_rad"]["max"] < 1e-9
+    steady = replay_log(cut(log, a, a + 1000, currents=False), nominal=truth,
+                        plant="analytic").runs["nominal"]
+    still = dataclasses.replace(part, wheel_speed_rad_s=np.zeros_like(part.wheel_speed_rad_s),
+                                current_a=np.zeros_like(part.current_a))
+    at_rest = replay_log(still, nominal=truth, plant="analytic").runs["nominal"]
+    for k in (0, 1):
+        assert speed_error_percent(part, steady, k) < speed_error_percent(part, at_rest, k)
+
+
+def test_replay_of_a_log_cut_from_a_mujoco_run_follows_it():
+    """A log cut from the middle of a MuJoCo-twin run (the eight, closed loop, moving)
+    replayed open loop on the twin with the same parameters: the log holds the pose, wheel
+    speeds and currents, not the contacts' state (penetration, the tyres' creep of a few
+    mm/s, chassis pitch), which settles within a few contact time constants (5 ms); so the
+    wheel-speed RMS error stays below 0.5 % of the peak, against several per cent (the
+    speeds themselves) for a start at rest."""
+    truth = draw(12)
+    log = make_log(truth, duration_s=8.0, scenario=dt.load_scenario("eight"),
+                   plant="mujoco")
+    a = moving_row(log, 2000, speed_rad_s=0.5)
+    part = cut(log, a, a + 1500)
+    rep = replay_log(part, nominal=truth, plant="mujoco")
+    still = dataclasses.replace(part, wheel_speed_rad_s=np.zeros_like(part.wheel_speed_rad_s),
+                                current_a=np.zeros_like(part.current_a))
+    at_rest = replay_log(still, nominal=truth, plant="mujoco").runs["nominal"]
+    for k, side in enumerate(("right", "left")):
+        err = rep.differences["nominal"][f"wheel_speed_{side}_rad_s"]["rms_percent_of_peak"]
+        assert err < 0.5, (side, err)
+        assert speed_error_percent(part, at_rest, k) > 10.0 * err, side
+
+
+@pytest.mark.parametrize("actuator", ["plugin", "python", "native"])
+def test_mujoco_plant_starts_in_motion(actuator):
+    """set_motion: the wheels at the given speeds, the chassis rolling without slip with
+    them (ν = (r_R ω_R + r_L ω_L)/2, ω = (r_R ω_R − r_L ω_L)/(2W), here at a heading of
+    1 rad), the motor layer's currents set; the analytic plant the same."""
+    from ddwmr_twin.plants.analytic import AnalyticPlant
+    from ddwmr_twin.plants.base import Motion, Pose, rolling_velocity
+    from ddwmr_twin.plants.mujoco.plant import MujocoPlant
+
+    truth = draw(13)
+    motion = Motion(4.0, 2.5, 0.7, -0.3)
+    nu, om = rolling_velocity(motion, radius_m=(truth.right.wheel_radius_m,
+                                                truth.left.wheel_radius_m),
+                              half_track_m=truth.half_track_m)
+    assert nu == pytest.approx(0.5 * (4.0 * truth.right.wheel_radius_m
+                                      + 2.5 * truth.left.wheel_radius_m), rel=1e-15)
+    for plant in (MujocoPlant(truth, actuator=actuator), AnalyticPlant(truth)):
+        plant.reset(Pose(0.5, -0.2, 1.0))
+        plant.set_motion(motion)
+        r = plant.read()
+        assert (r.wheel_speed_right_rad_s, r.wheel_speed_left_rad_s) == pytest.approx(
+            (4.0, 2.5), rel=1e-12)
+        assert (r.current_right_a, r.current_left_a) == pytest.approx((0.7, -0.3), rel=1e-12)
+        assert plant.body_velocity() == pytest.approx((nu, om), rel=1e-12)
+        assert (r.x_m, r.y_m, r.theta_rad) == pytest.approx((0.5, -0.2, 1.0), abs=1e-12)

@@ -3,11 +3,13 @@ pose, with the nominal and (optionally) the fitted parameters, and compare signa
 
 The twin runs open loop (:class:`~ddwmr_twin.sim.voltage.VoltageSeries`, zero-order hold)
 at the log's sample rate: the control period is the median sample interval and the MuJoCo
-timestep the largest one ≤ 0.25 ms that divides it. The twin starts at rest at the logged
-initial pose (the origin without a pose); a log that does not start at rest is said so in
-the result. The comparison interpolates the twin's true signals to the log's times; for
-each signal the RMS and the largest |twin − log|, and for the wheel speeds also the RMS as
-a percentage of the log's peak |speed|.
+timestep the largest one ≤ 0.25 ms that divides it. The twin starts from the log's first
+row (:func:`initial_motion`): at the logged pose (the origin without a pose), the wheels at
+the logged speeds with the chassis rolling without slip, the armature currents at the logged
+ones (without currents, at the steady current (u − K_e i_G ω)/R_a of the first voltage and
+speed with that run's parameters). The comparison interpolates the twin's true signals to
+the log's times; for each signal the RMS and the largest |twin − log|, and for the wheel
+speeds also the RMS as a percentage of the log's peak |speed|.
 """
 
 from __future__ import annotations
@@ -21,14 +23,14 @@ import numpy as np
 from ddwmr_twin.calibration.logs import check_supply
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.params import RobotParams
-from ddwmr_twin.plants.base import Pose
+from ddwmr_twin.plants.base import Motion, Pose
 from ddwmr_twin.sim.loop import run
 from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import PlantConfig, Scenario
 from ddwmr_twin.sim.voltage import VoltageSeries
 
 __all__ = ["ReplayResult", "replay_scenario", "replay_log", "replay_json", "differences",
-           "REST_SPEED_RAD_S"]
+           "initial_motion", "REST_SPEED_RAD_S"]
 
 REST_SPEED_RAD_S = 0.05
 """A log starts at rest when both first wheel speeds are below this [rad/s]."""
@@ -67,8 +69,23 @@ def _timing(log: RobotLog) -> tuple[float, float, int]:
     return period, period / steps, ticks
 
 
+def initial_motion(log: RobotLog, params: RobotParams) -> Motion | None:
+    """The moving start of a replay of ``log`` with ``params`` (module docstring); ``None``
+    when every value is zero (the twin's ordinary start at rest)."""
+    w = log.wheel_speed_rad_s[0]
+    if log.current_a is not None:
+        i = (float(log.current_a[0, 0]), float(log.current_a[0, 1]))
+    else:
+        u = log.voltage_v[0]
+        i = tuple((float(u[k]) - d.ke_vs * d.gear_ratio * float(w[k])) / d.resistance_ohm
+                  for k, d in enumerate((params.right, params.left)))
+    motion = Motion(float(w[0]), float(w[1]), i[0], i[1])
+    return None if not any(motion) else motion
+
+
 def replay_scenario(log: RobotLog, params: RobotParams, *, plant: str = "mujoco") -> Scenario:
-    """The open-loop scenario that drives the twin with ``log``'s voltages."""
+    """The open-loop scenario that drives the twin with ``log``'s voltages from its first row
+    (:func:`initial_motion`)."""
     from ddwmr_twin.controllers.config import ControllerConfig
 
     period, dt, ticks = _timing(log)
@@ -79,6 +96,7 @@ def replay_scenario(log: RobotLog, params: RobotParams, *, plant: str = "mujoco"
         pose = Pose(float(log.pose[0, 0]), float(log.pose[0, 1]), float(log.pose[0, 2]))
     return Scenario(name="replay", description=f"replay of {log.source or 'a log'}",
                     mode="open_loop", duration_s=ticks * period, initial_pose=pose,
+                    initial_motion=initial_motion(log, params),
                     voltage_profile=series, controller=ControllerConfig(rate_hz=1.0 / period),
                     plant=PlantConfig(type=plant, timestep_s=dt), params=params)
 

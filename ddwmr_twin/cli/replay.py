@@ -51,8 +51,8 @@ def print_replay(result: Any) -> None:
           f"{log.describe()}")
     if not result.starts_at_rest:
         w = log.wheel_speed_rad_s[0]
-        print(f"  note: the log does not start at rest (wheel speeds {w[0]:.3g}, {w[1]:.3g} "
-              "rad/s); the twin does")
+        print(f"  the log starts moving (wheel speeds {w[0]:.3g}, {w[1]:.3g} rad/s): so does "
+              "the twin, rolling without slip")
     labels = list(result.runs)
     head = "".join(f"{lb + ' RMS':>16}{lb + ' max':>14}" for lb in labels)
     print(f"  {'signal':<26}{'log peak':>12}{head}")

@@ -25,7 +25,7 @@ import scipy.linalg
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.model.linear_model import state_matrices
 from ddwmr_twin.model.params import RobotParams
-from ddwmr_twin.plants.base import Pose, Reading
+from ddwmr_twin.plants.base import Motion, Pose, Reading
 
 __all__ = ["AnalyticPlant"]
 
@@ -117,6 +117,15 @@ class AnalyticPlant:
         self._u = np.zeros(2)
         self._wrench = (0.0, 0.0, 0.0)
         self.time_s = 0.0
+
+    def set_motion(self, motion: Motion) -> None:
+        """Currents and motor speeds (wheel speed × gear ratio) set; pose and wheel angles
+        kept (the chassis velocity follows from the motor speeds: rolling without slip)."""
+        z = self._z
+        z[0] = float(motion.current_right_a)
+        z[1] = float(motion.wheel_speed_right_rad_s) * self._ratio[0]
+        z[2] = float(motion.current_left_a)
+        z[3] = float(motion.wheel_speed_left_rad_s) * self._ratio[1]
 
     def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
         lim = self.supply_v

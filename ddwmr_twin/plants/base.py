@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import NamedTuple, Protocol
 
-__all__ = ["Pose", "Reading", "Plant"]
+__all__ = ["Pose", "Motion", "Reading", "Plant", "rolling_velocity"]
 
 
 class Pose(NamedTuple):
@@ -17,6 +17,26 @@ class Pose(NamedTuple):
     x_m: float
     y_m: float
     theta_rad: float
+
+
+class Motion(NamedTuple):
+    """A moving start: wheel (not motor) speeds [rad/s] and armature currents [A]. The
+    chassis moves as the wheels roll without slip (:func:`rolling_velocity`)."""
+
+    wheel_speed_right_rad_s: float
+    wheel_speed_left_rad_s: float
+    current_right_a: float
+    current_left_a: float
+
+
+def rolling_velocity(motion: Motion, *, radius_m: tuple[float, float],
+                     half_track_m: float) -> tuple[float, float]:
+    """Forward speed ν [m/s] and yaw rate ω [rad/s] of the axle midpoint when the wheels roll
+    without slip: ν = (r_R ω_R + r_L ω_L)/2, ω = (r_R ω_R − r_L ω_L)/(2W) (the right wheel
+    at y = −W, ω counter-clockwise)."""
+    vr = radius_m[0] * motion.wheel_speed_right_rad_s
+    vl = radius_m[1] * motion.wheel_speed_left_rad_s
+    return 0.5 * (vr + vl), (vr - vl) / (2.0 * half_track_m)
 
 
 class Reading(NamedTuple):
@@ -46,6 +66,10 @@ class Plant(Protocol):
 
     def reset(self, pose: Pose) -> None:
         """Place the robot at ``pose``, at rest, with zero currents; time 0."""
+
+    def set_motion(self, motion: Motion) -> None:
+        """After :meth:`reset`: start moving, the wheels at ``motion``'s speeds (rolling
+        without slip) and the armature currents at its currents."""
 
     def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
         """Hold these terminal voltages [V]; returns the applied (supply-clipped) ones [V]."""

@@ -264,6 +264,8 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
             except Exception as exc:
                 raise _controller_failed(resolved.type, 0.0, exc) from exc
     plant_obj.reset(scenario.initial_pose)
+    if scenario.initial_motion is not None:
+        plant_obj.set_motion(scenario.initial_motion)
     chain = None
     if not sensor_cfg.is_ideal:
         chain = SensorChain(sensor_cfg, plant=plant_obj, params=p,

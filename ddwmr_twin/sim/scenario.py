@@ -30,7 +30,7 @@ from ddwmr_twin.model.names import (
 )
 from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
 from ddwmr_twin.model.references import Lissajous, Reference, WaypointSpline, circle, eight
-from ddwmr_twin.plants.base import Pose
+from ddwmr_twin.plants.base import Motion, Pose
 from ddwmr_twin.sim import sensors
 from ddwmr_twin.sim.faults import schedule as fault_schedule
 from ddwmr_twin.sim.voltage import VoltageSeries, excitation_series, parse_excitation
@@ -96,7 +96,10 @@ class Scenario:
         description: one line for people.
         mode: ``"tracking"`` or ``"open_loop"``.
         duration_s: simulated time [s].
-        initial_pose: start pose (at rest).
+        initial_pose: start pose.
+        initial_motion: a moving start (wheel speeds, currents; rolling without slip), or
+            ``None``: at rest (set by code, e.g. a replay from a log's first row; not a
+            scenario-file key).
         reference: X, Y reference (tracking mode), else ``None``.
         reference_spec: the reference table as given (for reports).
         voltage_profile: open-loop voltages (open-loop mode): segments, or a
@@ -119,6 +122,7 @@ class Scenario:
     mode: str = "tracking"
     duration_s: float = 30.0
     initial_pose: Pose = _ORIGIN
+    initial_motion: Motion | None = None
     reference: Reference | None = None
     reference_spec: dict[str, Any] = field(default_factory=dict)
     voltage_profile: tuple[VoltageSegment, ...] | VoltageSeries = ()

@@ -56,6 +56,9 @@ class ActuatorBackend(Protocol):
     def reset(self) -> None:
         """Zero the electrical state (currents) and the command."""
 
+    def set_currents(self, i_right_a: float, i_left_a: float) -> None:
+        """Set the armature currents [A] (a start in motion; after :meth:`reset`)."""
+
     def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
         """Command terminal voltages [V]; returns the applied (supply-clipped) voltages [V]."""
 
@@ -122,6 +125,9 @@ class PythonDCMotor:
 
     def currents(self) -> tuple[float, float]:
         return self._i[0], self._i[1]
+
+    def set_currents(self, i_right_a: float, i_left_a: float) -> None:
+        self._i = [float(i_right_a), float(i_left_a)]
 
     def advance(self, nstep: int) -> None:
         # Hot loop: plain floats, everything looked up once.
@@ -254,6 +260,12 @@ class NativeDCMotor:
             self._data.ctrl[self._act[1]] = self._scale[1] * self._u[1]
         return self._u[0], self._u[1]
 
+    def set_currents(self, i_right_a: float, i_left_a: float) -> None:
+        """MuJoCo's current state set to c·i."""
+        act = self._data.act
+        act[self._act_adr[0]] = self._scale[0] * float(i_right_a)
+        act[self._act_adr[1]] = self._scale[1] * float(i_left_a)
+
     def currents(self) -> tuple[float, float]:
         """Armature currents (right, left) [A]: MuJoCo's current state divided by c."""
         act = self._data.act
@@ -326,6 +338,13 @@ class PluginDCMotor:
             ctrl[self._act[0]] = ur
             ctrl[self._act[1]] = ul
         return ur, ul
+
+    def set_currents(self, i_right_a: float, i_left_a: float) -> None:
+        """The plugin's current after the last completed step (state [0]; the caller's
+        ``mj_forward`` recomputes the step under way from it)."""
+        s = self._state
+        s[self._state_adr[0]] = float(i_right_a)
+        s[self._state_adr[1]] = float(i_left_a)
 
     def currents(self) -> tuple[float, float]:
         """Armature currents (right, left) [A]: the plugin's state."""

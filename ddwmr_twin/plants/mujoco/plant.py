@@ -21,7 +21,7 @@ import numpy as np
 
 from ddwmr_twin.errors import ParameterError, SimulationError
 from ddwmr_twin.model.params import RobotParams
-from ddwmr_twin.plants.base import Pose, Reading
+from ddwmr_twin.plants.base import Motion, Pose, Reading, rolling_velocity
 from ddwmr_twin.plants.mujoco.actuators import make_actuator
 from ddwmr_twin.plants.mujoco.model import RobotHandles, build_spec, compile_spec, yaw_of
 
@@ -126,6 +126,27 @@ class MujocoPlant:
         self._theta_prev = math.remainder(pose.theta_rad, _TWO_PI)
         self._theta_unwrapped = float(pose.theta_rad)
         self.time_s = 0.0
+
+    def set_motion(self, motion: Motion) -> None:
+        """After :meth:`reset`: the wheel hinges at ``motion``'s speeds, the chassis at the
+        velocity of rolling without slip (:func:`~ddwmr_twin.plants.base.rolling_velocity`
+        with this robot's radii and half-track: ``qvel`` of the free joint, linear in the
+        world frame, angular in the chassis frame), the armature currents set in the motor
+        layer; then ``mj_forward``. The contacts start at their rest penetration."""
+        m, d, h = self.model, self.data, self.handles
+        p = self.params
+        nu, om = rolling_velocity(motion, radius_m=self._wheel_radii,
+                                  half_track_m=p.half_track_m)
+        q = h.free_qpos
+        w, _, _, z = d.qpos[q + 3:q + 7]
+        yaw = 2.0 * math.atan2(z, w)
+        v = h.free_dof
+        d.qvel[v:v + 6] = (nu * math.cos(yaw), nu * math.sin(yaw), 0.0, 0.0, 0.0, om)
+        jr, jl = h.wheel_dof
+        d.qvel[jr] = float(motion.wheel_speed_right_rad_s)
+        d.qvel[jl] = float(motion.wheel_speed_left_rad_s)
+        self.actuator.set_currents(float(motion.current_right_a), float(motion.current_left_a))
+        mujoco.mj_forward(m, d)
 
     def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
         return self.actuator.set_voltage(u_right_v, u_left_v)
