@@ -11,10 +11,16 @@ Run from the repository root::
    σ 0.02 A, pose fixes at 100 Hz σ 1 mm / 2 mrad, one period of latency; seed k): the
    largest error of any fitted parameter, and how often the 95 % intervals cover the truth.
    (tests/test_calibration.py runs the realistic case on 6 s logs.)
-2. The same on logs of the MuJoCo twin (5 robots): the twin has what the fit's model lacks
-   (contact compliance, the centre-of-mass offset), so the errors are the model gap.
+2. The same on logs of the MuJoCo twin (20 robots, noiseless and realistic): the twin has
+   what the fit's model lacks (contact compliance, the centre-of-mass offset, the motor
+   layer's per-step update). Each log is fitted as ``fit`` does (``fit_twin``: the analytic
+   fit refined on the MuJoCo twin, :mod:`ddwmr_twin.calibration.refine`); the figures are
+   given for the refined fit and, from the same runs, for the analytic fit before the
+   refinement (its intervals are the refined ones moved back), whose errors are the model
+   gap.
 3. Held-out logs of 3 robots on the MuJoCo twin, replayed on the MuJoCo twin with the
-   parameters fitted to their (MuJoCo, realistic-sensor) excitation log and with Table 2:
+   parameters fitted (``fit_twin``) to their (MuJoCo, realistic-sensor) excitation log and
+   with Table 2:
    wheel-speed RMS error in % of the logged peak, for the eight (closed loop) with ideal
    sensors, a PRBS excitation with ideal sensors, and the eight through the realistic
    sensors (whose encoder noise alone is about 0.16 rad/s RMS).
@@ -29,6 +35,7 @@ import numpy as np
 import ddwmr_twin as dt
 from ddwmr_twin.calibration.fit import fit_log
 from ddwmr_twin.calibration.logs import log_from_result
+from ddwmr_twin.calibration.refine import fit_twin
 from ddwmr_twin.calibration.replay import replay_log
 from ddwmr_twin.calibration.trials import drawn_robot, fit_target
 from ddwmr_twin.model.params import PAPER_PARAMS
@@ -42,22 +49,36 @@ def log_of(truth, scenario, *, plant, sensors=None, seed=0):
     return log_from_result(dt.run(scenario, plant=plant, params=truth))
 
 
-def accuracy(plant: str, n: int, sensors: str | None) -> str:
+def _summary(label: str, n: int, cover: list[bool], by_key: dict[str, float]) -> str:
+    keys = sorted(by_key, key=by_key.get, reverse=True)
+    return (f"{label:38s} {n:3d} robots: 95 % intervals cover the truth in "
+            f"{100 * np.mean(cover):.1f} % of {len(cover)}; largest error per parameter: "
+            + ", ".join(f"{k} {100 * by_key[k]:.2f} %" for k in keys))
+
+
+def accuracy(plant: str, n: int, sensors: str | None) -> list[str]:
     sc = dt.load_scenario("excitation")
-    cover, by_key = [], {}
+    refine = plant == "mujoco"
+    stats = {"refined": ([], {}), "analytic fit": ([], {})} if refine else {"": ([], {})}
+    times = []
     for k in range(n):
         truth = drawn_robot(k)
-        f = fit_log(log_of(truth, sc, plant=plant, sensors=sensors, seed=k))
-        for p in f.free:
-            v = fit_target(truth, p)
-            key = p.rpartition(".")[2]
-            by_key[key] = max(by_key.get(key, 0.0), abs(f.estimate[p] / v - 1.0))
-            lo, hi = f.interval_95[p]
-            cover.append(lo <= v <= hi)
-    keys = sorted(by_key, key=by_key.get, reverse=True)
-    return (f"{plant:8s} {sensors or 'noiseless':10s} {n:3d} robots: 95 % intervals cover the "
-            f"truth in {100 * np.mean(cover):.1f} % of {len(cover)}; largest error per "
-            "parameter: " + ", ".join(f"{k} {100 * by_key[k]:.2f} %" for k in keys))
+        log = log_of(truth, sc, plant=plant, sensors=sensors, seed=k)
+        t0 = time.perf_counter()
+        f = fit_twin(log) if refine else fit_log(log)
+        times.append(time.perf_counter() - t0)
+        for label, (cover, by_key) in stats.items():
+            est = f.refinement["analytic_estimate"] if label == "analytic fit" else f.estimate
+            for p in f.free:
+                v = fit_target(truth, p)
+                key = p.rpartition(".")[2]
+                by_key[key] = max(by_key.get(key, 0.0), abs(est[p] / v - 1.0))
+                lo, hi = (x - f.estimate[p] + est[p] for x in f.interval_95[p])
+                cover.append(lo <= v <= hi)
+    rows = [_summary(f"{plant} {sensors or 'noiseless'} {label}".strip(), n, cover, by_key)
+            for label, (cover, by_key) in stats.items()]
+    rows.append(f"  (fit time per log {min(times):.1f}-{max(times):.1f} s)")
+    return rows
 
 
 def prbs():
@@ -72,8 +93,8 @@ def held_out() -> list[str]:
     eight = dt.load_scenario("eight").with_changes(duration_s=20.0)
     for k in (100, 101, 102):
         truth = drawn_robot(k)
-        f = fit_log(log_of(truth, dt.load_scenario("excitation"), plant="mujoco",
-                           sensors="realistic", seed=k))
+        f = fit_twin(log_of(truth, dt.load_scenario("excitation"), plant="mujoco",
+                            sensors="realistic", seed=k))
         for label, sc, sensors in (("eight, ideal sensors", eight, None),
                                    ("PRBS 1.5 V, ideal sensors", prbs(), None),
                                    ("eight, realistic sensors", eight, "realistic")):
@@ -90,9 +111,10 @@ def held_out() -> list[str]:
 def main() -> None:
     t0 = time.perf_counter()
     print("1-2. fit of excitation logs (20 s, 500 Hz), robots drawn ±20 % off nominal")
-    for plant, n in (("analytic", 20), ("mujoco", 5)):
+    for plant in ("analytic", "mujoco"):
         for sensors in (None, "realistic"):
-            print("  " + accuracy(plant, n, sensors), flush=True)
+            for row in accuracy(plant, 20, sensors):
+                print("  " + row, flush=True)
     print("3. held-out logs (20 s) replayed on the MuJoCo twin")
     for row in held_out():
         print("  " + row, flush=True)

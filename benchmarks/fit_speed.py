@@ -8,7 +8,9 @@ Run from the repository root::
 The log: the ``excitation`` scenario (20 s, 500 Hz: 10 001 samples) on the MuJoCo twin of a
 robot drawn ±20 % off nominal (seed 1), through the realistic sensor chain, written as CSV.
 Timed: the whole command ``python -m ddwmr_twin fit LOG --json fit.json`` (start-up, reading
-the CSV, the fit, the JSON), once; and the fit alone (``fit_log``) in this process, twice.
+the CSV, the analytic fit, its refinement on the MuJoCo twin, the JSON), once; and in this
+process, twice each, the analytic fit alone (``fit_log``) and with the refinement
+(``fit_twin``).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pathlib import Path
 import ddwmr_twin as dt
 from ddwmr_twin.calibration.fit import fit_log
 from ddwmr_twin.calibration.logs import log_from_result
+from ddwmr_twin.calibration.refine import fit_twin
 from ddwmr_twin.calibration.trials import drawn_robot, fit_target
 from ddwmr_twin.io.log_csv import read_csv_log, write_csv_log
 from ddwmr_twin.sim.sensors import SensorConfig
@@ -45,19 +48,28 @@ def main() -> None:
         if out.returncode != 0:
             raise SystemExit(f"fit failed: {out.stderr}")
         log = read_csv_log(path)
-    alone = []
+    alone, refined = [], []
     for _ in range(2):
         t0 = time.perf_counter()
         f = fit_log(log)
         alone.append(time.perf_counter() - t0)
-    worst = max(abs(f.estimate[n] / fit_target(truth, n) - 1.0) for n in f.free)
+        t0 = time.perf_counter()
+        g = fit_twin(log)
+        refined.append(time.perf_counter() - t0)
+
+    def worst(fit):
+        return 100 * max(abs(fit.estimate[n] / fit_target(truth, n) - 1.0) for n in fit.free)
+
     print(f"log: {log.describe()}")
     print(f"fit command (start-up, CSV, fit, JSON): {command_s:.1f} s (target <= "
           f"{TARGET_S:g} s): {'ok' if command_s <= TARGET_S else 'MISSED'}")
     print(f"fit_log alone: {min(alone):.1f} s / {max(alone):.1f} s "
           f"({f.optimizer['evaluations']} model evaluations, {len(f.free)} parameters + "
           f"{f.optimizer['nuisance_parameters']} nuisance)")
-    print(f"largest error of a fitted parameter: {100 * worst:.2f} % (MuJoCo-made log)")
+    print(f"fit_twin (refined on the MuJoCo twin): {min(refined):.1f} s / {max(refined):.1f} s "
+          f"({g.refinement['steps']} steps)")
+    print(f"largest error of a fitted parameter (MuJoCo-made log): analytic fit "
+          f"{worst(f):.2f} %, refined {worst(g):.2f} %")
 
 
 if __name__ == "__main__":

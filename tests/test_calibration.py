@@ -103,6 +103,49 @@ def test_realistic_sensors_within_5_percent_and_intervals_cover_90_percent_of_20
     assert min(sum(cs) for cs in covered.values()) >= 15, covered
 
 
+def test_mujoco_twin_noiseless_log_refined_fit_within_2_percent():
+    """A noiseless log of the MuJoCo twin: the analytic model lacks the twin's compliant
+    contacts, centre-of-mass offset and per-step motor update, so its own fit is off (R_a by
+    up to ~4 %: the current is small beside u/R_a, and R_a rests on u − K_e ω); refined on
+    the twin (indirect inference), the twin is the model and every identifiable parameter
+    comes back within the issue's 2 %."""
+    from ddwmr_twin.calibration.refine import fit_twin
+
+    truth = draw(21)
+    log = make_log(truth, duration_s=6.0, scenario=excitation(6.0), plant="mujoco")
+    f = fit_twin(log)
+    assert f.refinement is not None and f.refinement["steps"] >= 2
+    for n in f.free:
+        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02), n
+    # the twin with the refined parameters reproduces the log's currents and speeds better
+    # than the analytic model can at its own optimum
+    for s in ("current_right_a", "wheel_speed_left_rad_s"):
+        assert f.refinement["twin_residual_rms"][s] < f.residual_rms[s]["fit"], s
+
+
+def test_mujoco_twin_realistic_logs_within_5_percent_and_intervals_cover():
+    """10 robots on the MuJoCo twin through their own seeded realistic sensor chains, 6 s
+    logs, fitted as ``fit`` does (refined on the twin): every estimate within 5 %, the 95 %
+    intervals cover the truth in ≥ 90 % of all cases, and no parameter is missed in more
+    than 3 of 10 (a fair 95 % interval misses 4 or more of 10 with probability 0.1 %)."""
+    from ddwmr_twin.calibration.refine import fit_twin
+
+    covered: dict[str, list[bool]] = {}
+    for k in range(10):
+        truth = draw(2000 + k)
+        log = make_log(truth, duration_s=6.0, sensors="realistic", seed=k,
+                       scenario=excitation(6.0), plant="mujoco")
+        f = fit_twin(log)
+        for n in f.free:
+            v = expected(truth, n)
+            assert f.estimate[n] == pytest.approx(v, rel=0.05), (k, n)
+            lo, hi = f.interval_95[n]
+            covered.setdefault(n, []).append(lo <= v <= hi)
+    pooled = np.mean([c for cs in covered.values() for c in cs])
+    assert pooled >= 0.90, (pooled, covered)
+    assert min(sum(cs) for cs in covered.values()) >= 7, covered
+
+
 def test_without_currents_resistance_is_held_and_the_combinations_are_right():
     truth = draw(3)
     f = fit_log(without(make_log(truth, duration_s=10.0), currents=True))
@@ -194,6 +237,11 @@ def test_fit_cli_json_layout_toml_round_trip_and_determinism(tmp_path):
     assert set(data["parameters"]["contact"]) == set(dt.ContactParams.__dataclass_fields__)
     assert data["parameters"]["supply_voltage_v"] == 12.0
     assert data["status"]["right"]["resistance_ohm"] == "fitted"
+    ref = data["refinement"]                    # refined on the MuJoCo twin (the default)
+    assert ref["plant"] == "mujoco" and ref["steps"] >= 2
+    assert set(ref["correction_relative"]) == set(data["units"])
+    assert set(ref["twin_residual_rms"]) == set(data["residual_rms"])
+    assert "refined on the mujoco twin" in out.stdout
     assert data["status"]["chassis_mass_kg"].startswith("held: only torque-to-inertia")
     assert data["status"]["right"]["gear_ratio"] == "held (not fitted)"
     assert set(data["intervals_95"]["right"]) == {
@@ -216,6 +264,7 @@ def test_fit_cli_json_layout_toml_round_trip_and_determinism(tmp_path):
     first_data = json.loads(first)
     for d in (again, first_data):
         d.pop("wall_time_s")
+        d["refinement"].pop("wall_time_s")
     assert again == first_data                  # same log, same fit, bit for bit
 
 
@@ -279,8 +328,10 @@ def test_fit_and_replay_recordings_and_replay_bad_input(tmp_path):
     truth = draw(9)
     write_csv_log(make_log(truth, duration_s=2.0, sensors="realistic"), tmp_path / "a.csv")
     run = [sys.executable, "-m", "ddwmr_twin"]
-    out = subprocess.run([*run, "fit", "a.csv", "--toml", "f.toml", "--record", "f.rrd",
-                          "--quiet"], capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    # an analytic-plant log: the analytic fit alone (no refinement on the MuJoCo twin)
+    out = subprocess.run([*run, "fit", "a.csv", "--twin", "none", "--toml", "f.toml",
+                          "--record", "f.rrd", "--quiet"], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=600)
     assert out.returncode == 0, out.stderr
     out = subprocess.run([*run, "replay", "a.csv", "--params", "f.toml", "--plant", "analytic",
                           "--record", "r.rrd", "--json", "r.json"], capture_output=True,

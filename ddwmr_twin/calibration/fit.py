@@ -93,6 +93,9 @@ class FitResult:
         optimizer: facts of the optimisation (evaluations, status, cost).
         wall_time_s: time the fit took [s].
         prediction, prediction_start: model signals at the fit and at the start.
+        refinement: how :func:`~ddwmr_twin.calibration.refine.refine_on_twin` moved the
+            estimate (``None``: the analytic fit alone); ``prediction`` and
+            ``residual_rms`` stay the analytic model's at its own optimum.
     """
 
     params: RobotParams
@@ -118,6 +121,7 @@ class FitResult:
     wall_time_s: float
     prediction: dict[str, np.ndarray] = field(repr=False)
     prediction_start: dict[str, np.ndarray] = field(repr=False)
+    refinement: dict[str, Any] | None = None
 
     def start_value(self, name: str) -> float:
         """The starting value of parameter ``name``."""
@@ -218,7 +222,7 @@ class _Problem:
 
 
 def fit_log(log: RobotLog, *, start: RobotParams = PAPER_PARAMS, fix: tuple[str, ...] = (),
-            passes: int = 2) -> FitResult:
+            passes: int = 2, sigma: dict[str, float] | None = None) -> FitResult:
     """Fit the twin to ``log``.
 
     Args:
@@ -227,16 +231,19 @@ def fit_log(log: RobotLog, *, start: RobotParams = PAPER_PARAMS, fix: tuple[str,
         fix: ``NAME`` or ``NAME=VALUE`` items (:func:`~ddwmr_twin.calibration.parameters.
             parse_fix`).
         passes: optimisation passes (the second re-weighs each signal by its residual).
+        sigma: the signals' weights σ (SI, per signal the log has): one pass with these
+            (the refinement on the twin fits its twin logs with the log's weights).
 
     Raises:
         LogError: the log cannot be fitted. ParameterError: a bad ``--fix``, or fitted values
             the twin refuses (a yaw inertia below its centre-of-mass offset allows).
     """
     with threadpool_limits(limits=1, user_api="blas"):
-        return _fit(log, start=start, fix=fix, passes=passes)
+        return _fit(log, start=start, fix=fix, passes=passes, sigma=sigma)
 
 
-def _fit(log: RobotLog, *, start: RobotParams, fix: tuple[str, ...], passes: int) -> FitResult:
+def _fit(log: RobotLog, *, start: RobotParams, fix: tuple[str, ...], passes: int,
+         sigma: dict[str, float] | None) -> FitResult:
     t_start = time.perf_counter()
     params0, fixed = parse_fix(list(fix), start)
     check_for_fit(log, supply_v=params0.supply_voltage_v)
@@ -247,6 +254,9 @@ def _fit(log: RobotLog, *, start: RobotParams, fix: tuple[str, ...], passes: int
     start_values = {n: value_of(base, n) for n in free}
     start_values.update(_electrical_start(log, base, set(free)))
     prob = _Problem(log, base, free, start_values)
+    if sigma is not None:                          # the weights given: one pass
+        prob.sigma = {s: float(sigma[s]) for s in prob.meas}
+        passes = 1
     theta = prob.theta0(start_values)
     lo, hi = prob.bounds()
     theta = np.clip(theta, lo, hi)

@@ -12,6 +12,9 @@
 - ``measurement``: the wheel-speed averaging window and the initial pose found;
 - ``identifiability``: held parameters and why, poorly determined ones, the Jacobian's
   condition number, the correlation matrix of the fitted parameters;
+- ``refinement``: how the refinement on the MuJoCo twin moved the analytic fit (``null``
+  without): steps, the analytic estimate, the relative corrections, the last step in
+  standard errors, the twin's residual RMS against the log per signal;
 - ``log``, ``optimizer``, ``wall_time_s``.
 """
 
@@ -100,6 +103,7 @@ def fit_json(result: FitResult) -> dict[str, Any]:
             "correlation": {"names": list(result.free),
                             "matrix": result.correlation.tolist()}},
         "units": {n: UNITS[n.rpartition(".")[2]] for n in result.free},
+        "refinement": result.refinement,
         "optimizer": result.optimizer,
         "wall_time_s": result.wall_time_s,
     }

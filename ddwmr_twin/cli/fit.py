@@ -35,6 +35,9 @@ def build_fit_parser() -> argparse.ArgumentParser:
                    "repeatable")
     p.add_argument("--params", metavar="FILE.toml", help="starting and held values: the "
                    "[parameters] table of FILE (default: Table 2)")
+    p.add_argument("--twin", choices=("mujoco", "none"), default="mujoco",
+                   help="refine the analytic model's fit on the MuJoCo twin, so that the twin "
+                   "reproduces the log (default), or not (none: the analytic model's fit)")
     p.add_argument("--json", metavar="PATH", help="write the fit as JSON")
     p.add_argument("--toml", metavar="PATH", help="write the fitted [parameters] table")
     p.add_argument("--record", metavar="PATH.rrd", help="save a Rerun recording of the fit")
@@ -88,6 +91,13 @@ def print_fit(result: Any) -> None:
     print(f"  wheel speeds averaged over {result.window_s * 1e3:.3f} ms before their time "
           f"(0: instantaneous; {log.sample_interval_s * 1e3:g} ms: encoder counts over one "
           "sample)")
+    ref = result.refinement
+    if ref is not None:
+        big = max(ref["correction_relative"].items(), key=lambda kv: abs(kv[1]))
+        print(f"  refined on the {ref['plant']} twin ({ref['steps']} steps, "
+              f"{ref['wall_time_s']:.1f} s): largest correction of the analytic model's "
+              f"fit {100 * big[1]:+.2f} % ({big[0]}); the twin's residual RMS: "
+              + ", ".join(f"{s} {_f(v, 3)}" for s, v in ref["twin_residual_rms"].items()))
     if result.poorly_determined:
         print(f"  warning: poorly determined by this log (95 % interval wider than ±25 %): "
               f"{', '.join(result.poorly_determined)}; excite the robot more (the excitation "
@@ -101,7 +111,7 @@ def _value(result: Any, name: str) -> float:
 
 
 def _body(args: argparse.Namespace) -> int:
-    from ddwmr_twin.calibration.fit import fit_log  # lazy: scipy only when fitting
+    from ddwmr_twin.calibration.refine import fit_twin  # lazy: scipy only when fitting
     from ddwmr_twin.calibration.report import fit_json, fitted_toml_table
     from ddwmr_twin.io.json_out import write_json
     from ddwmr_twin.io.log_files import read_log
@@ -115,7 +125,8 @@ def _body(args: argparse.Namespace) -> int:
         check_output_file(args.record, "--record", suffix=".rrd")
     start = load_params(args.params)
     log = read_log(args.log, topics=bag_topics(args))
-    result = fit_log(log, start=start, fix=tuple(args.fix))
+    result = fit_twin(log, start=start, fix=tuple(args.fix),
+                      plant=None if args.twin == "none" else args.twin)
     if args.json:
         write_json(args.json, fit_json(result))
     if args.toml:

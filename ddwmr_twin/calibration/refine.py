@@ -1,0 +1,164 @@
+"""Refine a fit on the MuJoCo twin: remove the bias of the analytic model by indirect
+inference.
+
+The fit (:mod:`ddwmr_twin.calibration.fit`) uses the paper's analytic model; the twin is
+the MuJoCo plant, which has what that model lacks (compliant contacts whose tyres creep by a
+few mm/s under traction, the centre of mass ahead of the axle, the chassis pitching on its
+contacts, the motor layer's per-step update). Fitted to a log of the twin, the analytic model
+is off by a bias b(θ) = E[θ̂(log of the twin with θ)] − θ, which is smooth in θ. Indirect
+inference (Gouriéroux, Monfort & Renault 1993; the analytic fit is the *auxiliary
+estimator*) finds the θ whose twin log the analytic fit sees as the real log: the fixed
+point of
+
+    θ_{n+1} = θ_n · θ̂_log / θ̂(twin log of θ_n)          (per parameter)
+
+from θ_0 = θ̂_log. A twin log of θ_n is the log's voltages replayed on the twin with θ_n
+from the log's first row (:func:`twin_log`; ideal sensors, at the log's times, the signals
+the log has), and θ̂(·) is the same analytic fit as the log's: the same held and fixed
+parameters and the log's signal weights σ (the auxiliary criterion must be the same
+function for both; re-weighing by the twin log's own, noiseless, residuals would weigh the
+signals differently and shift the estimate). The ratio form keeps every parameter positive;
+to first order it is θ_n + (θ̂_log − θ̂_n). Since the bias changes little with θ, one step
+removes most of it and the second the rest (measured: parameters of noiseless twin logs
+within 0.02 % after one step, 0.00 % after two; ``benchmarks/calibration_accuracy.py``).
+The iteration takes at least two steps and stops when a step moves no parameter by more
+than :data:`STEP_TOL_SE` of its standard error, after :data:`TWIN_STEPS` at most.
+
+The intervals stay those of the analytic fit (the sandwich covariance of its residuals,
+:mod:`ddwmr_twin.calibration.intervals`), moved with the estimate: the correction is a
+smooth map whose Jacobian is the identity to within the bias's slope (a few per cent), and
+the twin logs are noiseless, so it adds no variance of its own.
+
+Cost: per step one twin run (about 1 s for a 20 s log at 500 Hz) and one analytic fit,
+plus one twin run at the end for the twin's residual against the log.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+import numpy as np
+
+from ddwmr_twin.calibration import identifiability as ident
+from ddwmr_twin.calibration.fit import POORLY_DETERMINED_REL, FitResult, fit_log
+from ddwmr_twin.calibration.intervals import Z95
+from ddwmr_twin.calibration.model import measured_signals
+from ddwmr_twin.calibration.parameters import with_values
+from ddwmr_twin.calibration.replay import replay_scenario
+from ddwmr_twin.errors import ParameterError
+from ddwmr_twin.io.robot_log import RobotLog
+from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
+
+__all__ = ["TWIN_STEPS", "STEP_TOL_SE", "twin_log", "refine_on_twin", "fit_twin"]
+
+TWIN_STEPS = 4
+"""Most steps of the fixed-point iteration (module docstring); at least two are taken."""
+STEP_TOL_SE = 0.1
+"""The iteration stops after a step that moves no parameter by more than this many of its
+standard errors (a tenth: far below the interval's half-width of 1.96)."""
+
+
+def twin_log(log: RobotLog, params: RobotParams, *, plant: str = "mujoco") -> RobotLog:
+    """The log the twin with ``params`` records when driven by ``log``'s voltages from its
+    first row: true (ideal-sensor) signals at ``log``'s times, the signals ``log`` has."""
+    from ddwmr_twin.sim.loop import run  # the simulation loop only when refining
+
+    result = run(replay_scenario(log, params, plant=plant))
+    t = log.time_s - log.time_s[0]
+
+    def at_log(v: np.ndarray) -> np.ndarray:
+        return np.interp(t, result.time_s, v)
+
+    def pairs(a: np.ndarray) -> np.ndarray:
+        return np.column_stack([at_log(a[:, 0]), at_log(a[:, 1])])
+
+    pose = None
+    if log.pose is not None:
+        pose = np.column_stack([at_log(result.x_m), at_log(result.y_m),
+                                at_log(result.theta_rad)])
+    return RobotLog(time_s=log.time_s, voltage_v=log.voltage_v,
+                    wheel_speed_rad_s=pairs(result.wheel_speed_rad_s),
+                    current_a=None if log.current_a is None else pairs(result.current_a),
+                    pose=pose, source=f"{plant} twin replay of {log.source or 'a log'}")
+
+
+def _rms_against(log: RobotLog, twin: RobotLog) -> dict[str, float]:
+    m, s = measured_signals(log), measured_signals(twin)
+    return {k: float(np.sqrt(np.mean((s[k] - v) ** 2))) for k, v in m.items()}
+
+
+def refine_on_twin(fit: FitResult, *, plant: str = "mujoco",
+                   steps: int = TWIN_STEPS) -> FitResult:
+    """``fit`` (an analytic fit of a log) refined on the twin (module docstring): the
+    estimate, parameters, intervals and combinations moved; ``refinement`` says how.
+
+    Raises:
+        ParameterError: a step gives parameters the twin refuses. SimulationError: the twin
+            diverged on the log's voltages.
+    """
+    t0 = time.perf_counter()
+    log = fit.log
+    target = fit.estimate
+    theta = dict(target)
+    history: list[dict[str, float]] = []
+    for k in range(max(1, steps)):
+        params = _params(fit, theta)
+        # started at the log's estimate (the same held values as the log's fit): the same
+        # criterion's minimum, found in fewer evaluations
+        seen = fit_log(twin_log(log, params, plant=plant), start=fit.params,
+                       fix=fit.fixed, sigma=fit.sigma)
+        new = {}
+        for n in fit.free:
+            ratio = target[n] / seen.estimate[n] if seen.estimate[n] > 0.0 else 1.0
+            new[n] = theta[n] * ratio
+        # the step in standard errors (inf/nan: an unseen parameter; 0 when it does not move)
+        history.append({n: (abs(new[n] - theta[n]) / fit.std_error[n]
+                            if np.isfinite(fit.std_error[n]) and fit.std_error[n] > 0.0
+                            else float("nan")) for n in fit.free})
+        theta = new
+        if k >= 1 and _largest(history[-1]) <= STEP_TOL_SE:
+            break
+    params = _params(fit, theta)
+    twin_rms = _rms_against(log, twin_log(log, params, plant=plant))
+    shift = {n: theta[n] - target[n] for n in fit.free}
+    interval = {n: (lo + shift[n], hi + shift[n]) for n, (lo, hi) in fit.interval_95.items()}
+    degs = ident.structural_degeneracies(has_currents=log.has_currents, has_pose=log.has_pose)
+    combos = ident.combinations(params, theta, fit.std_error, held=fit.held,
+                                fixed=set(fit.fixed), degeneracies=degs)
+    poor = tuple(n for n in fit.free
+                 if not (Z95 * fit.std_error[n] <= POORLY_DETERMINED_REL * abs(theta[n])))
+    refinement: dict[str, Any] = {
+        "plant": plant, "method": "indirect inference (fixed point on the twin's logs)",
+        "steps": len(history),
+        "analytic_estimate": dict(target),
+        "correction_relative": {n: theta[n] / target[n] - 1.0 if target[n] else 0.0
+                                for n in fit.free},
+        "last_step_std_errors": _largest(history[-1]),
+        "twin_residual_rms": twin_rms,
+        "wall_time_s": time.perf_counter() - t0}
+    return dataclasses.replace(
+        fit, params=params, estimate=theta, interval_95=interval, combinations=combos,
+        poorly_determined=poor, refinement=refinement,
+        wall_time_s=fit.wall_time_s + refinement["wall_time_s"])
+
+
+def _largest(step: dict[str, float]) -> float:
+    return max((v for v in step.values() if np.isfinite(v)), default=0.0)
+
+
+def _params(fit: FitResult, values: dict[str, float]) -> RobotParams:
+    try:
+        return with_values(fit.params, values)
+    except ParameterError as exc:
+        raise ParameterError(f"refining on the twin gave parameters it refuses: {exc}") \
+            from None
+
+
+def fit_twin(log: RobotLog, *, start: RobotParams = PAPER_PARAMS, fix: tuple[str, ...] = (),
+             plant: str | None = "mujoco", steps: int = TWIN_STEPS) -> FitResult:
+    """The fit of ``log`` (:func:`~ddwmr_twin.calibration.fit.fit_log`), refined on the
+    ``plant`` twin (:func:`refine_on_twin`); ``plant=None``: the analytic fit alone."""
+    fit = fit_log(log, start=start, fix=fix)
+    return fit if plant is None else refine_on_twin(fit, plant=plant, steps=steps)
