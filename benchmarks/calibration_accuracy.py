@@ -49,17 +49,20 @@ def log_of(truth, scenario, *, plant, sensors=None, seed=0):
     return log_from_result(dt.run(scenario, plant=plant, params=truth))
 
 
-def _summary(label: str, n: int, cover: list[bool], by_key: dict[str, float]) -> str:
+def _summary(label: str, n: int, cover: dict[str, list[bool]], by_key: dict[str, float]) -> str:
     keys = sorted(by_key, key=by_key.get, reverse=True)
+    pooled = [c for cs in cover.values() for c in cs]
+    worst = min(cover, key=lambda p: sum(cover[p]))
     return (f"{label:38s} {n:3d} robots: 95 % intervals cover the truth in "
-            f"{100 * np.mean(cover):.1f} % of {len(cover)}; largest error per parameter: "
+            f"{100 * np.mean(pooled):.1f} % of {len(pooled)} (fewest: {worst} "
+            f"{sum(cover[worst])}/{len(cover[worst])}); largest error per parameter: "
             + ", ".join(f"{k} {100 * by_key[k]:.2f} %" for k in keys))
 
 
 def accuracy(plant: str, n: int, sensors: str | None) -> list[str]:
     sc = dt.load_scenario("excitation")
     refine = plant == "mujoco"
-    stats = {"refined": ([], {}), "analytic fit": ([], {})} if refine else {"": ([], {})}
+    stats = {"refined": ({}, {}), "analytic fit": ({}, {})} if refine else {"": ({}, {})}
     times = []
     for k in range(n):
         truth = drawn_robot(k)
@@ -74,7 +77,7 @@ def accuracy(plant: str, n: int, sensors: str | None) -> list[str]:
                 key = p.rpartition(".")[2]
                 by_key[key] = max(by_key.get(key, 0.0), abs(est[p] / v - 1.0))
                 lo, hi = (x - f.estimate[p] + est[p] for x in f.interval_95[p])
-                cover.append(lo <= v <= hi)
+                cover.setdefault(p, []).append(lo <= v <= hi)
     rows = [_summary(f"{plant} {sensors or 'noiseless'} {label}".strip(), n, cover, by_key)
             for label, (cover, by_key) in stats.items()]
     rows.append(f"  (fit time per log {min(times):.1f}-{max(times):.1f} s)")

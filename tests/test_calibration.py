@@ -2,8 +2,10 @@
 intervals cover the truth, it says what a log cannot determine and why, and a held-out log
 replayed with the fitted parameters matches.
 
-Logs come from the analytic plant (the model class the fit assumes, so the truth is known
-exactly and the tests are fast); the held-out replay runs the MuJoCo twin.
+Most logs come from the analytic plant (the model class the fit's least squares assume, so
+the truth is known exactly and the tests are fast); the MuJoCo-twin tests fit logs of the
+twin as ``fit`` does (refined on the twin), the held-out replay runs the MuJoCo twin, and
+replays of logs cut from the middle of a run start from the logged state.
 """
 
 from __future__ import annotations
@@ -269,10 +271,12 @@ def test_fit_cli_json_layout_toml_round_trip_and_determinism(tmp_path):
 
 
 def test_held_out_closed_loop_log_replayed_on_the_mujoco_twin():
-    """Fit on an excitation log of a drawn robot (MuJoCo twin, realistic sensors); replay
-    a closed-loop log of the same robot (the eight, ideal sensors) on the MuJoCo twin."""
+    """Fit (as ``fit`` does: refined on the twin) on an excitation log of a drawn robot
+    (MuJoCo twin, realistic sensors); replay a closed-loop log of the same robot (the eight, ideal sensors) on the MuJoCo twin."""
+    from ddwmr_twin.calibration.refine import fit_twin
+
     truth = draw(7)
-    f = fit_log(make_log(truth, duration_s=10.0, sensors="realistic", seed=7,
+    f = fit_twin(make_log(truth, duration_s=10.0, sensors="realistic", seed=7,
                          scenario=excitation(10.0), plant="mujoco"))
     held_out = make_log(truth, duration_s=10.0, scenario=dt.load_scenario("eight"),
                         plant="mujoco")

@@ -4,7 +4,8 @@ combinations the log determines (``fit``), and replay a log against the twin (``
 ``parameters`` (what may be fitted, the ``[parameters]`` layout, ``--fix``), ``model`` (the
 analytic model's prediction of a log), ``simulate`` (fast exact simulation),
 ``identifiability`` (structural degeneracies, held parameters, combinations), ``intervals``
-(sandwich covariance), ``fit`` (least squares), ``report`` (JSON and TOML layout),
+(sandwich covariance), ``fit`` (least squares), ``refine`` (the fit refined on the MuJoCo
+twin by indirect inference), ``report`` (JSON and TOML layout),
 ``logs`` (a run as a log, the checks of a log), ``replay`` (the twin driven by a log),
 ``trials`` (robots drawn off nominal, for checking a fit).
 
@@ -17,6 +18,7 @@ __all__, __getattr__, __dir__ = exports(__name__, {
     "fit": ("FitResult", "fit_log"),
     "logs": ("log_from_result", "check_for_fit"),
     "parameters": ("FIT_NAMES", "parameters_table", "parse_fix"),
+    "refine": ("fit_twin", "refine_on_twin"),
     "replay": ("ReplayResult", "replay_log"),
     "report": ("fit_json",),
     "trials": ("drawn_robot", "fit_target"),
