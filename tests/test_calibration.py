@@ -272,7 +272,8 @@ def test_fit_cli_json_layout_toml_round_trip_and_determinism(tmp_path):
 
 def test_held_out_closed_loop_log_replayed_on_the_mujoco_twin():
     """Fit (as ``fit`` does: refined on the twin) on an excitation log of a drawn robot
-    (MuJoCo twin, realistic sensors); replay a closed-loop log of the same robot (the eight, ideal sensors) on the MuJoCo twin."""
+    (MuJoCo twin, realistic sensors); replay a closed-loop log of the same robot (the eight,
+    ideal sensors) on the MuJoCo twin."""
     from ddwmr_twin.calibration.refine import fit_twin
 
     truth = draw(7)

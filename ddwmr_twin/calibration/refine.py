@@ -19,8 +19,9 @@ parameters and the log's signal weights σ (the auxiliary criterion must be the 
 function for both; re-weighing by the twin log's own, noiseless, residuals would weigh the
 signals differently and shift the estimate). The ratio form keeps every parameter positive;
 to first order it is θ_n + (θ̂_log − θ̂_n). Since the bias changes little with θ, one step
-removes most of it and the second the rest (measured: parameters of noiseless twin logs
-within 0.02 % after one step, 0.00 % after two; ``benchmarks/calibration_accuracy.py``).
+removes most of it and the second the rest (measured: parameters of noiseless twin logs of
+two robots within 0.02 % after one step, 0.00 % after two; of 20 robots after the iteration
+below, 0.00 %: ``benchmarks/calibration_accuracy.py``).
 The iteration takes at least two steps and stops when a step moves no parameter by more
 than :data:`STEP_TOL_SE` of its standard error, after :data:`TWIN_STEPS` at most.
 

@@ -83,7 +83,7 @@ def print_fit(result: Any) -> None:
         for c in result.combinations:
             lo, hi = c["interval_95"]
             print(f"    {c['name']} = {_f(c['value'])} [{_f(lo)}, {_f(hi)}]")
-    print("  residual RMS, model − log (fitted / start):")
+    print("  residual RMS, analytic model − log (fitted / start):")
     from ddwmr_twin.calibration.model import SIGNAL_UNITS  # lazy: start-up
 
     for s, v in result.residual_rms.items():
