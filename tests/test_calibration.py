@@ -457,3 +457,14 @@ def test_mujoco_plant_starts_in_motion(actuator):
         assert (r.current_right_a, r.current_left_a) == pytest.approx((0.7, -0.3), rel=1e-12)
         assert plant.body_velocity() == pytest.approx((nu, om), rel=1e-12)
         assert (r.x_m, r.y_m, r.theta_rad) == pytest.approx((0.5, -0.2, 1.0), abs=1e-12)
+
+
+def test_a_moving_start_is_part_of_a_scenario_fingerprint():
+    """Journals key on the scenario's fingerprint: a moving start changes it (a different
+    simulation); a start at rest leaves the field out, as before the field existed."""
+    from ddwmr_twin.plants.base import Motion
+    from ddwmr_twin.studies.journal import scenario_fingerprint
+
+    sc = dt.load_scenario("eight")
+    moving = sc.with_changes(initial_motion=Motion(1.0, 1.0, 0.1, 0.1))
+    assert scenario_fingerprint(moving) != scenario_fingerprint(sc)

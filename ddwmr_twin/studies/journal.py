@@ -111,7 +111,10 @@ def scenario_fingerprint(scenario: Scenario) -> str:
     """SHA-256 (hex) of what in ``scenario`` changes a simulation (see the module doc)."""
     extra = {k: v for k, v in scenario.extra.items() if k != "uncertainty"}
     content = dataclasses.replace(scenario, description="", source=None, extra=extra)
-    text = json.dumps(_canonical(content), sort_keys=True, separators=(",", ":"))
+    canonical = _canonical(content)
+    if scenario.initial_motion is None:      # a start at rest hashes as before the field
+        del canonical["initial_motion"]       # existed: older journals still resume
+    text = json.dumps(canonical, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
