@@ -125,6 +125,23 @@ def test_mujoco_twin_noiseless_log_refined_fit_within_2_percent():
         assert f.refinement["twin_residual_rms"][s] < f.residual_rms[s]["fit"], s
 
 
+def test_mujoco_twin_log_with_jittered_time_stamps_refined_within_2_percent():
+    """Time stamps off by up to ±0.2 ms (a tenth of the sample interval; the samples stay
+    those of the uniform run): the analytic fit takes the stamps as they are, the twin logs
+    of the refinement are uniform and consistent in themselves, and the refinement still
+    brings every parameter within 2 %."""
+    from ddwmr_twin.calibration.refine import fit_twin
+
+    truth = draw(31)
+    log = make_log(truth, duration_s=4.0, scenario=excitation(4.0), plant="mujoco")
+    rng = np.random.default_rng(0)
+    t = log.time_s + 5.0 + np.concatenate([[0.0], rng.uniform(-2e-4, 2e-4,
+                                                              log.n_samples - 1)])
+    f = fit_twin(dataclasses.replace(log, time_s=t))
+    for n in f.free:
+        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02), n
+
+
 def test_mujoco_twin_realistic_logs_within_5_percent_and_intervals_cover():
     """10 robots on the MuJoCo twin through their own seeded realistic sensor chains, 6 s
     logs, fitted as ``fit`` does (refined on the twin): every estimate within 5 %, the 95 %

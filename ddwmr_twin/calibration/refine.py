@@ -13,11 +13,12 @@ point of
     θ_{n+1} = θ_n · θ̂_log / θ̂(twin log of θ_n)          (per parameter)
 
 from θ_0 = θ̂_log. A twin log of θ_n is the log's voltages replayed on the twin with θ_n
-from the log's first row (:func:`twin_log`; ideal sensors, at the log's times, the signals
-the log has), and θ̂(·) is the same analytic fit as the log's: the same held and fixed
-parameters and the log's signal weights σ (the auxiliary criterion must be the same
-function for both; re-weighing by the twin log's own, noiseless, residuals would weigh the
-signals differently and shift the estimate). The ratio form keeps every parameter positive;
+from the log's first row (:func:`twin_log`; ideal sensors, the signals the log has, at the
+replay's ticks: the log's own times for a uniformly sampled log), and θ̂(·) is the same
+analytic fit as the log's: the same held and fixed parameters and the log's signal weights
+σ (the auxiliary criterion must be the same function for both; re-weighing by the twin
+log's own, noiseless, residuals would weigh the signals differently and shift the
+estimate). The ratio form keeps every parameter positive;
 to first order it is θ_n + (θ̂_log − θ̂_n). Since the bias changes little with θ, one step
 removes most of it and the second the rest (measured: parameters of noiseless twin logs of
 two robots within 0.02 % after one step, 0.00 % after two; of 20 robots after the iteration
@@ -63,31 +64,30 @@ standard errors (a tenth: far below the interval's half-width of 1.96)."""
 
 def twin_log(log: RobotLog, params: RobotParams, *, plant: str = "mujoco") -> RobotLog:
     """The log the twin with ``params`` records when driven by ``log``'s voltages from its
-    first row: true (ideal-sensor) signals at ``log``'s times, the signals ``log`` has."""
+    first row (:func:`~ddwmr_twin.calibration.replay.replay_scenario`): its true
+    (ideal-sensor) signals, the signals ``log`` has, at the replay's own ticks (the log's
+    median sample interval, from the log's first time) with the voltages the twin was
+    given there. A log sampled uniformly gets its own times back; a jittered one a uniform
+    twin log that is consistent in itself (voltages held between its samples), which the
+    fit models as exactly as the log."""
     from ddwmr_twin.sim.loop import run  # the simulation loop only when refining
 
     result = run(replay_scenario(log, params, plant=plant))
-    t = log.time_s - log.time_s[0]
-
-    def at_log(v: np.ndarray) -> np.ndarray:
-        return np.interp(t, result.time_s, v)
-
-    def pairs(a: np.ndarray) -> np.ndarray:
-        return np.column_stack([at_log(a[:, 0]), at_log(a[:, 1])])
-
     pose = None
     if log.pose is not None:
-        pose = np.column_stack([at_log(result.x_m), at_log(result.y_m),
-                                at_log(result.theta_rad)])
-    return RobotLog(time_s=log.time_s, voltage_v=log.voltage_v,
-                    wheel_speed_rad_s=pairs(result.wheel_speed_rad_s),
-                    current_a=None if log.current_a is None else pairs(result.current_a),
+        pose = np.column_stack([result.x_m, result.y_m, result.theta_rad])
+    return RobotLog(time_s=result.time_s + log.time_s[0], voltage_v=result.voltage_v,
+                    wheel_speed_rad_s=result.wheel_speed_rad_s,
+                    current_a=None if log.current_a is None else result.current_a,
                     pose=pose, source=f"{plant} twin replay of {log.source or 'a log'}")
 
 
 def _rms_against(log: RobotLog, twin: RobotLog) -> dict[str, float]:
+    """Per signal of ``log``, the RMS of twin − log, the twin interpolated to the log's
+    times."""
     m, s = measured_signals(log), measured_signals(twin)
-    return {k: float(np.sqrt(np.mean((s[k] - v) ** 2))) for k, v in m.items()}
+    return {k: float(np.sqrt(np.mean((np.interp(log.time_s, twin.time_s, s[k]) - v) ** 2)))
+            for k, v in m.items()}
 
 
 def refine_on_twin(fit: FitResult, *, plant: str = "mujoco",
