@@ -2,12 +2,15 @@
 intervals cover the truth, it says what a log cannot determine and why, and a held-out log
 replayed with the fitted parameters matches.
 
-Logs come from the analytic plant (the model class the fit assumes, so the truth is known
-exactly and the tests are fast); the held-out replay runs the MuJoCo twin.
+Most logs come from the analytic plant (the model class the fit's least squares assume, so
+the truth is known exactly and the tests are fast); the MuJoCo-twin tests fit logs of the
+twin as ``fit`` does (refined on the twin), the held-out replay runs the MuJoCo twin, and
+replays of logs cut from the middle of a run start from the logged state.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -102,6 +105,66 @@ def test_realistic_sensors_within_5_percent_and_intervals_cover_90_percent_of_20
     assert min(sum(cs) for cs in covered.values()) >= 15, covered
 
 
+def test_mujoco_twin_noiseless_log_refined_fit_within_2_percent():
+    """A noiseless log of the MuJoCo twin: the analytic model lacks the twin's compliant
+    contacts, centre-of-mass offset and per-step motor update, so its own fit is off (R_a by
+    up to ~4 %: the current is small beside u/R_a, and R_a rests on u − K_e ω); refined on
+    the twin (indirect inference), the twin is the model and every identifiable parameter
+    comes back within the issue's 2 %."""
+    from ddwmr_twin.calibration.refine import fit_twin
+
+    truth = draw(21)
+    log = make_log(truth, duration_s=6.0, scenario=excitation(6.0), plant="mujoco")
+    f = fit_twin(log)
+    assert f.refinement is not None and f.refinement["steps"] >= 2
+    for n in f.free:
+        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02), n
+    # the twin with the refined parameters reproduces the log's currents and speeds better
+    # than the analytic model can at its own optimum
+    for s in ("current_right_a", "wheel_speed_left_rad_s"):
+        assert f.refinement["twin_residual_rms"][s] < f.residual_rms[s]["fit"], s
+
+
+def test_mujoco_twin_log_with_jittered_time_stamps_refined_within_2_percent():
+    """Time stamps off by up to ±0.2 ms (a tenth of the sample interval; the samples stay
+    those of the uniform run): the analytic fit takes the stamps as they are, the twin logs
+    of the refinement are uniform and consistent in themselves, and the refinement still
+    brings every parameter within 2 %."""
+    from ddwmr_twin.calibration.refine import fit_twin
+
+    truth = draw(31)
+    log = make_log(truth, duration_s=4.0, scenario=excitation(4.0), plant="mujoco")
+    rng = np.random.default_rng(0)
+    t = log.time_s + 5.0 + np.concatenate([[0.0], rng.uniform(-2e-4, 2e-4,
+                                                              log.n_samples - 1)])
+    f = fit_twin(dataclasses.replace(log, time_s=t))
+    for n in f.free:
+        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02), n
+
+
+def test_mujoco_twin_realistic_logs_within_5_percent_and_intervals_cover():
+    """10 robots on the MuJoCo twin through their own seeded realistic sensor chains, 6 s
+    logs, fitted as ``fit`` does (refined on the twin): every estimate within 5 %, the 95 %
+    intervals cover the truth in ≥ 90 % of all cases, and no parameter is missed in more
+    than 3 of 10 (a fair 95 % interval misses 4 or more of 10 with probability 0.1 %)."""
+    from ddwmr_twin.calibration.refine import fit_twin
+
+    covered: dict[str, list[bool]] = {}
+    for k in range(10):
+        truth = draw(2000 + k)
+        log = make_log(truth, duration_s=6.0, sensors="realistic", seed=k,
+                       scenario=excitation(6.0), plant="mujoco")
+        f = fit_twin(log)
+        for n in f.free:
+            v = expected(truth, n)
+            assert f.estimate[n] == pytest.approx(v, rel=0.05), (k, n)
+            lo, hi = f.interval_95[n]
+            covered.setdefault(n, []).append(lo <= v <= hi)
+    pooled = np.mean([c for cs in covered.values() for c in cs])
+    assert pooled >= 0.90, (pooled, covered)
+    assert min(sum(cs) for cs in covered.values()) >= 7, covered
+
+
 def test_without_currents_resistance_is_held_and_the_combinations_are_right():
     truth = draw(3)
     f = fit_log(without(make_log(truth, duration_s=10.0), currents=True))
@@ -193,6 +256,11 @@ def test_fit_cli_json_layout_toml_round_trip_and_determinism(tmp_path):
     assert set(data["parameters"]["contact"]) == set(dt.ContactParams.__dataclass_fields__)
     assert data["parameters"]["supply_voltage_v"] == 12.0
     assert data["status"]["right"]["resistance_ohm"] == "fitted"
+    ref = data["refinement"]                    # refined on the MuJoCo twin (the default)
+    assert ref["plant"] == "mujoco" and ref["steps"] >= 2
+    assert set(ref["correction_relative"]) == set(data["units"])
+    assert set(ref["twin_residual_rms"]) == set(data["residual_rms"])
+    assert "refined on the mujoco twin" in out.stdout
     assert data["status"]["chassis_mass_kg"].startswith("held: only torque-to-inertia")
     assert data["status"]["right"]["gear_ratio"] == "held (not fitted)"
     assert set(data["intervals_95"]["right"]) == {
@@ -215,14 +283,18 @@ def test_fit_cli_json_layout_toml_round_trip_and_determinism(tmp_path):
     first_data = json.loads(first)
     for d in (again, first_data):
         d.pop("wall_time_s")
+        d["refinement"].pop("wall_time_s")
     assert again == first_data                  # same log, same fit, bit for bit
 
 
 def test_held_out_closed_loop_log_replayed_on_the_mujoco_twin():
-    """Fit on an excitation log of a drawn robot (MuJoCo twin, realistic sensors); replay
-    a closed-loop log of the same robot (the eight, ideal sensors) on the MuJoCo twin."""
+    """Fit (as ``fit`` does: refined on the twin) on an excitation log of a drawn robot
+    (MuJoCo twin, realistic sensors); replay a closed-loop log of the same robot (the eight,
+    ideal sensors) on the MuJoCo twin."""
+    from ddwmr_twin.calibration.refine import fit_twin
+
     truth = draw(7)
-    f = fit_log(make_log(truth, duration_s=10.0, sensors="realistic", seed=7,
+    f = fit_twin(make_log(truth, duration_s=10.0, sensors="realistic", seed=7,
                          scenario=excitation(10.0), plant="mujoco"))
     held_out = make_log(truth, duration_s=10.0, scenario=dt.load_scenario("eight"),
                         plant="mujoco")
@@ -278,8 +350,10 @@ def test_fit_and_replay_recordings_and_replay_bad_input(tmp_path):
     truth = draw(9)
     write_csv_log(make_log(truth, duration_s=2.0, sensors="realistic"), tmp_path / "a.csv")
     run = [sys.executable, "-m", "ddwmr_twin"]
-    out = subprocess.run([*run, "fit", "a.csv", "--toml", "f.toml", "--record", "f.rrd",
-                          "--quiet"], capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    # an analytic-plant log: the analytic fit alone (no refinement on the MuJoCo twin)
+    out = subprocess.run([*run, "fit", "a.csv", "--twin", "none", "--toml", "f.toml",
+                          "--record", "f.rrd", "--quiet"], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=600)
     assert out.returncode == 0, out.stderr
     out = subprocess.run([*run, "replay", "a.csv", "--params", "f.toml", "--plant", "analytic",
                           "--record", "r.rrd", "--json", "r.json"], capture_output=True,
@@ -306,3 +380,108 @@ def test_fit_and_replay_recordings_and_replay_bad_input(tmp_path):
                          capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert out.returncode == 2 and "beyond the supply of ±3 V" in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.json").exists()
+
+
+def cut(log: RobotLog, a: int, b: int, *, currents: bool = True) -> RobotLog:
+    """Rows a … b − 1 of ``log`` (its own time origin kept: a replay takes the first row's)."""
+    return RobotLog(time_s=log.time_s[a:b], voltage_v=log.voltage_v[a:b],
+                    wheel_speed_rad_s=log.wheel_speed_rad_s[a:b],
+                    current_a=log.current_a[a:b] if currents else None, pose=log.pose[a:b])
+
+
+def moving_row(log: RobotLog, after: int, *, speed_rad_s: float) -> int:
+    """The first row from ``after`` on where both wheels turn faster than ``speed_rad_s``."""
+    fast = np.all(np.abs(log.wheel_speed_rad_s) > speed_rad_s, axis=1)
+    return after + int(np.argmax(fast[after:]))
+
+
+def speed_error_percent(log: RobotLog, result, k: int) -> float:
+    """RMS of twin − log wheel speed ``k`` in % of the log's peak."""
+    w = np.interp(log.time_s - log.time_s[0], result.time_s, result.wheel_speed_rad_s[:, k])
+    m = log.wheel_speed_rad_s[:, k]
+    return 100.0 * float(np.sqrt(np.mean((w - m) ** 2)) / np.max(np.abs(m)))
+
+
+def test_replay_starts_from_the_logged_state_analytic_plant_exactly():
+    """A log cut from the middle of an analytic-plant run (moving, currents flowing) replays
+    on the analytic plant to rounding: the plant is exact and its whole state (pose, motor
+    speeds, currents) is in the log's first row. Without currents the twin starts at the
+    steady current of the first voltage and speed (wrong by the current's transient, which
+    decays with L/R = 23 ms): closer to the log than a start at rest."""
+    truth = draw(11)
+    log = make_log(truth, duration_s=6.0)
+    a = moving_row(log, 1000, speed_rad_s=1.0)
+    part = cut(log, a, a + 1000)
+    rep = replay_log(part, nominal=truth, plant="analytic")
+    assert not rep.starts_at_rest
+    d = rep.differences["nominal"]
+    for name in ("wheel_speed_right_rad_s", "wheel_speed_left_rad_s"):
+        assert d[name]["max"] < 1e-9 * rep.peak[name], (name, d[name])
+    assert d["position_m"]["max"] < 1e-9 and d["theta_rad"]["max"] < 1e-9
+    steady = replay_log(cut(log, a, a + 1000, currents=False), nominal=truth,
+                        plant="analytic").runs["nominal"]
+    still = dataclasses.replace(part, wheel_speed_rad_s=np.zeros_like(part.wheel_speed_rad_s),
+                                current_a=np.zeros_like(part.current_a))
+    at_rest = replay_log(still, nominal=truth, plant="analytic").runs["nominal"]
+    for k in (0, 1):
+        assert speed_error_percent(part, steady, k) < speed_error_percent(part, at_rest, k)
+
+
+def test_replay_of_a_log_cut_from_a_mujoco_run_follows_it():
+    """A log cut from the middle of a MuJoCo-twin run (the eight, closed loop, moving)
+    replayed open loop on the twin with the same parameters: the log holds the pose, wheel
+    speeds and currents, not the contacts' state (penetration, the tyres' creep of a few
+    mm/s, chassis pitch), which settles within a few contact time constants (5 ms); so the
+    wheel-speed RMS error stays below 0.5 % of the peak, against several per cent (the
+    speeds themselves) for a start at rest."""
+    truth = draw(12)
+    log = make_log(truth, duration_s=8.0, scenario=dt.load_scenario("eight"),
+                   plant="mujoco")
+    a = moving_row(log, 2000, speed_rad_s=0.5)
+    part = cut(log, a, a + 1500)
+    rep = replay_log(part, nominal=truth, plant="mujoco")
+    still = dataclasses.replace(part, wheel_speed_rad_s=np.zeros_like(part.wheel_speed_rad_s),
+                                current_a=np.zeros_like(part.current_a))
+    at_rest = replay_log(still, nominal=truth, plant="mujoco").runs["nominal"]
+    for k, side in enumerate(("right", "left")):
+        err = rep.differences["nominal"][f"wheel_speed_{side}_rad_s"]["rms_percent_of_peak"]
+        assert err < 0.5, (side, err)
+        assert speed_error_percent(part, at_rest, k) > 10.0 * err, side
+
+
+@pytest.mark.parametrize("actuator", ["plugin", "python", "native"])
+def test_mujoco_plant_starts_in_motion(actuator):
+    """set_motion: the wheels at the given speeds, the chassis rolling without slip with
+    them (ν = (r_R ω_R + r_L ω_L)/2, ω = (r_R ω_R − r_L ω_L)/(2W), here at a heading of
+    1 rad), the motor layer's currents set; the analytic plant the same."""
+    from ddwmr_twin.plants.analytic import AnalyticPlant
+    from ddwmr_twin.plants.base import Motion, Pose, rolling_velocity
+    from ddwmr_twin.plants.mujoco.plant import MujocoPlant
+
+    truth = draw(13)
+    motion = Motion(4.0, 2.5, 0.7, -0.3)
+    nu, om = rolling_velocity(motion, radius_m=(truth.right.wheel_radius_m,
+                                                truth.left.wheel_radius_m),
+                              half_track_m=truth.half_track_m)
+    assert nu == pytest.approx(0.5 * (4.0 * truth.right.wheel_radius_m
+                                      + 2.5 * truth.left.wheel_radius_m), rel=1e-15)
+    for plant in (MujocoPlant(truth, actuator=actuator), AnalyticPlant(truth)):
+        plant.reset(Pose(0.5, -0.2, 1.0))
+        plant.set_motion(motion)
+        r = plant.read()
+        assert (r.wheel_speed_right_rad_s, r.wheel_speed_left_rad_s) == pytest.approx(
+            (4.0, 2.5), rel=1e-12)
+        assert (r.current_right_a, r.current_left_a) == pytest.approx((0.7, -0.3), rel=1e-12)
+        assert plant.body_velocity() == pytest.approx((nu, om), rel=1e-12)
+        assert (r.x_m, r.y_m, r.theta_rad) == pytest.approx((0.5, -0.2, 1.0), abs=1e-12)
+
+
+def test_a_moving_start_is_part_of_a_scenario_fingerprint():
+    """Journals key on the scenario's fingerprint: a moving start changes it (a different
+    simulation); a start at rest leaves the field out, as before the field existed."""
+    from ddwmr_twin.plants.base import Motion
+    from ddwmr_twin.studies.journal import scenario_fingerprint
+
+    sc = dt.load_scenario("eight")
+    moving = sc.with_changes(initial_motion=Motion(1.0, 1.0, 0.1, 0.1))
+    assert scenario_fingerprint(moving) != scenario_fingerprint(sc)
