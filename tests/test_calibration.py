@@ -117,6 +117,7 @@ def test_mujoco_twin_noiseless_log_refined_fit_within_2_percent():
     log = make_log(truth, duration_s=6.0, scenario=excitation(6.0), plant="mujoco")
     f = fit_twin(log)
     assert f.refinement is not None and f.refinement["steps"] >= 2
+    assert f.refinement["accepted"] and f.refinement["reason"] is None
     for n in f.free:
         assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02), n
     # the twin with the refined parameters reproduces the log's currents and speeds better
@@ -485,3 +486,41 @@ def test_a_moving_start_is_part_of_a_scenario_fingerprint():
     sc = dt.load_scenario("eight")
     moving = sc.with_changes(initial_motion=Motion(1.0, 1.0, 0.1, 0.1))
     assert scenario_fingerprint(moving) != scenario_fingerprint(sc)
+
+
+def test_a_refinement_that_replays_the_log_worse_is_refused_and_the_analytic_fit_kept():
+    """The acceptance test of the refinement, driven both ways on one real twin replay: with
+    the analytic fit's own residual as the yardstick the refinement is taken; told that the
+    analytic values replayed the log 1000 times better (weighted), it is refused, the
+    parameters stay the analytic fit's and the reason is said."""
+    from ddwmr_twin.calibration import refine
+
+    truth = draw(22)
+    log = make_log(truth, duration_s=3.0, scenario=excitation(3.0), plant="mujoco")
+    analytic = refine.fit_log(log)
+    taken = refine.refine_on_twin(analytic)
+    assert taken.refinement["accepted"]
+    rms = taken.refinement["twin_residual_rms"]
+    better = {k: v * 1e-3 ** 0.5 for k, v in rms.items()}   # weighted criterion / 1000
+    assert refine._refusal(converged=True, steps=2, sigma=analytic.sigma, analytic=better,
+                           refined=rms).startswith("the twin replays the log worse")
+    assert "not reached in 4 steps" in refine._refusal(
+        converged=False, steps=4, sigma=analytic.sigma, analytic=rms, refined=rms)
+    assert refine._refusal(converged=True, steps=2, sigma=analytic.sigma, analytic=rms,
+                           refined=rms) is None
+
+
+def test_refused_refinement_keeps_the_analytic_values(monkeypatch):
+    """When the acceptance test refuses, the written parameters and intervals are the
+    analytic fit's, bit for bit, and ``refinement`` says accepted = false with the reason."""
+    from ddwmr_twin.calibration import refine
+
+    truth = draw(23)
+    log = make_log(truth, duration_s=3.0, scenario=excitation(3.0), plant="mujoco")
+    analytic = refine.fit_log(log)
+    monkeypatch.setattr(refine, "_refusal", lambda **kw: "refused for the test")
+    kept = refine.refine_on_twin(analytic)
+    assert kept.refinement["accepted"] is False
+    assert kept.refinement["reason"] == "refused for the test"
+    assert kept.estimate == analytic.estimate and kept.params == analytic.params
+    assert kept.interval_95 == analytic.interval_95

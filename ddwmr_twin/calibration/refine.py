@@ -26,6 +26,14 @@ below, 0.00 %: ``benchmarks/calibration_accuracy.py``).
 The iteration takes at least two steps and stops when a step moves no parameter by more
 than :data:`STEP_TOL_SE` of its standard error, after :data:`TWIN_STEPS` at most.
 
+Poorly determined parameters (95 % interval wider than ±25 %) stay at the analytic
+estimate: their bias is far inside their interval. The refinement is taken only if the fixed
+point is reached within :data:`TWIN_STEPS` and the twin with the refined parameters replays
+the log no worse than with the analytic fit's (the fit's weighted criterion, 1 % slack);
+otherwise the analytic fit is kept and ``refinement["reason"]`` says why (on a log that
+barely excites the robot the map can diverge: one such measured log moved K_e by +147 %
+and made the twin's wheel-speed residual 40 times worse).
+
 The intervals stay those of the analytic fit (the sandwich covariance of its residuals,
 :mod:`ddwmr_twin.calibration.intervals`), moved with the estimate: the correction is a
 smooth map whose Jacobian is the identity to within the bias's slope (a few per cent), and
@@ -53,13 +61,19 @@ from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
 
-__all__ = ["TWIN_STEPS", "STEP_TOL_SE", "twin_log", "refine_on_twin", "fit_twin"]
+__all__ = ["TWIN_STEPS", "STEP_TOL_SE", "WORSE_TOLERANCE", "twin_log", "refine_on_twin",
+           "fit_twin"]
 
 TWIN_STEPS = 4
 """Most steps of the fixed-point iteration (module docstring); at least two are taken."""
 STEP_TOL_SE = 0.1
 """The iteration stops after a step that moves no parameter by more than this many of its
 standard errors (a tenth: far below the interval's half-width of 1.96)."""
+
+
+WORSE_TOLERANCE = 0.01
+"""Relative slack of the acceptance test: a refinement whose twin replay of the log is worse
+than the analytic fit's by more than this (in the fit's weighted criterion) is refused."""
 
 
 def twin_log(log: RobotLog, params: RobotParams, *, plant: str = "mujoco") -> RobotLog:
@@ -102,27 +116,46 @@ def refine_on_twin(fit: FitResult, *, plant: str = "mujoco",
     t0 = time.perf_counter()
     log = fit.log
     target = fit.estimate
+    # a poorly determined parameter stays at the analytic estimate: its bias is far inside
+    # its interval, and the ratio update of a parameter the log barely sees only adds noise
+    moved = tuple(n for n in fit.free if n not in fit.poorly_determined)
     theta = dict(target)
     history: list[dict[str, float]] = []
+    analytic_rms: dict[str, float] = {}
+    converged = False
     for k in range(max(1, steps)):
         params = _params(fit, theta)
+        twin = twin_log(log, params, plant=plant)
+        if k == 0:
+            analytic_rms = _rms_against(log, twin)
         # started at the log's estimate (the same held values as the log's fit): the same
         # criterion's minimum, found in fewer evaluations
-        seen = fit_log(twin_log(log, params, plant=plant), start=fit.params,
-                       fix=fit.fixed, sigma=fit.sigma)
-        new = {}
-        for n in fit.free:
+        seen = fit_log(twin, start=fit.params, fix=fit.fixed, sigma=fit.sigma)
+        new = dict(theta)
+        for n in moved:
             ratio = target[n] / seen.estimate[n] if seen.estimate[n] > 0.0 else 1.0
             new[n] = theta[n] * ratio
         # the step in standard errors (inf/nan: an unseen parameter; 0 when it does not move)
         history.append({n: (abs(new[n] - theta[n]) / fit.std_error[n]
                             if np.isfinite(fit.std_error[n]) and fit.std_error[n] > 0.0
-                            else float("nan")) for n in fit.free})
+                            else float("nan")) for n in moved})
         theta = new
         if k >= 1 and _largest(history[-1]) <= STEP_TOL_SE:
+            converged = True
             break
     params = _params(fit, theta)
     twin_rms = _rms_against(log, twin_log(log, params, plant=plant))
+    refused = _refusal(converged=converged, steps=len(history), sigma=fit.sigma,
+                       analytic=analytic_rms, refined=twin_rms)
+    if refused is not None:     # keep the analytic fit, and say why
+        return dataclasses.replace(fit, refinement={
+            "plant": plant, "method": "indirect inference (fixed point on the twin's logs)",
+            "accepted": False, "reason": refused, "steps": len(history),
+            "refined_estimate": dict(theta),
+            "last_step_std_errors": _largest(history[-1]),
+            "twin_residual_rms": analytic_rms, "refined_twin_residual_rms": twin_rms,
+            "wall_time_s": time.perf_counter() - t0},
+            wall_time_s=fit.wall_time_s + time.perf_counter() - t0)
     shift = {n: theta[n] - target[n] for n in fit.free}
     interval = {n: (lo + shift[n], hi + shift[n]) for n, (lo, hi) in fit.interval_95.items()}
     degs = ident.structural_degeneracies(has_currents=log.has_currents, has_pose=log.has_pose)
@@ -132,17 +165,37 @@ def refine_on_twin(fit: FitResult, *, plant: str = "mujoco",
                  if not (Z95 * fit.std_error[n] <= POORLY_DETERMINED_REL * abs(theta[n])))
     refinement: dict[str, Any] = {
         "plant": plant, "method": "indirect inference (fixed point on the twin's logs)",
-        "steps": len(history),
+        "accepted": True, "reason": None, "steps": len(history),
         "analytic_estimate": dict(target),
         "correction_relative": {n: theta[n] / target[n] - 1.0 if target[n] else 0.0
                                 for n in fit.free},
         "last_step_std_errors": _largest(history[-1]),
-        "twin_residual_rms": twin_rms,
+        "twin_residual_rms": twin_rms, "analytic_twin_residual_rms": analytic_rms,
         "wall_time_s": time.perf_counter() - t0}
     return dataclasses.replace(
         fit, params=params, estimate=theta, interval_95=interval, combinations=combos,
         poorly_determined=poor, refinement=refinement,
         wall_time_s=fit.wall_time_s + refinement["wall_time_s"])
+
+
+def _weighted(rms: dict[str, float], sigma: dict[str, float]) -> float:
+    """Σ (RMS/σ)² over the signals: the fit's criterion per sample, on a twin replay."""
+    return float(sum((v / sigma[k]) ** 2 for k, v in rms.items()))
+
+
+def _refusal(*, converged: bool, steps: int, sigma: dict[str, float],
+             analytic: dict[str, float], refined: dict[str, float]) -> str | None:
+    """Why the refinement is not taken (``None``: it is): the fixed point was not reached,
+    or the twin with the refined parameters replays the log worse than with the analytic
+    fit's (weighed as the fit weighs the signals, :data:`WORSE_TOLERANCE` of slack)."""
+    a, r = _weighted(analytic, sigma), _weighted(refined, sigma)
+    if not (np.isfinite(r) and r <= a * (1.0 + WORSE_TOLERANCE)):
+        return (f"the twin replays the log worse with the refined parameters (weighted "
+                f"residual {r:.3g} vs {a:.3g} with the analytic fit's)")
+    if not converged:
+        return (f"the fixed point was not reached in {steps} steps (the log determines the "
+                "parameters too loosely for the twin's correction)")
+    return None
 
 
 def _largest(step: dict[str, float]) -> float:

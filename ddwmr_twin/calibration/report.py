@@ -13,8 +13,9 @@
 - ``identifiability``: held parameters and why, poorly determined ones, the Jacobian's
   condition number, the correlation matrix of the fitted parameters;
 - ``refinement``: how the refinement on the MuJoCo twin moved the analytic fit (``null``
-  without): steps, the analytic estimate, the relative corrections, the last step in
-  standard errors, the twin's residual RMS against the log per signal;
+  without): accepted (or refused, and why), steps, the analytic estimate, the relative
+  corrections, the last step in standard errors, the twin's residual RMS against the log per
+  signal;
 - ``log``, ``optimizer``, ``wall_time_s``.
 """
 

@@ -92,7 +92,10 @@ def print_fit(result: Any) -> None:
           f"(0: instantaneous; {log.sample_interval_s * 1e3:g} ms: encoder counts over one "
           "sample)")
     ref = result.refinement
-    if ref is not None:
+    if ref is not None and not ref["accepted"]:
+        print(f"  warning: not refined on the {ref['plant']} twin: {ref['reason']}; the "
+              "values are the analytic model's fit")
+    elif ref is not None:
         big = max(ref["correction_relative"].items(), key=lambda kv: abs(kv[1]))
         print(f"  refined on the {ref['plant']} twin ({ref['steps']} steps, "
               f"{ref['wall_time_s']:.1f} s): largest correction of the analytic model's "
