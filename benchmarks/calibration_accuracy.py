@@ -64,12 +64,15 @@ def accuracy(plant: str, n: int, sensors: str | None) -> list[str]:
     refine = plant == "mujoco"
     stats = {"refined": ({}, {}), "analytic fit": ({}, {})} if refine else {"": ({}, {})}
     times = []
+    refused = []
     for k in range(n):
         truth = drawn_robot(k)
         log = log_of(truth, sc, plant=plant, sensors=sensors, seed=k)
         t0 = time.perf_counter()
         f = fit_twin(log) if refine else fit_log(log)
         times.append(time.perf_counter() - t0)
+        if refine and not f.refinement["accepted"]:
+            refused.append(f"robot {k}: {f.refinement['reason']}")
         for label, (cover, by_key) in stats.items():
             est = f.refinement["analytic_estimate"] if label == "analytic fit" else f.estimate
             for p in f.free:
@@ -81,6 +84,9 @@ def accuracy(plant: str, n: int, sensors: str | None) -> list[str]:
     rows = [_summary(f"{plant} {sensors or 'noiseless'} {label}".strip(), n, cover, by_key)
             for label, (cover, by_key) in stats.items()]
     rows.append(f"  (fit time per log {min(times):.1f}-{max(times):.1f} s)")
+    if refine:
+        rows.append(f"  refinement refused on {len(refused)} of {n} logs"
+                    + "".join(f"\n    {r}" for r in refused))
     return rows
 
 

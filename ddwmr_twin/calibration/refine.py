@@ -151,7 +151,7 @@ def refine_on_twin(fit: FitResult, *, plant: str = "mujoco",
         return dataclasses.replace(fit, refinement={
             "plant": plant, "method": "indirect inference (fixed point on the twin's logs)",
             "accepted": False, "reason": refused, "steps": len(history),
-            "refined_estimate": dict(theta),
+            "analytic_estimate": dict(target), "refined_estimate": dict(theta),
             "last_step_std_errors": _largest(history[-1]),
             "twin_residual_rms": analytic_rms, "refined_twin_residual_rms": twin_rms,
             "wall_time_s": time.perf_counter() - t0},
