@@ -114,5 +114,10 @@
     <frameangvel name="chassis_angvel" objtype="site" objname="chassis_origin"/>
     <jointvel name="right_wheel_speed" joint="right_wheel"/>
     <jointvel name="left_wheel_speed" joint="left_wheel"/>
+    <!-- each drive wheel's velocity at its centre, world frame: the wheel slip, computed in C -->
+    <frameangvel name="right_wheel_angvel" objtype="body" objname="right_wheel"/>
+    <framelinvel name="right_wheel_linvel" objtype="body" objname="right_wheel"/>
+    <frameangvel name="left_wheel_angvel" objtype="body" objname="left_wheel"/>
+    <framelinvel name="left_wheel_linvel" objtype="body" objname="left_wheel"/>
   </sensor>
 </mujoco>

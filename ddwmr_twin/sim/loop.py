@@ -24,8 +24,10 @@ per tick.
 from __future__ import annotations
 
 import math
+import struct
 import time
 from collections.abc import Callable, Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -54,7 +56,7 @@ RUNAWAY_YAW_RATE_RAD_S = 200.0
 """Yaw rate of the chassis above which a run is declared diverged [rad/s]."""
 
 _BLOCK = 4096
-"""Control ticks buffered as Python tuples before they are copied into the NumPy arrays."""
+"""Control ticks between two looks at the observer (its own period when there is one)."""
 
 _READING_NAMES = ("x_m", "y_m", "theta_rad", "wheel_speed_right_rad_s",
                   "wheel_speed_left_rad_s", "current_right_a", "current_left_a")
@@ -103,39 +105,44 @@ def _profile_voltage(scenario: Scenario, t: float) -> tuple[float, float]:
 
 
 class _Store:
-    """Samples of a run in preallocated arrays, filled a block of ticks at a time.
+    """Samples of a run in one preallocated array, a row per control tick written straight
+    from its Python floats (``struct.pack_into``, ~1 k instructions a row against ~6 k for
+    NumPy's conversion of a list of tuples).
 
     Row layout of a tick (15 values, then 7 measured ones with a sensor chain or faults): the
     true reading (7), ν, ω, ν_ref, ω_ref, u_R, u_L, wheel slip (right, left).
     """
 
     def __init__(self, n_rows: int, measured: bool) -> None:
-        # x, y, θ, ν, ω, ν_ref, ω_ref (+ measured x, y, θ)
-        self.scalars = np.empty((7 + (3 if measured else 0), n_rows))
-        self.pairs = {name: np.empty((n_rows, 2)) for name in
-                      ("ws", "i", "u", "slip") + (("mws", "mi") if measured else ())}
+        width = 15 + (7 if measured else 0)
+        self.rows = np.empty((n_rows, width))
+        self.row_bytes = 8 * width
+        self.write = partial(struct.Struct(f"{width}d").pack_into, memoryview(self.rows))
+        """``write(k * row_bytes, *values)``: row k."""
         self.measured = measured
-        self.k = 0
+        self.k = 0                      # rows filled
+        self._columns: dict[str, np.ndarray] | None = None
 
-    def flush(self, rows: list[tuple[float, ...]]) -> None:
-        if not rows:
-            return
-        blk = np.array(rows, dtype=float)
-        k0, k1 = self.k, self.k + len(rows)
-        s = self.scalars
-        s[0:3, k0:k1] = blk[:, 0:3].T
-        s[3:7, k0:k1] = blk[:, 7:11].T
-        p = self.pairs
-        p["ws"][k0:k1] = blk[:, 3:5]
-        p["i"][k0:k1] = blk[:, 5:7]
-        p["u"][k0:k1] = blk[:, 11:13]
-        p["slip"][k0:k1] = blk[:, 13:15]
+    def finish(self) -> None:
+        """Copy the columns of the filled rows into contiguous arrays (at the end of a run)."""
+        self._columns = {name: col.copy() for name, col in self.columns(self.k).items()}
+
+    def columns(self, m: int) -> dict[str, np.ndarray]:
+        """The first ``m`` samples by name: x, y, θ, ν, ω, ν_ref, ω_ref, shape (m,); ws, i, u,
+        slip, shape (m, 2) (right, left); with measured ones mx, my, mθ and mws, mi. Views of
+        the rows (or, after :meth:`finish`, of the contiguous copies)."""
+        if self._columns is not None:
+            return {name: col[:m] for name, col in self._columns.items()}
+        r = self.rows[:m]
+        cols = {name: r[:, j] for j, name in enumerate(("x", "y", "th"))}
+        cols.update(ws=r[:, 3:5], i=r[:, 5:7])
+        cols.update({name: r[:, 7 + j] for j, name in enumerate(("nu", "om", "nu_ref",
+                                                                  "om_ref"))})
+        cols.update(u=r[:, 11:13], slip=r[:, 13:15])
         if self.measured:
-            s[7:10, k0:k1] = blk[:, 15:18].T
-            p["mws"][k0:k1] = blk[:, 18:20]
-            p["mi"][k0:k1] = blk[:, 20:22]
-        self.k = k1
-        rows.clear()
+            cols.update({name: r[:, 15 + j] for j, name in enumerate(("mx", "my", "mth"))})
+            cols.update(mws=r[:, 18:20], mi=r[:, 20:22])
+        return cols
 
 
 class _TraceStore:
@@ -379,6 +386,10 @@ def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
     body_velocity = plant.body_velocity
     nan_pair = (math.nan, math.nan)
     wheel_slip = getattr(plant, "wheel_slip", None) or (lambda: nan_pair)
+    step = schedule.step if schedule is not None else None
+    # one call for the reading, the body velocity and the slip where nothing can change the
+    # plant's state in between (faults can: a payload recomputes MuJoCo's forward pass)
+    observe = getattr(plant, "observe", None) if step is None else None
     lim = RUNAWAY_WHEEL_SPEED_RAD_S
     vlim, wlim = RUNAWAY_SPEED_M_S, RUNAWAY_YAW_RATE_RAD_S
     isfinite = math.isfinite
@@ -394,18 +405,20 @@ def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
     trusted = type(controller).__module__.startswith("ddwmr_twin.controllers.")
     measure = chain.measure if chain is not None else None
     delay = chain.delay if chain is not None else None
-    step = schedule.step if schedule is not None else None
     corrupt = schedule.corrupt if schedule is not None and schedule.has_dropout else None
     drive = schedule.voltage if schedule is not None else None
-    rows: list[tuple[float, ...]] = []
-    append = rows.append
+    write, row_bytes = store.write, store.row_bytes
     measured = store.measured
     take = tracer.take if tracer is not None else None
     next_capture = tracer.first if tracer is not None else -1   # −1: never (k ≥ 0)
     for k0 in range(0, n + 1, block):
-        for k in range(k0, min(k0 + block, n + 1)):
+        k1 = min(k0 + block, n + 1)
+        for k in range(k0, k1):
             t = k * ts
-            r = read()
+            if observe is not None:
+                r, v, w, slip_r, slip_l = observe()
+            else:
+                r = read()
             if not (-lim <= r[3] <= lim and -lim <= r[4] <= lim
                     and isfinite(r[0] + r[1] + r[2] + r[5] + r[6])):
                 _check_reading(t, r, lim)
@@ -440,19 +453,21 @@ def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
                 if drive is not None:
                     u_cmd = drive(u_cmd)
                 u = set_voltage(u_cmd[0], u_cmd[1])
-            v, w = body_velocity()
+            if observe is None:
+                v, w = body_velocity()
+                slip_r, slip_l = wheel_slip()
             if not (-vlim <= v <= vlim and -wlim <= w <= wlim):
                 _check_body(t, v, w)
-            sl = wheel_slip()
             if measured:
-                append((*r, v, w, nu_ref, om_ref, u[0], u[1], sl[0], sl[1], *m))
+                write(k * row_bytes, *r, v, w, nu_ref, om_ref, u[0], u[1], slip_r, slip_l, *m)
             else:
-                append((*r, v, w, nu_ref, om_ref, u[0], u[1], sl[0], sl[1]))
+                write(k * row_bytes, *r, v, w, nu_ref, om_ref, u[0], u[1], slip_r, slip_l)
             if k < n:
                 advance(ts)
-        store.flush(rows)
+        store.k = k1
         if on_flush is not None:
             on_flush(store.k)
+    store.finish()
 
 
 def _result(scenario: Scenario, plant: Plant, store: _Store, n: int, ts: float, wall: float,
@@ -462,21 +477,20 @@ def _result(scenario: Scenario, plant: Plant, store: _Store, n: int, ts: float, 
     t = np.arange(m, dtype=float) * ts
     p = params if params is not None else scenario.params
     x_ref, y_ref, th_ref = reference_series(scenario, t, scenario.initial_pose.theta_rad)
-    s = store.scalars[:, :m]
-    pr = {k: v[:m] for k, v in store.pairs.items()}
-    ws = pr["ws"]
+    c = store.columns(m)
+    ws = c["ws"]
     ke = np.array([p.right.ke_vs * p.right.gear_ratio, p.left.ke_vs * p.left.gear_ratio])
     if store.measured:
-        info["measured"] = {"x_m": s[7], "y_m": s[8], "theta_rad": s[9],
-                            "wheel_speed_rad_s": pr["mws"], "current_a": pr["mi"]}
+        info["measured"] = {"x_m": c["mx"], "y_m": c["my"], "theta_rad": c["mth"],
+                            "wheel_speed_rad_s": c["mws"], "current_a": c["mi"]}
     return SimulationResult(
         scenario=scenario.name, plant=plant.name, mode=scenario.mode, time_s=t,
-        x_m=s[0], y_m=s[1], theta_rad=s[2],
+        x_m=c["x"], y_m=c["y"], theta_rad=c["th"],
         x_ref_m=x_ref, y_ref_m=y_ref, theta_ref_rad=th_ref,
-        nu_m_s=s[3], omega_rad_s=s[4], nu_ref_m_s=s[5], omega_ref_rad_s=s[6],
-        voltage_v=pr["u"], current_a=pr["i"],
+        nu_m_s=c["nu"], omega_rad_s=c["om"], nu_ref_m_s=c["nu_ref"], omega_ref_rad_s=c["om_ref"],
+        voltage_v=c["u"], current_a=c["i"],
         wheel_speed_rad_s=ws, back_emf_v=ws * ke,
-        wheel_slip_m_s=pr["slip"],
+        wheel_slip_m_s=c["slip"],
         physics_timestep_s=float(getattr(plant, "timestep_s", math.nan)),
         control_rate_hz=scenario.controller.rate_hz, wall_time_s=wall, events=events,
         info={"params": p, "nominal": nominal, **info},

@@ -286,7 +286,6 @@ class PluginDCMotor:
     def __init__(self, params: RobotParams) -> None:
         ensure_plugin()
         self._supply = float(params.supply_voltage_v)
-        self._u = [0.0, 0.0]
         self._bound = False
 
     def configure_spec(self, spec: mujoco.MjSpec) -> None:  # build_spec wrote the config
@@ -304,12 +303,12 @@ class PluginDCMotor:
                                  "instance; build the model with wheel_actuators='plugin'")
             adr.append(int(model.plugin_stateadr[inst]))
         self._state_adr = (adr[0], adr[1])
-        self._state, self._ctrl = data.plugin_state, data.ctrl    # live views
+        # live views, read and written as Python floats
+        self._state, self._ctrl = memoryview(data.plugin_state), memoryview(data.ctrl)
         self._bound = True
 
     def reset(self) -> None:
         """Zero the command; the currents (plugin state) are zeroed by ``mj_resetData``."""
-        self._u = [0.0, 0.0]
         if self._bound:
             self._data.ctrl[self._act[0]] = 0.0
             self._data.ctrl[self._act[1]] = 0.0
@@ -320,21 +319,20 @@ class PluginDCMotor:
         ur, ul = float(u_right_v), float(u_left_v)
         ur = -lim if ur < -lim else (lim if ur > lim else ur)
         ul = -lim if ul < -lim else (lim if ul > lim else ul)
-        self._u = [ur, ul]
         if self._bound:
-            ctrl = self._ctrl
-            ctrl[self._act[0]] = ur
-            ctrl[self._act[1]] = ul
+            ctrl, (a, b) = self._ctrl, self._act
+            ctrl[a] = ur
+            ctrl[b] = ul
         return ur, ul
 
     def currents(self) -> tuple[float, float]:
         """Armature currents (right, left) [A]: the plugin's state."""
-        s = self._state
-        return s.item(self._state_adr[0]), s.item(self._state_adr[1])
+        s, (a, b) = self._state, self._state_adr
+        return s[a], s[b]
 
     def advance(self, nstep: int) -> None:
         """``nstep`` MuJoCo steps in one call (the plugin integrates the currents)."""
-        mujoco.mj_step(self._model, self._data, nstep=nstep)
+        mujoco.mj_step(self._model, self._data, nstep)
 
 
 ACTUATORS: dict[str, type] = {"plugin": PluginDCMotor, "python": PythonDCMotor,

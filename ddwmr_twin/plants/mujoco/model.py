@@ -50,7 +50,8 @@ _GEOMS = ("floor", "caster", "right_wheel_contact", "left_wheel_contact", "right
           "left_wheel_tyre", "right_wheel_spoke", "left_wheel_spoke")
 _ACTUATORS = ("right_wheel_torque", "left_wheel_torque")
 _SENSORS = ("chassis_pos", "chassis_quat", "chassis_linvel", "chassis_angvel",
-            "right_wheel_speed", "left_wheel_speed")
+            "right_wheel_speed", "left_wheel_speed", "right_wheel_angvel", "right_wheel_linvel",
+            "left_wheel_angvel", "left_wheel_linvel")
 
 
 def _need(found, kind: str, name: str):
@@ -208,6 +209,8 @@ class RobotHandles:
         actuator: actuator ids of the (right, left) wheel drives.
         pos_adr, quat_adr, linvel_adr, angvel_adr: sensordata addresses of the chassis sensors.
         wheel_speed_adr: sensordata addresses of the (right, left) wheel-speed sensors.
+        wheel_angvel_adr, wheel_linvel_adr: sensordata addresses of the (right, left) wheel
+            bodies' angular and linear velocity sensors (at the wheel centre, world frame).
         chassis_body: body id of the chassis.
     """
 
@@ -221,6 +224,8 @@ class RobotHandles:
     linvel_adr: int
     angvel_adr: int
     wheel_speed_adr: tuple[int, int]
+    wheel_angvel_adr: tuple[int, int]
+    wheel_linvel_adr: tuple[int, int]
     chassis_body: int
 
     @classmethod
@@ -253,6 +258,8 @@ class RobotHandles:
             linvel_adr=sensor("chassis_linvel"),
             angvel_adr=sensor("chassis_angvel"),
             wheel_speed_adr=tuple(sensor(f"{s}_wheel_speed") for s in SIDES),
+            wheel_angvel_adr=tuple(sensor(f"{s}_wheel_angvel") for s in SIDES),
+            wheel_linvel_adr=tuple(sensor(f"{s}_wheel_linvel") for s in SIDES),
             chassis_body=ident(mujoco.mjtObj.mjOBJ_BODY, "chassis"),
         )
 

@@ -14,7 +14,10 @@ the data, so the warning is the only trace) and a chassis tipped over raise
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable, Sequence
+from functools import partial
+from operator import itemgetter
 
 import mujoco
 import numpy as np
@@ -23,7 +26,7 @@ from ddwmr_twin.errors import ParameterError, SimulationError
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.base import Pose, Reading
 from ddwmr_twin.plants.mujoco.actuators import make_actuator
-from ddwmr_twin.plants.mujoco.model import RobotHandles, build_spec, compile_spec, yaw_of
+from ddwmr_twin.plants.mujoco.model import RobotHandles, build_spec, compile_spec
 
 __all__ = ["MujocoPlant", "SpecEdit", "TIP_OVER_TILT_RAD", "CONTACT_GEOMS"]
 
@@ -37,7 +40,6 @@ TIP_OVER_TILT_RAD = 0.5
 declared tipped over [rad] (≈ 29°; in normal driving the tilt is a few mrad)."""
 
 _COS_TIP = math.cos(TIP_OVER_TILT_RAD)
-_BODY = mujoco.mjtObj.mjOBJ_BODY
 
 CONTACT_GEOMS: tuple[tuple[str, str], ...] = (("right_wheel", "right_wheel_contact"),
                                               ("left_wheel", "left_wheel_contact"),
@@ -60,6 +62,31 @@ def _warning_handler(message: str) -> None:
 def _install_warning_handler() -> None:
     if mujoco.get_mju_user_warning() is None:
         mujoco.set_mju_user_warning(_warning_handler)
+
+
+_new_tuple = tuple.__new__
+"""``_new_tuple(Reading, values)``: a Reading without the NamedTuple's Python-level __new__."""
+
+
+def _sensor_reader(h: RobotHandles, sensordata: np.ndarray) -> Callable[[], tuple[float, ...]]:
+    """A function returning the sensor values :meth:`MujocoPlant.observe` uses, read from the
+    live ``sensordata`` in one call: chassis x, y; quaternion w, x, y, z; linear velocity x, y;
+    yaw rate; wheel speeds (right, left); per wheel (right, left) angular velocity x, y and
+    linear velocity x, y (Python floats; one ``struct.unpack_from`` that skips the rest)."""
+    pa, qa, la = h.pos_adr, h.quat_adr, h.linvel_adr
+    wheels = [a + i for side in range(2)
+              for a in (h.wheel_angvel_adr[side], h.wheel_linvel_adr[side]) for i in (0, 1)]
+    adr = [pa, pa + 1, qa, qa + 1, qa + 2, qa + 3, la, la + 1, h.angvel_adr + 2,
+           *h.wheel_speed_adr, *wheels]
+    if sorted(set(adr)) != adr:       # not in the model's order: pick them from a list
+        pick = itemgetter(*adr)
+        return lambda: pick(sensordata.tolist())
+    fmt, prev = "=", -1
+    for a in adr:
+        gap = a - prev - 1
+        fmt += f"{8 * gap}xd" if gap else "d"
+        prev = a
+    return partial(struct.Struct(fmt).unpack_from, memoryview(sensordata))
 
 
 class MujocoPlant:
@@ -94,21 +121,21 @@ class MujocoPlant:
         self.data = mujoco.MjData(self.model)
         self.handles = RobotHandles.resolve(self.model)
         self.actuator.bind(self.model, self.data, self.handles)
-        self._warn_count = self.data.warning.number      # live view, one count per kind
+        self._advance = self.actuator.advance
+        # live views, looked up once; the memoryviews read as Python ints and floats
+        self._warn_count = memoryview(self.data.warning.number)   # one count per kind
         self._warn_idx = tuple(int(k) for k in _INSTABILITY)
-        self._sensordata = self.data.sensordata          # live views, looked up once
-        self._qpos = self.data.qpos
+        self._qpos = memoryview(self.data.qpos)
+        self._tilt_adr = self.handles.free_qpos + 4      # x, y of the chassis quaternion
+        self._sensordata = self.data.sensordata
+        self._sensors = _sensor_reader(self.handles, self._sensordata)
         self._steps: dict[float, int] = {}
         self.timestep_s = float(self.model.opt.timestep)
         self._z0 = 0.5 * (params.right.wheel_radius_m + params.left.wheel_radius_m)
         self._theta_prev = 0.0
         self._theta_unwrapped = 0.0
         self._mass0 = self._inertial()
-        self._wheel_bodies = tuple(
-            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"{side}_wheel")
-            for side in ("right", "left"))
         self._wheel_radii = (params.right.wheel_radius_m, params.left.wheel_radius_m)
-        self._vel6 = np.zeros(6)
         self.time_s = 0.0
         self.reset(Pose(0.0, 0.0, 0.0))
 
@@ -145,17 +172,16 @@ class MujocoPlant:
         if n is None:
             n = self._steps[duration_s] = self.steps_for(duration_s)
         t_start = self.time_s
-        self.actuator.advance(n)
-        self.time_s = float(self.data.time)
+        self._advance(n)
+        self.time_s = self.data.time
         count = self._warn_count
         a, b, c, e = self._warn_idx
         if count[a] or count[b] or count[c] or count[e]:
             for kind in _INSTABILITY:
                 if count[int(kind)]:
                     self._instability(kind, t_start, n)
-        q = self._qpos
-        a = self.handles.free_qpos + 3
-        qx, qy = q[a + 1], q[a + 2]
+        q, a = self._qpos, self._tilt_adr
+        qx, qy = q[a], q[a + 1]
         if not 1.0 - 2.0 * (qx * qx + qy * qy) >= _COS_TIP:   # also catches NaN
             tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy)))) \
                 if math.isfinite(qx + qy) else math.nan
@@ -184,45 +210,55 @@ class MujocoPlant:
         return f"{dof} = {name}"
 
     def read(self) -> Reading:
-        s = self._sensordata.tolist()                   # Python floats, one call
-        h = self.handles
-        pa, qa = h.pos_adr, h.quat_adr
-        yaw = yaw_of(s[qa], s[qa + 1], s[qa + 2], s[qa + 3])
-        step = math.remainder(yaw - self._theta_prev, _TWO_PI)
+        return self.observe()[0]
+
+    def observe(self) -> tuple[Reading, float, float, float, float]:
+        """:meth:`read`, :meth:`body_velocity` and :meth:`wheel_slip` of this instant in one
+        call, from one copy of the sensor data (the simulation loop's hot path, ~1 µs):
+        (reading, ν [m/s], ω [rad/s], slip right, slip left [m/s])."""
+        (px, py, qw, qx, qy, qz, vx, vy, wz, ws_r, ws_l,
+         rwx, rwy, rvx, rvy, lwx, lwy, lvx, lvy) = self._sensors()
+        # the heading of the chassis quaternion (model.yaw_of, inlined), unwrapped
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        theta = self._theta_unwrapped + math.remainder(yaw - self._theta_prev, _TWO_PI)
         self._theta_prev = yaw
-        self._theta_unwrapped += step
+        self._theta_unwrapped = theta
         i_r, i_l = self.actuator.currents()
-        wr, wl = h.wheel_speed_adr
-        return Reading(s[pa], s[pa + 1], self._theta_unwrapped, s[wr], s[wl], i_r, i_l)
+        rr, rl = self._wheel_radii
+        return (_new_tuple(Reading, (px, py, theta, ws_r, ws_l, i_r, i_l)),
+                math.cos(yaw) * vx + math.sin(yaw) * vy, wz,
+                math.hypot(rvx - rr * rwy, rvy + rr * rwx),
+                math.hypot(lvx - rl * lwy, lvy + rl * lwx))
 
     def body_velocity(self) -> tuple[float, float]:
-        s = self._sensordata.tolist()
-        h = self.handles
-        qa = h.quat_adr
-        yaw = yaw_of(s[qa], s[qa + 1], s[qa + 2], s[qa + 3])
-        c, sn = math.cos(yaw), math.sin(yaw)
-        la = h.linvel_adr
-        return (c * s[la] + sn * s[la + 1], s[h.angvel_adr + 2])
+        _, v, w, _, _ = self._velocities()
+        return v, w
 
     def wheel_slip(self) -> tuple[float, float]:
         """Sliding speed of each drive wheel's contact point, (right, left) [m/s].
 
-        From MuJoCo's own state: the wheel body's velocity (``mj_objectVelocity``, world
-        frame) carried to its contact point, the point one wheel radius below the wheel centre
+        From MuJoCo's own state: the wheel body's velocity (its ``frameangvel`` and
+        ``framelinvel`` sensors at the wheel centre, world frame, as ``mj_objectVelocity``)
+        carried to its contact point, the point one wheel radius below the wheel centre
         on the flat floor: v + ω × (0, 0, −r). Its horizontal magnitude is the speed at which
         the tyre slides over the floor, longitudinal and lateral together: the body's speed at
         the contact point minus the wheel-implied r·φ̇ along the wheel, plus any sideways
         skid. 0 for rolling without slip (here ≈ 1–4 mm/s from the soft contact). Like
         :meth:`body_velocity`, it reflects the state at the start of the last physics step.
         """
-        m, d, v = self.model, self.data, self._vel6
-        (br, bl), (rr, rl) = self._wheel_bodies, self._wheel_radii
-        vel = mujoco.mj_objectVelocity
-        vel(m, d, _BODY, br, v, 0)
-        wx, wy, _, vx, vy, _ = v
-        vel(m, d, _BODY, bl, v, 0)
-        return (math.hypot(vx - rr * wy, vy + rr * wx),
-                math.hypot(v[3] - rl * v[1], v[4] + rl * v[0]))
+        _, _, _, slip_r, slip_l = self._velocities()
+        return slip_r, slip_l
+
+    def _velocities(self) -> tuple[float, float, float, float, float]:
+        """(yaw [rad], ν [m/s], ω [rad/s], slip right, slip left [m/s]) as in :meth:`observe`,
+        without touching the heading's unwrapping."""
+        (_, _, qw, qx, qy, qz, vx, vy, wz, _, _,
+         rwx, rwy, rvx, rvy, lwx, lwy, lvx, lvy) = self._sensors()
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        rr, rl = self._wheel_radii
+        return (yaw, math.cos(yaw) * vx + math.sin(yaw) * vy, wz,
+                math.hypot(rvx - rr * rwy, rvy + rr * rwx),
+                math.hypot(lvx - rl * lwy, lvy + rl * lwx))
 
     # ------------------------------------------------------------ MuJoCo's own state
 
