@@ -101,6 +101,10 @@ class OuterLoop:
         self._limits = limits if limits is not None else CapLimits(
             accel_max_m_s2=config.accel_max_m_s2,
             yaw_accel_max_rad_s2=config.yaw_accel_max_rad_s2)
+        self._bound = self._limits.bound          # bound methods, looked up once
+        self._sample = reference.sample
+        self.uses_measured_speed = self._mode == "measured"
+        """Whether :meth:`update` reads its ``nu_measured`` argument."""
         self.reset()
 
     def reset(self, nu_m_s: float = 0.0) -> None:
@@ -117,27 +121,30 @@ class OuterLoop:
 
         Args:
             t: time [s]. x, y: measured position [m]. theta: measured heading [rad].
-            nu_measured: forward speed from the wheel speeds [m/s].
+            nu_measured: forward speed from the wheel speeds [m/s] (read only with
+                ``velocity_feedback = "measured"``, see :attr:`uses_measured_speed`).
         """
-        rx, ry, rdx, rdy, rddx, rddy = self.reference.sample(t)
+        rx, ry, rdx, rdy, rddx, rddy = self._sample(t)
         nu = self.nu
-        if self._mode == "model":
+        mode = self._mode
+        if mode == "model":
             vfb = self._nu_model
-            self._nu_model += (nu - self._nu_model) * self._alpha
-        elif self._mode == "measured":
+            self._nu_model = vfb + (nu - vfb) * self._alpha
+        elif mode == "measured":
             vfb = nu_measured
         else:
             vfb = nu
         c, s = math.cos(theta), math.sin(theta)
-        ux = self._kx1 * (rx - x) + self._kx2 * (rdx - vfb * c) + rddx
-        uy = self._ky1 * (ry - y) + self._ky2 * (rdy - vfb * s) + rddy
+        ex, ey = rx - x, ry - y
+        ux = self._kx1 * ex + self._kx2 * (rdx - vfb * c) + rddx
+        uy = self._ky1 * ey + self._ky2 * (rdy - vfb * s) + rddy
         a_along = c * ux + s * uy              # ν̇ of eq. (8)
         a_normal = -s * ux + c * uy            # ν·ω of eq. (8)
         ts = self._ts
         moving = rdx * rdx + rdy * rdy >= self._rest2
         if moving:
             self._heading = math.atan2(rdy, rdx)
-        d2 = (rx - x) ** 2 + (ry - y) ** 2
+        d2 = ex ** 2 + ey ** 2
         self.holding = not moving and d2 < (self._leave2 if self.holding else self._stop2)
         if self.holding:
             # Reference at rest and reached: come to rest, turn to its last heading.
@@ -165,7 +172,7 @@ class OuterLoop:
         omega = self.omega
         al_des = (w_des - omega) / ts
         # the forward acceleration first, the yaw acceleration within what is left
-        a, al = self._limits.bound(a_des, al_des, nu, omega)
+        a, al = self._bound(a_des, al_des, nu, omega)
         omega += al * ts
         self.omega = omega
         nxt = nu + a * ts
@@ -239,19 +246,19 @@ class InnerLoop:
 
     def update(self, nu_ref: float, omega_ref: float, reading: Reading) -> tuple[float, float]:
         """One sample: terminal voltages (u_R, u_L) [V], within ± the nominal supply."""
-        ir, il = reading.current_right_a, reading.current_left_a
-        wr = reading.wheel_speed_right_rad_s * self._ratio[0]
-        wl = reading.wheel_speed_left_rad_s * self._ratio[1]
+        _, _, _, ws_r, ws_l, ir, il = reading
+        gr, gl = self._ratio
+        wr, wl = ws_r * gr, ws_l * gl
         c_nr, c_nl, c_wr, c_wl = self._cm
         e_nu = nu_ref - (c_nr * wr + c_nl * wl)
         e_om = omega_ref - (c_wr * wr + c_wl * wl)
         (a11, a12), (a21, a22) = self._k1
-        k2a, k2b = self._k2
+        (p0, p1, p2, p3), (q0, q1, q2, q3) = self._k2
         xi0, xi1 = self.xi
         # the voltage's part that does not depend on ξ (state, and with latency the
         # predictor's terms in the commands sent and the reference)
-        ux2 = k2a[0] * ir + k2a[1] * wr + k2a[2] * il + k2a[3] * wl
-        uy2 = k2b[0] * ir + k2b[1] * wr + k2b[2] * il + k2b[3] * wl
+        ux2 = p0 * ir + p1 * wr + p2 * il + p3 * wl
+        uy2 = q0 * ir + q1 * wr + q2 * il + q3 * wl
         if self._predict is not None:
             (h00, h01), (h10, h11) = self._h_ref
             ux2 += h00 * nu_ref + h01 * omega_ref
@@ -340,7 +347,9 @@ class CascadedController:
 
     def update(self, t: float, reading: Reading) -> tuple[float, float]:
         """Voltages (u_R, u_L) [V] for the period starting at ``t`` [s]."""
-        nu_ref, omega_ref = self.outer.update(t, reading.x_m, reading.y_m, reading.theta_rad,
-                                              self.inner.measured_speed(reading))
+        outer, inner = self.outer, self.inner
+        x, y, theta = reading[0], reading[1], reading[2]
+        nu_m = inner.measured_speed(reading) if outer.uses_measured_speed else math.nan
+        nu_ref, omega_ref = outer.update(t, x, y, theta, nu_m)
         self.nu_ref, self.omega_ref = nu_ref, omega_ref
-        return self.inner.update(nu_ref, omega_ref, reading)
+        return inner.update(nu_ref, omega_ref, reading)

@@ -106,32 +106,33 @@ class DriveLimits:
         self.yaw_accel_max_rad_s2 = self.scale(0.0, big, 0.0, 0.0) * big
         gv_max = max(gv for _, _, _, gv in self._sides)
         self.top_speed_m_s = self._u_max / gv_max
+        (_, ga_r, gal_r, gv_r), (_, ga_l, gal_l, gv_l) = self._sides
+        # bound()'s constants in one tuple (the hot path unpacks it once)
+        self._quick = (self._a_lo, self._a_hi, self._al_max, 0.5 * self._m, 0.5 * self._j_w,
+                       self._n1, self._m, w, self._u_max, ga_r, gal_r, gv_r, ga_l, gal_l, gv_l,
+                       *self._n0)
 
     def bound(self, a: float, alpha: float, nu: float, omega: float) -> tuple[float, float]:
         """The commanded (a, α) brought within the bounds at commanded speed ``nu`` [m/s] and
         yaw rate ``omega`` [rad/s]: the forward acceleration first (λ_a a), then the yaw
-        acceleration within what it leaves (λ_α α) [m/s², rad/s²]."""
-        if self._feasible(a, alpha, nu, omega):
-            return a, alpha
+        acceleration within what it leaves (λ_α α) [m/s², rad/s²].
+
+        The quick test first (the hot path): (a, α) within every bound, each met with room,
+        is returned as it is."""
+        (a_lo, a_hi, al_max, hm, hj, n1, m, w, umax, ga, gal_r, gv_r, ga_l, gal_l, gv_l,
+         n0r, n0l) = self._quick
+        if a_lo < a < a_hi and -al_max < alpha < al_max:
+            room = n1 * a - 0.5 * abs(m * nu * omega)
+            wo = w * omega
+            fr = hm * a + hj * alpha
+            fl = hm * a - hj * alpha
+            ur = gv_r * (nu + wo) + ga * a + gal_r * alpha
+            ul = gv_l * (nu - wo) + ga_l * a + gal_l * alpha
+            if (abs(fr) < n0r + room and abs(fl) < n0l + room
+                    and -umax < ur < umax and -umax < ul < umax):
+                return a, alpha
         a = self.scale(a, 0.0, nu, omega) * a
         return a, self.scale(0.0, alpha, nu, omega, a0=a) * alpha
-
-    def _feasible(self, a: float, alpha: float, nu: float, omega: float) -> bool:
-        """(a, α) within every bound, each met with room (the hot path's quick test)."""
-        if not (self._a_lo < a < self._a_hi and -self._al_max < alpha < self._al_max):
-            return False
-        hm, hj = 0.5 * self._m, 0.5 * self._j_w
-        room = self._n1 * a - 0.5 * abs(self._m * nu * omega)
-        wo = self._w * omega
-        umax = self._u_max
-        (_, ga, gal_r, gv_r), (_, ga_l, gal_l, gv_l) = self._sides
-        n0r, n0l = self._n0
-        fr = hm * a + hj * alpha
-        fl = hm * a - hj * alpha
-        ur = gv_r * (nu + wo) + ga * a + gal_r * alpha
-        ul = gv_l * (nu - wo) + ga_l * a + gal_l * alpha
-        return (abs(fr) < n0r + room and abs(fl) < n0l + room
-                and -umax < ur < umax and -umax < ul < umax)
 
     def scale(self, a: float, alpha: float, nu: float, omega: float, *, a0: float = 0.0,
               alpha0: float = 0.0) -> float:

@@ -31,6 +31,11 @@ class RefSample(NamedTuple):
     ddy: float
 
 
+_new_tuple = tuple.__new__
+"""``_new_tuple(RefSample, values)``: a RefSample without the NamedTuple's Python-level
+__new__ (a third of the cost of a sample)."""
+
+
 class Reference(Protocol):
     """A C² planar reference X_ref(t), Y_ref(t)."""
 
@@ -88,14 +93,18 @@ class Lissajous:
             if not isinstance(value, (tuple, list)) or len(value) != 2:
                 raise ScenarioError(f"reference {name} must be a pair of numbers, got {value!r}")
             object.__setattr__(self, name, tuple(_finite(name, v) for v in value))
-
-    def sample(self, t: float) -> RefSample:
         (cx, cy), (ax, ay) = self.center_m, self.amplitude_m
         (wx, wy), (px, py) = self.angular_rate_rad_s, self.phase_rad
-        sx, cxs = math.sin(wx * t + px), math.cos(wx * t + px)
-        sy, cys = math.sin(wy * t + py), math.cos(wy * t + py)
-        return RefSample(cx + ax * sx, cy + ay * sy, ax * wx * cxs, ay * wy * cys,
-                         -ax * wx * wx * sx, -ay * wy * wy * sy)
+        # not a field: the products of constants in sample(), rounded as there (left to right)
+        object.__setattr__(self, "_coef", (cx, cy, ax, ay, wx, wy, px, py, ax * wx, ay * wy,
+                                           -ax * wx * wx, -ay * wy * wy))
+
+    def sample(self, t: float) -> RefSample:
+        cx, cy, ax, ay, wx, wy, px, py, vx, vy, acx, acy = self._coef
+        arg_x, arg_y = wx * t + px, wy * t + py
+        sx, sy = math.sin(arg_x), math.sin(arg_y)
+        return _new_tuple(RefSample, (cx + ax * sx, cy + ay * sy, vx * math.cos(arg_x),
+                                      vy * math.cos(arg_y), acx * sx, acy * sy))
 
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
         t = np.asarray(t, dtype=float)
