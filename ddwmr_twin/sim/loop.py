@@ -419,8 +419,9 @@ def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
                 r, v, w, slip_r, slip_l = observe()
             else:
                 r = read()
-            if not (-lim <= r[3] <= lim and -lim <= r[4] <= lim
-                    and isfinite(r[0] + r[1] + r[2] + r[5] + r[6])):
+            x, y, th, ws_r, ws_l, i_r, i_l = r
+            if not (-lim <= ws_r <= lim and -lim <= ws_l <= lim
+                    and isfinite(x + y + th + i_r + i_l)):
                 _check_reading(t, r, lim)
             if k == next_capture:
                 next_capture = take(k)  # type: ignore[misc]
@@ -461,7 +462,8 @@ def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
             if measured:
                 write(k * row_bytes, *r, v, w, nu_ref, om_ref, u[0], u[1], slip_r, slip_l, *m)
             else:
-                write(k * row_bytes, *r, v, w, nu_ref, om_ref, u[0], u[1], slip_r, slip_l)
+                write(k * row_bytes, x, y, th, ws_r, ws_l, i_r, i_l, v, w, nu_ref, om_ref,
+                      u[0], u[1], slip_r, slip_l)
             if k < n:
                 advance(ts)
         store.k = k1
