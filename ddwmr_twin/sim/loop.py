@@ -24,24 +24,23 @@ per tick.
 from __future__ import annotations
 
 import math
-import struct
 import time
 from collections.abc import Callable, Sequence
-from functools import partial
 from typing import Any
 
 import numpy as np
 
 from ddwmr_twin.controllers import registry
-from ddwmr_twin.errors import ControllerError, ParameterError, ScenarioError, SimulationError
+from ddwmr_twin.errors import ControllerError, ScenarioError, SimulationError
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.model.references import heading_of
 from ddwmr_twin.plants.analytic import AnalyticPlant
 from ddwmr_twin.plants.base import Plant, Reading
 from ddwmr_twin.sim.faults.schedule import FaultSchedule, faults_of
-from ddwmr_twin.sim.result import PlantTrace, SimulationResult, capture_indices
+from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import PLANTS, Scenario
 from ddwmr_twin.sim.sensors import SensorChain, config_of
+from ddwmr_twin.sim.store import TickStore, TraceStore, check_capture_rate, make_tracer
 from ddwmr_twin.sim.voltage import VoltageSeries
 
 __all__ = ["make_plant", "run", "reference_series", "RUNAWAY_WHEEL_SPEED_RAD_S",
@@ -104,104 +103,6 @@ def _profile_voltage(scenario: Scenario, t: float) -> tuple[float, float]:
     return (0.0, 0.0)
 
 
-class _Store:
-    """Samples of a run in one preallocated array, a row per control tick written straight
-    from its Python floats (``struct.pack_into``, ~1 k instructions a row against ~6 k for
-    NumPy's conversion of a list of tuples).
-
-    Row layout of a tick (15 values, then 7 measured ones with a sensor chain or faults): the
-    true reading (7), ν, ω, ν_ref, ω_ref, u_R, u_L, wheel slip (right, left).
-    """
-
-    def __init__(self, n_rows: int, measured: bool) -> None:
-        width = 15 + (7 if measured else 0)
-        self.rows = np.empty((n_rows, width))
-        self.row_bytes = 8 * width
-        self.write = partial(struct.Struct(f"{width}d").pack_into, memoryview(self.rows))
-        """``write(k * row_bytes, *values)``: row k."""
-        self.measured = measured
-        self.k = 0                      # rows filled
-        self._columns: dict[str, np.ndarray] | None = None
-
-    def finish(self) -> None:
-        """Copy the columns of the filled rows into contiguous arrays (at the end of a run)."""
-        self._columns = {name: col.copy() for name, col in self.columns(self.k).items()}
-
-    def columns(self, m: int) -> dict[str, np.ndarray]:
-        """The first ``m`` samples by name: x, y, θ, ν, ω, ν_ref, ω_ref, shape (m,); ws, i, u,
-        slip, shape (m, 2) (right, left); with measured ones mx, my, mθ and mws, mi. Views of
-        the rows (or, after :meth:`finish`, of the contiguous copies)."""
-        if self._columns is not None:
-            return {name: col[:m] for name, col in self._columns.items()}
-        r = self.rows[:m]
-        cols = {name: r[:, j] for j, name in enumerate(("x", "y", "th"))}
-        cols.update(ws=r[:, 3:5], i=r[:, 5:7])
-        cols.update({name: r[:, 7 + j] for j, name in enumerate(("nu", "om", "nu_ref",
-                                                                  "om_ref"))})
-        cols.update(u=r[:, 11:13], slip=r[:, 13:15])
-        if self.measured:
-            cols.update({name: r[:, 15 + j] for j, name in enumerate(("mx", "my", "mth"))})
-            cols.update(mws=r[:, 18:20], mi=r[:, 20:22])
-        return cols
-
-
-class _TraceStore:
-    """Rows of :meth:`MujocoPlant.capture` at the samples ``idx``, in preallocated arrays
-    (written in place by ``MujocoPlant.capture_into``)."""
-
-    def __init__(self, capture: Callable[[Sequence[np.ndarray], int], None],
-                 layout: tuple[tuple[str, ...], tuple[str, ...]], idx: np.ndarray) -> None:
-        self.capture = capture
-        self.bodies, self.contacts = layout
-        self.idx = idx
-        m, b, c = idx.size, len(self.bodies), len(self.contacts)
-        self.arrays = (np.empty((m, b, 3)), np.empty((m, b, 4)), np.empty((m, 2)),
-                       np.empty((m, c, 3)), np.empty((m, c, 3)), np.empty((m, c)),
-                       np.empty((m, 2, 3)))
-        self.j = 0
-
-    @property
-    def first(self) -> int:
-        return int(self.idx[0])
-
-    def take(self, k: int) -> int:
-        """Capture sample ``k``; returns the next sample to capture (−1: none left)."""
-        j = self.j
-        self.capture(self.arrays, j)
-        self.j = j + 1
-        return int(self.idx[j + 1]) if j + 1 < self.idx.size else -1
-
-    def trace(self, ts: float) -> PlantTrace:
-        """The rows captured so far as a :class:`PlantTrace` (views)."""
-        j = self.j
-        pos, quat, wheel, point, force, normal, slip = (a[:j] for a in self.arrays)
-        sample = self.idx[:j]
-        return PlantTrace(sample_index=sample, time_s=sample * ts, body_names=self.bodies,
-                          body_pos_m=pos, body_quat_wxyz=quat, wheel_angle_rad=wheel,
-                          contact_names=self.contacts, contact_point_m=point,
-                          contact_force_n=force, contact_normal_force_n=normal,
-                          wheel_slip_velocity_m_s=slip)
-
-
-def _check_capture_rate(rate_hz: Any) -> None:
-    if rate_hz is not None and not (isinstance(rate_hz, (int, float))
-                                    and not isinstance(rate_hz, bool)
-                                    and math.isfinite(rate_hz) and rate_hz > 0):
-        raise ParameterError(f"capture_rate_hz must be a finite number > 0 [Hz] or None, got "
-                             f"{rate_hz!r}")
-
-
-def _tracer(plant: Plant, n: int, rate_hz: float | None, control_rate_hz: float
-            ) -> _TraceStore | None:
-    if rate_hz is None:
-        return None
-    capture = getattr(plant, "capture_into", None)
-    if capture is None:   # the analytic plant: its planar pose is all it has
-        return None
-    return _TraceStore(capture, plant.trace_layout(),  # type: ignore[attr-defined]
-                       capture_indices(n + 1, control_rate_hz, float(rate_hz)))
-
-
 def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | None = None,
         nominal: RobotParams | None = None, duration_s: float | None = None,
         observer: Callable[[SimulationResult], None] | None = None,
@@ -224,9 +125,10 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
         observer_period_s: simulated time between observer calls [s].
         capture_rate_hz: also keep the MuJoCo plant's own state (every body's pose, the
             wheel angles, contact points and forces, wheel slip) at this rate [Hz], decimated
-            from the control rate as the recordings are (:func:`capture_indices`), in
-            ``result.trace``; ``None`` (default) keeps none. Ignored by the analytic plant,
-            which has only its planar pose (``trace`` stays ``None``).
+            from the control rate as the recordings are
+            (:func:`~ddwmr_twin.sim.result.capture_indices`), in ``result.trace``; ``None``
+            (default) keeps none. Ignored by the analytic plant, which has only its planar
+            pose (``trace`` stays ``None``).
         time_controller: measure the wall-clock time of every controller update
             (``result.info["controller_update_s"]``, shape (n,) [s]).
 
@@ -246,7 +148,7 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
     if n < 1 or abs(n * ts - duration) > 1e-6 * ts * max(1, n):
         raise ScenarioError(f"duration_s = {duration:g} must be a positive whole number of "
                             f"control periods ({ts:g} s)")
-    _check_capture_rate(capture_rate_hz)
+    check_capture_rate(capture_rate_hz)
     kind = plant or scenario.plant.type
     p = params if params is not None else scenario.params
     ctrl_params = nominal if nominal is not None else registry.design_params(scenario)
@@ -281,8 +183,8 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
     if schedule is not None:
         schedule.bind(plant_obj)
     general = chain is not None or schedule is not None
-    store = _Store(n + 1, measured=general)
-    tracer = _tracer(plant_obj, n, capture_rate_hz, cfg.rate_hz)  # rate checked above
+    store = TickStore(n + 1, measured=general)
+    tracer = make_tracer(plant_obj, n, capture_rate_hz, cfg.rate_hz)  # rate checked above
     motor = getattr(plant_obj, "actuator", None)
     if motor is not None:                    # the MuJoCo plant: the motor layer that ran
         info["actuator"] = motor.name
@@ -377,9 +279,9 @@ def _check_body(t: float, v: float, w: float) -> None:
 
 def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
           chain: SensorChain | None, schedule: FaultSchedule | None, n: int, ts: float,
-          store: _Store, block: int = _BLOCK,
+          store: TickStore, block: int = _BLOCK,
           on_flush: Callable[[int], None] | None = None,
-          tracer: _TraceStore | None = None, timings: list[float] | None = None) -> None:
+          tracer: TraceStore | None = None, timings: list[float] | None = None) -> None:
     """The control loop (see the module docstring for the order of a tick). Without a
     sensor chain and faults the measured reading is the true one; names are bound once and
     values are plain floats (the hot path). A controller's exception or a result that is not
@@ -471,12 +373,11 @@ def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
         store.k = k1
         if on_flush is not None:
             on_flush(store.k)
-    store.finish()
 
 
-def _result(scenario: Scenario, plant: Plant, store: _Store, n: int, ts: float, wall: float,
+def _result(scenario: Scenario, plant: Plant, store: TickStore, n: int, ts: float, wall: float,
             nominal: RobotParams, params: RobotParams | None, info: dict[str, Any],
-            events: tuple[Any, ...], tracer: _TraceStore | None = None) -> SimulationResult:
+            events: tuple[Any, ...], tracer: TraceStore | None = None) -> SimulationResult:
     m = n + 1                      # samples 0 … n (a prefix while the run goes on)
     t = np.arange(m, dtype=float) * ts
     p = params if params is not None else scenario.params
