@@ -212,8 +212,19 @@ def process_executor(workers: int) -> Iterator[ProcessPool | None]:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _name(k: int | None) -> str:
+def _name(k: Any) -> str:
+    """A run (sample index, ``None``: nominal) or a batched unit of runs, for messages."""
+    if isinstance(k, tuple):
+        shown = ", ".join(_name(j) for j in k[:3]) + (", ..." if len(k) > 3 else "")
+        return f"the batch of {len(k)} runs ({shown})"
     return "the nominal run" if k is None else f"sample {k}"
+
+
+def _order(k: Any) -> int:
+    """Sort key of a run or a unit: the nominal run first, then by sample index."""
+    if isinstance(k, tuple):
+        return _order(k[0]) if k else -1
+    return -1 if k is None else k
 
 
 def _is_killed_worker(exc: BaseException) -> bool:
@@ -291,7 +302,7 @@ def _run_on(executor: cf.Executor, jobs: list[int | None],
                 settle(fut, k, lost)
             inflight.clear()
             losses_in_a_row += 1
-            lost.sort(key=lambda k: -1 if k is None else k)
+            lost.sort(key=_order)
             runs = ", ".join(_name(k) for k in lost) or "no run"
             if losses_in_a_row > MAX_LOSSES_IN_A_ROW:
                 raise StudyError(f"worker processes died {losses_in_a_row} times in a row with "
@@ -324,7 +335,7 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
               series_rate_hz: float | None = DEFAULT_SERIES_RATE_HZ,
               progress: bool | str | None = False, workers: int | None = None,
               journal: str | os.PathLike[str] | Journal | None = None,
-              resume: bool = False) -> StudyResult:
+              resume: bool = False, batch: bool = True) -> StudyResult:
     """Run the nominal plant and N sampled plants of ``scenario``.
 
     Args:
@@ -348,6 +359,9 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
             Journal` of this study (the caller closes it).
         resume: continue the study of ``journal`` (it must exist and be this study's):
             only the runs not in it are run.
+        batch: step the runs together in batches where the scenario allows it
+            (:mod:`~ddwmr_twin.studies.batched`: the same outcomes bit for bit, less CPU);
+            ``False``: one run per work unit, always.
 
     Raises:
         ParameterError: a sample is not a physical robot (checked for every sample before
@@ -397,8 +411,38 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
         return executor.submit(run_sample, scenario, sp, k, plant=plant,  # type: ignore[union-attr]
                                series_rate_hz=series_rate_hz)
 
+    units = None
+    if batch:
+        from ddwmr_twin.studies.batched import units_for
+
+        units = units_for(scenario, jobs, plant=plant, workers=executor.workers if isinstance(
+            executor, ProcessPool) else (1 if executor is None else workers or 1))
+
+    def submit_unit(unit: tuple[int | None, ...]) -> cf.Future:
+        from ddwmr_twin.studies.batched import run_unit
+
+        return executor.submit(run_unit, scenario, sp, unit, plant=plant,  # type: ignore[union-attr]
+                               series_rate_hz=series_rate_hz)
+
+    def finish_unit(unit: tuple[int | None, ...], outcomes: list[SampleOutcome]) -> None:
+        for k, outcome in zip(unit, outcomes, strict=True):
+            finish(k, outcome)
+
+    def fail_unit(unit: tuple[int | None, ...], reason: str) -> None:
+        for k in unit:
+            fail(k, reason)
+
     try:
-        if executor is None:
+        if units is not None and executor is None:
+            from ddwmr_twin.studies.batched import run_unit
+
+            for unit in units:
+                finish_unit(unit, run_unit(scenario, sp, unit, plant=plant,
+                                           series_rate_hz=series_rate_hz))
+        elif units is not None:
+            _run_on(executor, units, submit_unit, finish_unit, fail_unit,  # type: ignore[arg-type]
+                    bar.note)
+        elif executor is None:
             for k in jobs:
                 finish(k, run_sample(scenario, sp, k, plant=plant,
                                      series_rate_hz=series_rate_hz))

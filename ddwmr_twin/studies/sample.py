@@ -27,7 +27,7 @@ from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import Scenario
 
 __all__ = ["SampleSeries", "SampleOutcome", "AXES", "STEP_KEYS", "DEFAULT_SERIES_RATE_HZ",
-           "OPEN_LOOP_SERIES_RATE_HZ", "spec_for", "simulate_sample", "run_sample",
+           "OPEN_LOOP_SERIES_RATE_HZ", "spec_for", "simulate_sample", "run_sample", "outcome_of",
            "is_stable", "sample_scenario"]
 
 AXES = ("x", "y", "theta")
@@ -192,9 +192,19 @@ def run_sample(scenario: Scenario, spec: UncertaintySpec, k: int | None, *,
         return SampleOutcome(index=k, factors=factors, stable=False, diverged=True,
                              error=str(exc), metrics=None, series=None,
                              wall_time_s=time.perf_counter() - t0)
+    return outcome_of(scenario, spec, k, result, series_rate_hz=series_rate_hz,
+                      wall_time_s=time.perf_counter() - t0)
+
+
+def outcome_of(scenario: Scenario, spec: UncertaintySpec, k: int | None,
+               result: SimulationResult, *, series_rate_hz: float | None,
+               wall_time_s: float) -> SampleOutcome:
+    """The outcome of sample k from its finished run ``result`` (metrics, stability, the
+    decimated series at ``series_rate_hz`` [Hz] or none), with ``wall_time_s`` [s]."""
     m = scenario_metrics(scenario, result)
     m.pop("wall_time_s", None)
     series = _series(result, series_rate_hz) if series_rate_hz else None
+    factors = {} if k is None else spec.factors(k)
     return SampleOutcome(index=k, factors=factors, stable=is_stable(scenario, spec, m),
                          diverged=False, error=None, metrics=m, series=series,
-                         wall_time_s=time.perf_counter() - t0)
+                         wall_time_s=wall_time_s)
