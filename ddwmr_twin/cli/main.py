@@ -126,6 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "its journal (PATH.samples.jsonl beside its --json, --record or --plots "
                    "PATH): give the same options; only the samples not in it run")
     m.add_argument("--no-progress", action="store_true", help="no progress bar or lines")
+    m.add_argument("--no-batch", action="store_true", help="run the samples one at a time "
+                   "(default: stepped together in batches where the study allows it; the "
+                   "same results)")
     s = p.add_argument_group("Sensors")
     s.add_argument("--sensors", choices=("ideal", "realistic"),
                    help="sensor chain (default: the scenario's, normally ideal)")

@@ -247,7 +247,8 @@ def cli_study(args: argparse.Namespace, scenario: Scenario, *, print_summary: bo
     """The CLI's study: ``--samples N`` runs a study, ``--sample K`` replays sample K alone.
 
     Options used: ``--samples --spread --distribution --sampler --seed --workers --sample
-    --resume --no-progress --plant --json --record --spawn --connect --log-rate --plots``;
+    --resume --no-progress --no-batch --plant --json --record --spawn --connect --log-rate
+    --plots``;
     CLI values override the scenario's ``[uncertainty]`` table. A study with file outputs
     keeps a journal of its finished runs (``PATH.samples.jsonl``), removed once its outputs
     are written; on SIGINT or SIGTERM it is kept and the line printed says how to resume.
@@ -288,7 +289,8 @@ def cli_study(args: argparse.Namespace, scenario: Scenario, *, print_summary: bo
             with process_executor(args.workers) as pool:
                 study = run_study(scenario, spec=spec, executor=pool, plant=args.plant,
                                   series_rate_hz=series_rate, progress=progress,
-                                  workers=args.workers, journal=jr)
+                                  workers=args.workers, journal=jr,
+                                  batch=not getattr(args, "no_batch", False))
             summary = study.summary()
             _write_outputs(args, study, summary)
             if jr is not None:

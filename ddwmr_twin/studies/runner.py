@@ -54,6 +54,7 @@ from typing import Any
 from ddwmr_twin.errors import ScenarioError, StudyError
 from ddwmr_twin.model.uncertainty import UncertaintySpec
 from ddwmr_twin.sim.scenario import Scenario
+from ddwmr_twin.studies.batched import run_unit, units_for
 from ddwmr_twin.studies.journal import Journal
 from ddwmr_twin.studies.progress import Progress
 from ddwmr_twin.studies.sample import DEFAULT_SERIES_RATE_HZ, SampleOutcome, run_sample, spec_for
@@ -413,14 +414,10 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
 
     units = None
     if batch:
-        from ddwmr_twin.studies.batched import units_for
-
         units = units_for(scenario, jobs, plant=plant, workers=executor.workers if isinstance(
             executor, ProcessPool) else (1 if executor is None else workers or 1))
 
     def submit_unit(unit: tuple[int | None, ...]) -> cf.Future:
-        from ddwmr_twin.studies.batched import run_unit
-
         return executor.submit(run_unit, scenario, sp, unit, plant=plant,  # type: ignore[union-attr]
                                series_rate_hz=series_rate_hz)
 
@@ -434,8 +431,6 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
 
     try:
         if units is not None and executor is None:
-            from ddwmr_twin.studies.batched import run_unit
-
             for unit in units:
                 finish_unit(unit, run_unit(scenario, sp, unit, plant=plant,
                                            series_rate_hz=series_rate_hz))
