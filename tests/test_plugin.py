@@ -326,3 +326,29 @@ def test_mujoco_entry_point_loads_a_built_library_and_never_builds(tmp_path: Pat
                    DDWMR_TWIN_CACHE_DIR=str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == [built, "2"]
+
+
+def test_mujoco_rollout_sees_the_motors() -> None:
+    """The motors are in the model now, so mujoco.rollout (C, open loop) replays a run of the
+    twin from its voltages alone: the same pose and currents, bit for bit."""
+    from mujoco import rollout
+
+    sc = scenario_from_dict(OPEN_LOOP).with_changes(duration_s=1.0)
+    res = run(sc)
+    plant = MujocoPlant(sc.params)
+    plant.reset(sc.initial_pose)
+    per = plant.steps_for(sc.controller.period_s)
+    m, d = plant.model, plant.data
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state0, spec)
+    states, sensors = rollout.rollout(m, mujoco.MjData(m), state0[None],
+                                      np.repeat(res.voltage_v[:-1], per, axis=0)[None])
+    # sample k of the run is read after period k-1, from the sensors of its last step
+    h = plant.handles
+    pos = sensors[0, per - 1::per, h.pos_adr:h.pos_adr + 2]
+    np.testing.assert_array_equal(pos, np.column_stack([res.x_m[1:], res.y_m[1:]]))
+    adr = [int(m.plugin_stateadr[m.actuator_plugin[a]]) for a in h.actuator]
+    ps0 = mujoco.mj_stateSize(m, spec) - m.npluginstate
+    np.testing.assert_array_equal(states[0, per - 1::per, [ps0 + adr[0], ps0 + adr[1]]].T,
+                                  res.current_a[1:])
