@@ -40,7 +40,10 @@ def math_map(func: Callable[..., float], *xs: np.ndarray) -> np.ndarray:
     """``func`` (a Python function of floats, e.g. ``math.cos``) applied to every element of
     the arrays ``xs`` (same shape): the scalar code's own arithmetic, element by element."""
     first = xs[0]
-    return np.fromiter(map(func, *(x.ravel().tolist() for x in xs)), dtype=float,
+    if first.ndim == 1:
+        return np.fromiter(map(func, *[x.tolist() for x in xs]), dtype=float,
+                           count=first.size)
+    return np.fromiter(map(func, *[x.ravel().tolist() for x in xs]), dtype=float,
                        count=first.size).reshape(first.shape)
 
 

@@ -16,9 +16,10 @@ __all__ = ["BatchedDriveLimits"]
 
 
 def _tighten(lam: np.ndarray, slope: np.ndarray, room: np.ndarray) -> np.ndarray:
-    """:func:`ddwmr_twin.controllers.limits._tighten` elementwise."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        q = room / slope
+    """:func:`ddwmr_twin.controllers.limits._tighten` elementwise (call under
+    ``np.errstate(divide="ignore", invalid="ignore")``: room / slope is taken everywhere and
+    kept only where slope > 0)."""
+    q = room / slope
     return np.where(slope <= 0.0, lam, np.where(room <= 0.0, 0.0, np.where(q < lam, q, lam)))
 
 
@@ -38,8 +39,9 @@ class BatchedDriveLimits:
         idx = np.flatnonzero(~ok)
         ai, ali, nui, omi = a[idx], alpha[idx], nu[idx], omega[idx]
         zero = np.zeros(idx.size)
-        a_new = self.scale(ai, zero, nui, omi) * ai
-        al_new = self.scale(zero, ali, nui, omi, a0=a_new) * ali
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a_new = self.scale(ai, zero, nui, omi) * ai
+            al_new = self.scale(zero, ali, nui, omi, a0=a_new) * ali
         a_out, al_out = a.copy(), alpha.copy()
         a_out[idx] = a_new
         al_out[idx] = al_new
@@ -65,7 +67,8 @@ class BatchedDriveLimits:
 
     def scale(self, a: np.ndarray, alpha: np.ndarray, nu: np.ndarray, omega: np.ndarray, *,
               a0: np.ndarray | float = 0.0, alpha0: np.ndarray | float = 0.0) -> np.ndarray:
-        """:meth:`DriveLimits.scale` for every robot."""
+        """:meth:`DriveLimits.scale` for every robot (under ``np.errstate`` as
+        :meth:`bound` calls it)."""
         lim = self._l
         lam = np.ones(np.shape(a))
         lam = _tighten(lam, a, lim._a_hi - a0)
