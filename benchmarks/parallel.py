@@ -261,13 +261,18 @@ def main(argv: list[str] | None = None) -> int:
             if v == "batched":
                 continue
             rel, where = _agreement(jsons["batched"], jsons[v])
-            target = 0.0 if v in ("per-sample", "baseline") else 1e-9
+            target = 0.0 if v == "per-sample" else 1e-9
             ok = rel <= target
             status |= 0 if ok or v == "baseline" else 1
             checks[v] = {"largest_relative_difference": rel, "where": where}
+            if v == "baseline":     # other code: equal only if it simulates the same way
+                print(f"figures, batched vs baseline: largest relative difference {rel:.1e}"
+                      f"{f' ({where})' if where else ''} (informative: the baseline is other "
+                      f"code)")
+                continue
             print(f"figures, batched vs {v}: largest relative difference {rel:.1e}"
-                  f"{f' ({where})' if where else ''} (target {'0' if target == 0 else '1e-9'}"
-                  f"{'' if v != 'baseline' else ', informative'}){'' if ok else '  FAILED'}")
+                  f"{f' ({where})' if where else ''} (target {'0' if target == 0 else '1e-9'})"
+                  f"{'' if ok else '  FAILED'}")
     if args.json:
         out = {"scenario": "eight", "duration_s": args.duration or 30.0,
                "samples": args.samples, "workers": args.workers, "cpus": os.cpu_count(),

@@ -11,8 +11,10 @@ through MjSpec, the analytic plant from the same parameters). It runs through an
 * :func:`process_executor` (``--workers N``): a local process pool that survives its workers;
 * a Dask cluster: ``run_study(..., executor=client.get_executor())``.
 
-A work unit is :func:`~ddwmr_twin.studies.sample.run_sample`. Results are put in sample
-order before any statistic, so a study's numbers do not depend on the
+A work unit is :func:`~ddwmr_twin.studies.sample.run_sample`, or, where the scenario allows
+it (``batch=True``, the default), a batch of runs stepped together
+(:func:`~ddwmr_twin.studies.batched.run_unit`: the same outcomes bit for bit, less CPU).
+Results are put in sample order before any statistic, so a study's numbers do not depend on the
 executor, the worker count, the order of completion, lost workers or interruptions.
 
 Long studies (``docs/montecarlo.md``, "Long studies"):
@@ -408,41 +410,30 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
         failed[k] = reason
         bar.update(failed=True)
 
-    def submit(k: int | None) -> cf.Future:
-        return executor.submit(run_sample, scenario, sp, k, plant=plant,  # type: ignore[union-attr]
+    units = units_for(scenario, jobs, plant=plant, workers=executor.workers if isinstance(
+        executor, ProcessPool) else (1 if executor is None else workers or 1)) \
+        if batch else None
+    work = run_sample if units is None else run_unit   # a run, or a unit of runs (batched)
+
+    def submit(job: Any) -> cf.Future:
+        return executor.submit(work, scenario, sp, job, plant=plant,  # type: ignore[union-attr]
                                series_rate_hz=series_rate_hz)
 
-    units = None
-    if batch:
-        units = units_for(scenario, jobs, plant=plant, workers=executor.workers if isinstance(
-            executor, ProcessPool) else (1 if executor is None else workers or 1))
-
-    def submit_unit(unit: tuple[int | None, ...]) -> cf.Future:
-        return executor.submit(run_unit, scenario, sp, unit, plant=plant,  # type: ignore[union-attr]
-                               series_rate_hz=series_rate_hz)
-
-    def finish_unit(unit: tuple[int | None, ...], outcomes: list[SampleOutcome]) -> None:
-        for k, outcome in zip(unit, outcomes, strict=True):
+    def finish_job(job: Any, got: Any) -> None:
+        for k, outcome in (zip(job, got, strict=True) if units else ((job, got),)):
             finish(k, outcome)
 
-    def fail_unit(unit: tuple[int | None, ...], reason: str) -> None:
-        for k in unit:
+    def fail_job(job: Any, reason: str) -> None:
+        for k in (job if units else (job,)):
             fail(k, reason)
 
     try:
-        if units is not None and executor is None:
-            for unit in units:
-                finish_unit(unit, run_unit(scenario, sp, unit, plant=plant,
-                                           series_rate_hz=series_rate_hz))
-        elif units is not None:
-            _run_on(executor, units, submit_unit, finish_unit, fail_unit,  # type: ignore[arg-type]
-                    bar.note)
-        elif executor is None:
-            for k in jobs:
-                finish(k, run_sample(scenario, sp, k, plant=plant,
+        if executor is None:
+            for job in units or jobs:
+                finish_job(job, work(scenario, sp, job, plant=plant,
                                      series_rate_hz=series_rate_hz))
         else:
-            _run_on(executor, jobs, submit, finish, fail, bar.note)
+            _run_on(executor, units or jobs, submit, finish_job, fail_job, bar.note)
     except KeyboardInterrupt:
         if isinstance(executor, ProcessPool):
             executor.terminate()
