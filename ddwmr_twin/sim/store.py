@@ -40,6 +40,17 @@ class TickStore:
         self.measured = measured
         self.k = 0                      # rows filled
 
+    @classmethod
+    def filled(cls, rows: np.ndarray) -> TickStore:
+        """A store of rows already simulated (shape (m, 15), true values only; copied into
+        a C-contiguous array), e.g. one run of a batch."""
+        if rows.ndim != 2 or rows.shape[1] != 15:
+            raise ValueError(f"rows must have shape (m, 15), got {rows.shape}")
+        store = cls(rows.shape[0], measured=False)
+        store.rows[...] = rows
+        store.k = rows.shape[0]
+        return store
+
     def columns(self, m: int) -> dict[str, np.ndarray]:
         """The first ``m`` samples by name: x, y, θ, ν, ω, ν_ref, ω_ref, shape (m,); ws, i, u,
         slip, shape (m, 2) (right, left); with measured ones mx, my, mθ and mws, mi. Views of

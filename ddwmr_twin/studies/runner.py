@@ -11,8 +11,10 @@ through MjSpec, the analytic plant from the same parameters). It runs through an
 * :func:`process_executor` (``--workers N``): a local process pool that survives its workers;
 * a Dask cluster: ``run_study(..., executor=client.get_executor())``.
 
-A work unit is :func:`~ddwmr_twin.studies.sample.run_sample`. Results are put in sample
-order before any statistic, so a study's numbers do not depend on the
+A work unit is :func:`~ddwmr_twin.studies.sample.run_sample`, or, where the scenario allows
+it (``batch=True``, the default), a batch of runs stepped together
+(:func:`~ddwmr_twin.studies.batched.run_unit`: the same outcomes bit for bit, less CPU).
+Results are put in sample order before any statistic, so a study's numbers do not depend on the
 executor, the worker count, the order of completion, lost workers or interruptions.
 
 Long studies (``docs/montecarlo.md``, "Long studies"):
@@ -55,6 +57,7 @@ from typing import Any
 from ddwmr_twin.errors import ScenarioError, StudyError
 from ddwmr_twin.model.uncertainty import UncertaintySpec
 from ddwmr_twin.sim.scenario import Scenario
+from ddwmr_twin.studies.batched import run_unit, units_for
 from ddwmr_twin.studies.journal import Journal
 from ddwmr_twin.studies.progress import Progress
 from ddwmr_twin.studies.sample import DEFAULT_SERIES_RATE_HZ, SampleOutcome, run_sample, spec_for
@@ -227,8 +230,19 @@ def process_executor(workers: int) -> Iterator[ProcessPool | None]:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _name(k: int | None) -> str:
+def _name(k: Any) -> str:
+    """A run (sample index, ``None``: nominal) or a batched unit of runs, for messages."""
+    if isinstance(k, tuple):
+        shown = ", ".join(_name(j) for j in k[:3]) + (", ..." if len(k) > 3 else "")
+        return f"the batch of {len(k)} runs ({shown})"
     return "the nominal run" if k is None else f"sample {k}"
+
+
+def _order(k: Any) -> int:
+    """Sort key of a run or a unit: the nominal run first, then by sample index."""
+    if isinstance(k, tuple):
+        return _order(k[0]) if k else -1
+    return -1 if k is None else k
 
 
 def _is_killed_worker(exc: BaseException) -> bool:
@@ -306,7 +320,7 @@ def _run_on(executor: cf.Executor, jobs: list[int | None],
                 settle(fut, k, lost)
             inflight.clear()
             losses_in_a_row += 1
-            lost.sort(key=lambda k: -1 if k is None else k)
+            lost.sort(key=_order)
             runs = ", ".join(_name(k) for k in lost) or "no run"
             if losses_in_a_row > MAX_LOSSES_IN_A_ROW:
                 raise StudyError(f"worker processes died {losses_in_a_row} times in a row with "
@@ -339,7 +353,7 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
               series_rate_hz: float | None = DEFAULT_SERIES_RATE_HZ,
               progress: bool | str | None = False, workers: int | None = None,
               journal: str | os.PathLike[str] | Journal | None = None,
-              resume: bool = False) -> StudyResult:
+              resume: bool = False, batch: bool = True) -> StudyResult:
     """Run the nominal plant and N sampled plants of ``scenario``.
 
     Args:
@@ -363,6 +377,9 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
             Journal` of this study (the caller closes it).
         resume: continue the study of ``journal`` (it must exist and be this study's):
             only the runs not in it are run.
+        batch: step the runs together in batches where the scenario allows it
+            (:mod:`~ddwmr_twin.studies.batched`: the same outcomes bit for bit, less CPU);
+            ``False``: one run per work unit, always.
 
     Raises:
         ParameterError: a sample is not a physical robot (checked for every sample before
@@ -408,17 +425,30 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
         failed[k] = reason
         bar.update(failed=True)
 
-    def submit(k: int | None) -> cf.Future:
-        return executor.submit(run_sample, scenario, sp, k, plant=plant,  # type: ignore[union-attr]
+    units = units_for(scenario, jobs, plant=plant, workers=executor.workers if isinstance(
+        executor, ProcessPool) else (1 if executor is None else workers or 1)) \
+        if batch else None
+    work = run_sample if units is None else run_unit   # a run, or a unit of runs (batched)
+
+    def submit(job: Any) -> cf.Future:
+        return executor.submit(work, scenario, sp, job, plant=plant,  # type: ignore[union-attr]
                                series_rate_hz=series_rate_hz)
+
+    def finish_job(job: Any, got: Any) -> None:
+        for k, outcome in (zip(job, got, strict=True) if units else ((job, got),)):
+            finish(k, outcome)
+
+    def fail_job(job: Any, reason: str) -> None:
+        for k in (job if units else (job,)):
+            fail(k, reason)
 
     try:
         if executor is None:
-            for k in jobs:
-                finish(k, run_sample(scenario, sp, k, plant=plant,
+            for job in units or jobs:
+                finish_job(job, work(scenario, sp, job, plant=plant,
                                      series_rate_hz=series_rate_hz))
         else:
-            _run_on(executor, jobs, submit, finish, fail, bar.note)
+            _run_on(executor, units or jobs, submit, finish_job, fail_job, bar.note)
     except KeyboardInterrupt:
         if isinstance(executor, ProcessPool):
             executor.terminate()
