@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from study_json import without_wall_clock
 
 from ddwmr_twin.controllers import registry
 from ddwmr_twin.controllers.batched import BatchedCascaded, supports
@@ -45,16 +46,6 @@ def _eight(duration_s: float = 2.0, **plant):
     sc = load_scenario("eight")
     return sc.with_changes(duration_s=duration_s,
                            plant=dataclasses.replace(sc.plant, **plant))
-
-
-def _strip(summary: dict) -> dict:
-    """A summary without its wall-clock figures (everything else is reproducible)."""
-    s = json.loads(json.dumps(summary))
-    s.pop("wall_time_s")
-    s.pop("workers", None)
-    for row in s["per_sample"]:
-        row.pop("wall_time_s")
-    return s
 
 
 def _same_outcomes(a, b) -> None:
@@ -218,7 +209,7 @@ def test_a_batched_study_equals_the_per_sample_study_bit_for_bit(per_sample):
     assert sb.units_for(sc, [None, *range(5)], plant=None, workers=1) is not None
     batched = mc.run_study(sc, samples=5, seed=7, series_rate_hz=50.0)
     _same_outcomes(batched, per_sample)
-    assert _strip(batched.summary()) == _strip(per_sample.summary())
+    assert without_wall_clock(batched.summary()) == without_wall_clock(per_sample.summary())
     with mc.process_executor(2) as pool:
         two = mc.run_study(sc, samples=5, seed=7, series_rate_hz=50.0, executor=pool,
                            workers=2)
@@ -229,7 +220,8 @@ def test_statistics_equal_the_python_layer_study_to_1e_9(per_sample):
     python = mc.run_study(_eight(2.0, actuator="python"), samples=5, seed=7,
                           series_rate_hz=None)
     batched = mc.run_study(_eight(2.0), samples=5, seed=7, series_rate_hz=None)
-    a, b = _numbers(_strip(batched.summary())), _numbers(_strip(python.summary()))
+    a = _numbers(without_wall_clock(batched.summary()))
+    b = _numbers(without_wall_clock(python.summary()))
     assert set(a) == set(b)
     for key, y in b.items():
         x = a[key]
@@ -345,5 +337,5 @@ def test_cli_no_batch_gives_the_same_json(tmp_path):
     assert main([*common, "--no-batch", "--json", str(tmp_path / "b.json")]) == 0
     a = json.loads((tmp_path / "a.json").read_text())
     b = json.loads((tmp_path / "b.json").read_text())
-    assert _strip(a) == _strip(b)
+    assert without_wall_clock(a) == without_wall_clock(b)
     assert math.isfinite(a["rrmse_percent"]["x"]["max"])

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+from study_json import without_wall_clock
 
 from ddwmr_twin.api import scenario_metrics
 from ddwmr_twin.cli.main import main
@@ -27,16 +28,6 @@ def eight5():
     return sc.with_changes(duration_s=5.0, plant=dataclasses.replace(sc.plant, type="analytic"))
 
 
-def _strip(summary: dict) -> dict:
-    """A summary without the wall-clock figures (everything else must be reproducible)."""
-    s = json.loads(json.dumps(summary))
-    s.pop("wall_time_s")
-    s.pop("workers")
-    for row in s["per_sample"]:
-        row.pop("wall_time_s")
-    return s
-
-
 @pytest.fixture(scope="module")
 def sequential(eight5):
     return mc.run_study(eight5, samples=4, seed=11, series_rate_hz=50.0)
@@ -46,7 +37,7 @@ def test_one_and_two_workers_give_identical_statistics(eight5, sequential):
     with mc.process_executor(2) as pool:
         assert isinstance(pool, mc.ProcessPool)
         parallel = mc.run_study(eight5, samples=4, seed=11, executor=pool, workers=2)
-    a, b = _strip(sequential.summary()), _strip(parallel.summary())
+    a, b = without_wall_clock(sequential.summary()), without_wall_clock(parallel.summary())
     assert a == b
     assert a["samples"] == 4 and a["stable_fraction"] == 1.0
     for axis in ("x", "y", "theta"):
@@ -94,7 +85,7 @@ def test_sample_k_does_not_depend_on_completion_order(eight5, sequential, monkey
     study = mc.run_study(eight5, samples=4, seed=11, executor=_ReverseExecutor())
     monkeypatch.undo()
     assert order != [None, 0, 1, 2, 3]  # they did finish out of order
-    assert _strip(study.summary()) == _strip(sequential.summary())
+    assert without_wall_clock(study.summary()) == without_wall_clock(sequential.summary())
     # and a lone work unit gives the same sample
     alone = mc_sample.run_sample(eight5, study.spec, 2)
     assert alone.metrics == study.outcomes[2].metrics
@@ -263,7 +254,7 @@ def test_dask_local_cluster_gives_identical_statistics(eight5, sequential):
             distributed.Client(cluster) as client:
         study = mc.run_study(eight5, samples=4, seed=11, executor=client.get_executor(),
                              series_rate_hz=50.0)
-    assert _strip(study.summary()) == _strip(sequential.summary())
+    assert without_wall_clock(study.summary()) == without_wall_clock(sequential.summary())
 
 
 def test_replay_with_an_undefined_metric_writes_null_not_a_traceback(tmp_path, capsys):

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from study_json import without_wall_clock
 
 from ddwmr_twin.cli.main import main
 from ddwmr_twin.errors import JournalError, StudyError
@@ -68,16 +69,6 @@ def _attempts(tmp_path: Path) -> int:
     return len((tmp_path / "attempts").read_text())
 
 
-def _strip(summary: dict) -> dict:
-    """A summary without the wall-clock figures (everything else must be reproducible)."""
-    s = json.loads(json.dumps(summary))
-    s.pop("wall_time_s")
-    s.pop("workers")
-    for row in s["per_sample"]:
-        row.pop("wall_time_s")
-    return s
-
-
 def _same_series(a: SampleSeries | None, b: SampleSeries | None) -> bool:
     if a is None or b is None:
         return a is b
@@ -87,7 +78,7 @@ def _same_series(a: SampleSeries | None, b: SampleSeries | None) -> bool:
 
 
 def _same_study(a: mc.StudyResult, b: mc.StudyResult) -> None:
-    assert _strip(a.summary()) == _strip(b.summary())
+    assert without_wall_clock(a.summary()) == without_wall_clock(b.summary())
     for x, y in zip([a.nominal, *a.outcomes], [b.nominal, *b.outcomes], strict=True):
         assert x.index == y.index and x.factors == y.factors
         assert x.metrics == y.metrics and x.stable == y.stable and x.failed == y.failed
@@ -439,7 +430,7 @@ def test_cli_interrupt_then_resume_equals_an_uninterrupted_run(tmp_path, monkeyp
     assert main([*argv, "--resume"]) == 0
     assert not journal.exists()
     a, b = json.loads((ref / "s.json").read_text()), json.loads((cut / "s.json").read_text())
-    assert _strip(a) == _strip(b)
+    assert without_wall_clock(a) == without_wall_clock(b)
     for name in ("mc_paths.png", "mc_rrmse.png", "mc_velocity.png", "mc_voltage.png"):
         assert (ref / "figs" / name).read_bytes() == (cut / "figs" / name).read_bytes(), name
     assert _rrd_content(ref / "s.rrd") == _rrd_content(cut / "s.rrd")
@@ -498,7 +489,7 @@ def subprocess_reference(tmp_path_factory):
     """The uninterrupted SUBPROCESS_STUDY's JSON, wall times stripped."""
     out = tmp_path_factory.mktemp("reference") / "ref.json"
     assert main([*SUBPROCESS_STUDY, "--json", str(out)]) == 0
-    return _strip(json.loads(out.read_text()))
+    return without_wall_clock(json.loads(out.read_text()))
 
 
 def test_sigterm_keeps_the_journal_and_resume_finishes_the_study(tmp_path, capsys,
@@ -529,7 +520,7 @@ def test_sigterm_keeps_the_journal_and_resume_finishes_the_study(tmp_path, capsy
     assert 3 <= kept < 25 and not out.exists()
     assert main([*args, "--json", str(out), "--resume"]) == 0
     assert not journal.exists()
-    assert _strip(json.loads(out.read_text())) == subprocess_reference
+    assert without_wall_clock(json.loads(out.read_text())) == subprocess_reference
     capsys.readouterr()
 
 
@@ -559,7 +550,7 @@ def test_a_study_killed_outright_leaves_no_workers_and_resumes(tmp_path, capsys,
         alive = _alive(alive)
     assert alive == []
     assert main([*args, "--resume"]) == 0
-    assert _strip(json.loads((tmp_path / "s.json").read_text())) == subprocess_reference
+    assert without_wall_clock(json.loads((tmp_path / "s.json").read_text())) == subprocess_reference
     capsys.readouterr()
 
 

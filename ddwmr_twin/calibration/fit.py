@@ -51,11 +51,21 @@ from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.names import SIDES
 from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
 
-__all__ = ["FitResult", "fit_log", "POORLY_DETERMINED_REL"]
+__all__ = ["FitResult", "fit_log", "POORLY_DETERMINED_REL", "poorly_determined"]
 
 POORLY_DETERMINED_REL = 0.25
 """A fitted parameter whose 95 % half-width exceeds this fraction of its value is reported
 as poorly determined by the log."""
+
+
+def poorly_determined(free: tuple[str, ...], std_error: dict[str, float],
+                      values: dict[str, float]) -> tuple[str, ...]:
+    """The names of ``free`` whose 95 % half-width exceeds :data:`POORLY_DETERMINED_REL` of
+    their value (or is not finite)."""
+    return tuple(n for n in free
+                 if not (Z95 * std_error[n] <= POORLY_DETERMINED_REL * abs(values[n])))
+
+
 _UPPER = {"wheel_radius_m": 2.0, "half_track_m": 10.0}
 
 _DEFAULT_SCALE = 1e-3
@@ -305,8 +315,7 @@ def _result(prob: _Problem, theta: np.ndarray, cov: np.ndarray, lag: int, sv: np
     with np.errstate(invalid="ignore"):
         corr = cov_p[:nf, :nf] / np.outer(d, d)
     corr[~np.isfinite(corr)] = np.nan
-    poor = tuple(n for n in prob.free
-                 if not (Z95 * se[n] <= POORLY_DETERMINED_REL * abs(values[n])))
+    poor = poorly_determined(prob.free, se, values)
 
     pred = prob.signals(theta)
     pred0 = predict(fit_internal(params0), prob.log)

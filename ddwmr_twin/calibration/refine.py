@@ -52,8 +52,7 @@ from typing import Any
 import numpy as np
 
 from ddwmr_twin.calibration import identifiability as ident
-from ddwmr_twin.calibration.fit import POORLY_DETERMINED_REL, FitResult, fit_log
-from ddwmr_twin.calibration.intervals import Z95
+from ddwmr_twin.calibration.fit import FitResult, fit_log, poorly_determined
 from ddwmr_twin.calibration.model import measured_signals
 from ddwmr_twin.calibration.parameters import with_values
 from ddwmr_twin.calibration.replay import replay_scenario
@@ -147,35 +146,31 @@ def refine_on_twin(fit: FitResult, *, plant: str = "mujoco",
     twin_rms = _rms_against(log, twin_log(log, params, plant=plant))
     refused = _refusal(converged=converged, steps=len(history), sigma=fit.sigma,
                        analytic=analytic_rms, refined=twin_rms)
+    refinement: dict[str, Any] = {
+        "plant": plant, "method": "indirect inference (fixed point on the twin's logs)",
+        "accepted": refused is None, "reason": refused, "steps": len(history),
+        "analytic_estimate": dict(target),
+        "last_step_std_errors": _largest(history[-1])}
     if refused is not None:     # keep the analytic fit, and say why
-        return dataclasses.replace(fit, refinement={
-            "plant": plant, "method": "indirect inference (fixed point on the twin's logs)",
-            "accepted": False, "reason": refused, "steps": len(history),
-            "analytic_estimate": dict(target), "refined_estimate": dict(theta),
-            "last_step_std_errors": _largest(history[-1]),
-            "twin_residual_rms": analytic_rms, "refined_twin_residual_rms": twin_rms,
-            "wall_time_s": time.perf_counter() - t0},
-            wall_time_s=fit.wall_time_s + time.perf_counter() - t0)
+        refinement.update(refined_estimate=dict(theta), twin_residual_rms=analytic_rms,
+                          refined_twin_residual_rms=twin_rms,
+                          wall_time_s=time.perf_counter() - t0)
+        return dataclasses.replace(fit, refinement=refinement,
+                                   wall_time_s=fit.wall_time_s + refinement["wall_time_s"])
     shift = {n: theta[n] - target[n] for n in fit.free}
     interval = {n: (lo + shift[n], hi + shift[n]) for n, (lo, hi) in fit.interval_95.items()}
     degs = ident.structural_degeneracies(has_currents=log.has_currents, has_pose=log.has_pose)
     combos = ident.combinations(params, theta, fit.std_error, held=fit.held,
                                 fixed=set(fit.fixed), degeneracies=degs)
-    poor = tuple(n for n in fit.free
-                 if not (Z95 * fit.std_error[n] <= POORLY_DETERMINED_REL * abs(theta[n])))
-    refinement: dict[str, Any] = {
-        "plant": plant, "method": "indirect inference (fixed point on the twin's logs)",
-        "accepted": True, "reason": None, "steps": len(history),
-        "analytic_estimate": dict(target),
-        "correction_relative": {n: theta[n] / target[n] - 1.0 if target[n] else 0.0
-                                for n in fit.free},
-        "last_step_std_errors": _largest(history[-1]),
-        "twin_residual_rms": twin_rms, "analytic_twin_residual_rms": analytic_rms,
-        "wall_time_s": time.perf_counter() - t0}
+    refinement.update(
+        correction_relative={n: theta[n] / target[n] - 1.0 if target[n] else 0.0
+                             for n in fit.free},
+        twin_residual_rms=twin_rms, analytic_twin_residual_rms=analytic_rms,
+        wall_time_s=time.perf_counter() - t0)
     return dataclasses.replace(
         fit, params=params, estimate=theta, interval_95=interval, combinations=combos,
-        poorly_determined=poor, refinement=refinement,
-        wall_time_s=fit.wall_time_s + refinement["wall_time_s"])
+        poorly_determined=poorly_determined(fit.free, fit.std_error, theta),
+        refinement=refinement, wall_time_s=fit.wall_time_s + refinement["wall_time_s"])
 
 
 def _weighted(rms: dict[str, float], sigma: dict[str, float]) -> float:

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ddwmr_twin.errors import (
+    JournalError,
     LogError,
     OutputError,
     ParameterError,
@@ -17,7 +18,31 @@ from ddwmr_twin.errors import (
     TwinError,
 )
 
-__all__ = ["add_log_options", "bag_topics", "load_params", "run_guarded", "SubParser"]
+__all__ = ["add_log_options", "bag_topics", "load_params", "run_guarded", "SubParser",
+           "fail", "exit_for"]
+
+BAD_INPUT_ERRORS = (ScenarioError, ParameterError, OutputError, JournalError, LogError)
+"""The errors that mean bad input (exit 2)."""
+
+
+def fail(prog: str, code: int, message: str) -> int:
+    """Print ``message`` as one line ``PROG: error: …`` on stderr; returns ``code``."""
+    import sys
+
+    print(f"{prog}: error: {' '.join(str(message).split())}", file=sys.stderr)
+    return code
+
+
+def exit_for(prog: str, exc: TwinError | KeyboardInterrupt) -> int:
+    """The one mapping of an error to its line and exit code, for every command: 2 bad input,
+    1 the simulation (or another part of the twin) failed, 130 interrupted."""
+    if isinstance(exc, KeyboardInterrupt):
+        return fail(prog, 130, "interrupted; no output written")
+    if isinstance(exc, BAD_INPUT_ERRORS):
+        return fail(prog, 2, str(exc))
+    if isinstance(exc, SimulationError):
+        return fail(prog, 1, f"simulation failed: {exc}")
+    return fail(prog, 1, str(exc))
 
 
 class _UsageError(Exception):
@@ -82,28 +107,16 @@ def run_guarded(prog: str, parser: argparse.ArgumentParser, argv: list[str],
                 body: Callable[[argparse.Namespace], int]) -> int:
     """Parse ``argv`` and run ``body``; errors become one line on stderr and an exit code
     (2 bad input, 1 the simulation failed, 130 interrupted)."""
-    import sys
-
-    def fail(code: int, message: str) -> int:
-        print(f"{prog}: error: {' '.join(str(message).split())}", file=sys.stderr)
-        return code
-
     try:
         args = parser.parse_args(argv)
     except _UsageError as exc:
-        return fail(2, str(exc))
+        return fail(prog, 2, str(exc))
     except SystemExit as exc:        # --help
         return int(exc.code or 0)
     try:
         return body(args)
-    except (LogError, ParameterError, ScenarioError, OutputError) as exc:
-        return fail(2, str(exc))
-    except SimulationError as exc:
-        return fail(1, f"simulation failed: {exc}")
-    except TwinError as exc:
-        return fail(1, str(exc))
-    except KeyboardInterrupt:
-        return fail(130, "interrupted; no output written")
+    except (TwinError, KeyboardInterrupt) as exc:
+        return exit_for(prog, exc)
 
 
 def check_log_path(path: str) -> Path:

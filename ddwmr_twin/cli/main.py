@@ -17,6 +17,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
+from ddwmr_twin.cli.logopts import exit_for, fail
 from ddwmr_twin.cli.report import (
     announce,
     announce_figures,
@@ -25,12 +26,9 @@ from ddwmr_twin.cli.report import (
     silence_stdout,
 )
 from ddwmr_twin.errors import (
-    JournalError,
-    LogError,
     OutputError,
     ParameterError,
     ScenarioError,
-    SimulationError,
     TwinError,
 )
 from ddwmr_twin.io.outputs import check_output_dir, check_output_file
@@ -143,9 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _fail(code: int, message: str) -> int:
-    one_line = " ".join(str(message).split())
-    print(f"{PROG}: error: {one_line}", file=sys.stderr)
-    return code
+    return fail(PROG, code, message)
 
 
 def _list_scenarios() -> int:
@@ -420,14 +416,8 @@ def main(argv: list[str] | None = None) -> int:
                             f"final position error {m['final_error']['position_m']:.4g} m > "
                             f"metrics.max_final_error_m = {m['max_final_error_m']:g} m")
         return 0
-    except (ScenarioError, ParameterError, OutputError, JournalError, LogError) as exc:
-        return _fail(2, str(exc))
-    except SimulationError as exc:
-        return _fail(1, f"simulation failed: {exc}")
-    except TwinError as exc:
-        return _fail(1, str(exc))
-    except KeyboardInterrupt:
-        return _fail(130, "interrupted; no output written")
+    except (TwinError, KeyboardInterrupt) as exc:
+        return exit_for(PROG, exc)
 
 
 def entry() -> None:

@@ -170,8 +170,7 @@ def is_stable(scenario: Scenario, spec: UncertaintySpec, m: dict[str, Any]) -> b
     r = m.get("rrmse_percent", {})
     finite = all(isinstance(r.get(a), float) and math.isfinite(r[a]) for a in AXES)
     final = m.get("final_error", {}).get("position_m", math.inf)
-    limit = (scenario.metrics.max_final_error_m if spec.max_final_error_m is None
-             else spec.max_final_error_m)
+    limit = spec_for(scenario, spec).max_final_error_m   # the scenario's, unless set
     return finite and math.isfinite(final) and final <= limit
 
 
