@@ -342,11 +342,13 @@ def test_mujoco_rollout_sees_the_motors() -> None:
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state0 = np.empty(mujoco.mj_stateSize(m, spec))
     mujoco.mj_getState(m, d, state0, spec)
-    states, sensors = rollout.rollout(m, mujoco.MjData(m), state0[None],
+    states, _ = rollout.rollout(m, mujoco.MjData(m), state0[None],
                                       np.repeat(res.voltage_v[:-1], per, axis=0)[None])
-    # sample k of the run is read after period k-1, from the sensors of its last step
+    # sample k of the run is read after period k-1, from the state it ends with (the pose
+    # sensor at the chassis frame origin is the free joint's qpos exactly)
     h = plant.handles
-    pos = sensors[0, per - 1::per, h.pos_adr:h.pos_adr + 2]
+    q = 1 + h.free_qpos               # the state row starts with the time
+    pos = states[0, per - 1::per, q:q + 2]
     np.testing.assert_array_equal(pos, np.column_stack([res.x_m[1:], res.y_m[1:]]))
     adr = [int(m.plugin_stateadr[m.actuator_plugin[a]]) for a in h.actuator]
     ps0 = mujoco.mj_stateSize(m, spec) - m.npluginstate

@@ -5,7 +5,8 @@ The runs of a study share one scenario and one controller design; only the plant
 (its model compiled from the run's parameters, the DC motors as the ``ddwmr.dcmotor``
 actuator plugin), puts them in one :class:`mujoco.batch.Batch` over those per-run models and
 steps it a control period at a time (``mj_step`` × nstep per run, in C, on ``threads``
-threads), with the controller evaluated for all runs at once
+threads, ending with the sensors of the new state as the per-run plant does:
+``stage=mjSTAGE_VEL``, :mod:`ddwmr_twin.plants.mujoco.stepping`), with the controller evaluated for all runs at once
 (:class:`~ddwmr_twin.controllers.batched.BatchedCascaded`). No Python runs per physics step
 or per run within a tick.
 
@@ -41,6 +42,7 @@ from ddwmr_twin.controllers.batched import BatchedCascaded, math_map, supports
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.mujoco.plant import TIP_OVER_TILT_RAD, MujocoPlant
 from ddwmr_twin.plants.mujoco.plugin.library import plugin_available
+from ddwmr_twin.plants.mujoco.stepping import VEL_STAGE
 from ddwmr_twin.sim import loop
 from ddwmr_twin.sim.faults.schedule import faults_of
 from ddwmr_twin.sim.result import SimulationResult
@@ -275,7 +277,7 @@ def _simulate(scenario: Scenario, batch: mjbatch.Batch, plant: MujocoPlant,
                 drop(bad)
             if k < n and ids.size:
                 try:
-                    batch.step(every, nstep=steps)
+                    batch.step(every, nstep=steps, stage=VEL_STAGE)
                 except mjbatch.SimulationError as exc:    # MuJoCo raised in some runs
                     drop(np.isin(ids, np.asarray(exc.ids)))
                 sel = slice(None) if every is None else every

@@ -47,11 +47,12 @@ class PlantTrace:
     what the recording draws in 3D, so the viewer shows the simulated robot, not a planar
     reconstruction.
 
-    Every row is read from ``MjData`` at a control tick t_k, before the plant advances, without
-    ``mj_forward``: the body poses, contacts and velocities of MuJoCo's last forward pass (the
-    start of the last physics step, t_k − dt), which is also where the result's pose sensors
-    are read (so ``body_pos_m`` of the chassis equals the result's x, y exactly). The wheel
-    angles are the integration state ``qpos`` at t_k, one physics step later.
+    Every row is read from ``MjData`` at a control tick t_k, before the plant advances: the
+    body poses, contacts and velocities of the state at t_k (the position and velocity stages
+    every period ends with), which is also where the result's pose sensors are read (so
+    ``body_pos_m`` of the chassis equals the result's x, y exactly), and the contact forces of
+    MuJoCo's constraint solve at that state under the torques held until t_k. The wheel angles
+    are the integration state ``qpos`` at t_k.
 
     Attributes:
         sample_index: indices of the captured samples in the result, shape (M,).

@@ -1,25 +1,30 @@
 """Actuator layers of the MuJoCo plant: terminal voltage in, wheel torque out.
 
 Three backends sit behind one small interface (:class:`ActuatorBackend`) and are chosen by
-name (:data:`ACTUATORS`). Our motor model, per wheel: the armature current is a state, updated
-every physics step by the exact zero-order-hold solution of L di/dt = u - R i - K_e ω_m over
-that step (ω_m, the motor speed, held at its value at the start of the step), clamped to the
-optional current limit; the wheel torque is τ = η i_G (K_t i - B_m ω_m).
+name (:data:`ACTUATORS`). Our motor model, per wheel and physics step of length h: the motor
+speed over the step is taken at its middle, w = ω_m + (ω_m − ω_prev)/2 (ω_m at the start of
+the step, ω_prev at the start of the previous one; ω_m alone on the first step), the armature
+current is integrated exactly over the step under w (L di/dt = u − R i − K_e w), held at the
+optional current limit once it reaches it, and the wheel torque over the step is
+τ = η i_G (K_t ī − B_m w) with ī the step's mean current: the exact torque impulse of the
+step for w (second order in h; docs/model.md §3).
 
 - ``"plugin"`` (default), :class:`PluginDCMotor`: that model as the MuJoCo actuator plugin
   ``ddwmr.dcmotor`` (C, :mod:`ddwmr_twin.plants.mujoco.plugin`): the voltage is the
   actuator's ``ctrl``, the current its plugin state, and MuJoCo steps the whole control period
   in C. Where the plugin cannot be built (no C compiler), :func:`make_actuator` says so in one
   line and returns the Python layer.
-- ``"python"``, :class:`PythonDCMotor`: the same model in Python around ``mj_step``, one Python
-  iteration per physics step, driving a torque motor: the reference implementation and the
-  fallback. Both give the same numbers, operation for operation.
+- ``"python"``, :class:`PythonDCMotor`: the same model in Python around MuJoCo's step, one
+  Python iteration per physics step, driving a torque motor: the reference implementation and
+  the fallback. Both give the same numbers, operation for operation.
 - ``"native"``, :class:`NativeDCMotor`: MuJoCo's built-in ``<dcmotor>`` with inductance, as an
   independent cross-check of ours.
 
 A backend owns the physics stepping (``advance``), so the Python layer can update the current
-between MuJoCo steps and the others can hand MuJoCo all the steps at once. ``wheel_actuators``
-says which actuators it needs in the model (:data:`ddwmr_twin.plants.mujoco.model.WHEEL_ACTUATORS`).
+between MuJoCo steps and the others can hand MuJoCo all the steps at once; every backend ends
+a period with the new state's positions, velocities and sensors computed
+(:mod:`ddwmr_twin.plants.mujoco.stepping`). ``wheel_actuators`` says which actuators it needs
+in the model (:data:`ddwmr_twin.plants.mujoco.model.WHEEL_ACTUATORS`).
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from ddwmr_twin.plants.mujoco.model import RobotHandles
 from ddwmr_twin.plants.mujoco.plugin.build import PluginUnavailable
 from ddwmr_twin.plants.mujoco.plugin.config import NSTATE
 from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin, note_fallback
+from ddwmr_twin.plants.mujoco.stepping import first_step, period_stepper
 
 __all__ = ["ACTUATORS", "ActuatorBackend", "NativeDCMotor", "PluginDCMotor", "PythonDCMotor",
            "make_actuator"]
@@ -73,6 +79,59 @@ def _clip(u: float, limit: float) -> float:
     return -limit if u < -limit else (limit if u > limit else u)
 
 
+class MotorStep:
+    """One side's motor constants for one timestep and the step of :class:`PythonDCMotor`
+    (``dcmotor.c``'s ``step_motor``, operation for operation).
+
+    Args:
+        params: the side's drive parameters.
+        current_limit_a: the ideal driver's current limit [A] (``math.inf``: none).
+        supply_voltage_v: the supply the terminal voltage is clipped to [V].
+        timestep_s: the physics step h [s].
+    """
+
+    __slots__ = ("ratio", "ke", "ginv", "eta_ratio", "kt", "bm", "lim", "supply", "tau_e",
+                 "dt", "decay", "gain")
+
+    def __init__(self, params, *, current_limit_a: float, supply_voltage_v: float,
+                 timestep_s: float) -> None:
+        self.ratio = params.gear_ratio
+        self.ke = params.ke_vs
+        self.ginv = 1.0 / params.resistance_ohm
+        self.eta_ratio = params.gear_efficiency * params.gear_ratio
+        self.kt = params.torque_constant_nm_per_a
+        self.bm = params.viscous_friction_nms
+        self.lim = float(current_limit_a)
+        self.supply = float(supply_voltage_v)
+        self.tau_e = params.inductance_h / params.resistance_ohm
+        x = timestep_s / self.tau_e
+        self.dt = float(timestep_s)
+        self.decay = math.exp(-x)
+        self.gain = -math.expm1(-x) / x
+
+    def step(self, i0: float, u: float, w: float) -> tuple[float, float]:
+        """(current at the step's end [A], wheel torque over the step [N·m]) from current
+        ``i0`` [A] under (clipped) voltage ``u`` [V] at mid-step motor speed ``w`` [rad/s]."""
+        lim = self.lim
+        ss = (u - self.ke * w) * self.ginv
+        if i0 < -lim:
+            i0 = -lim
+        elif i0 > lim:
+            i0 = lim
+        end = ss + (i0 - ss) * self.decay
+        if end > lim:             # reaches +lim within the step, held there
+            t = self.tau_e * math.log((ss - i0) / (ss - lim))
+            mean = lim + ((ss - lim) * t - self.tau_e * (lim - i0)) / self.dt
+            end = lim
+        elif end < -lim:
+            t = self.tau_e * math.log((ss - i0) / (ss + lim))
+            mean = -lim + ((ss + lim) * t + self.tau_e * (lim + i0)) / self.dt
+            end = -lim
+        else:
+            mean = ss + (i0 - ss) * self.gain
+        return end, self.eta_ratio * (self.kt * mean - self.bm * w)
+
+
 class PythonDCMotor:
     """Our DC-motor layer (see the module docstring for the equations).
 
@@ -80,7 +139,7 @@ class PythonDCMotor:
         params: robot parameters (motor, gearbox, supply, optional current limit per side).
 
     The current limit, when set, models an ideal current-limiting driver: the armature current
-    state is clamped to ± ``current_limit_a`` after each update.
+    follows its exponential until it reaches ± ``current_limit_a`` and is held there.
     """
 
     name = "python"
@@ -92,6 +151,7 @@ class PythonDCMotor:
         self._ilim = math.inf if params.current_limit_a is None else float(params.current_limit_a)
         self._u = [0.0, 0.0]
         self._i = [0.0, 0.0]
+        self._w_prev: list[float] | None = None   # motor speeds at the last step's start
         self._bound = False
 
     def configure_spec(self, spec: mujoco.MjSpec) -> None:  # torque motors as in the XML
@@ -102,19 +162,16 @@ class PythonDCMotor:
         self._model, self._data = model, data
         self._dof = handles.wheel_dof
         self._act = handles.actuator
-        consts = []
-        for side in SIDES:
-            d = self._params.side(side)
-            decay = math.exp(-dt * d.resistance_ohm / d.inductance_h)
-            consts.append((d.gear_ratio, d.ke_vs, 1.0 / d.resistance_ohm, decay,
-                           d.gear_efficiency * d.gear_ratio, d.torque_constant_nm_per_a,
-                           d.viscous_friction_nms))
-        self._consts = tuple(consts)
+        self._steps = tuple(MotorStep(self._params.side(side), current_limit_a=self._ilim,
+                                      supply_voltage_v=self._supply, timestep_s=dt)
+                            for side in SIDES)
+        self._first = first_step(model)
         self._bound = True
 
     def reset(self) -> None:
         self._u = [0.0, 0.0]
         self._i = [0.0, 0.0]
+        self._w_prev = None
         if self._bound:
             self._data.ctrl[self._act[0]] = 0.0
             self._data.ctrl[self._act[1]] = 0.0
@@ -133,29 +190,30 @@ class PythonDCMotor:
         # Hot loop: plain floats, everything looked up once.
         model, data = self._model, self._data
         qvel, ctrl = data.qvel, data.ctrl
-        step = mujoco.mj_step
+        first, step = self._first, mujoco.mj_step
         jr, jl = self._dof
         ar, al = self._act
-        (gr, ker, ginvr, decr, etar, ktr, bmr), (gl, kel, ginvl, decl, etal, ktl, bml) = \
-            self._consts
+        mr, ml = self._steps
+        step_r, step_l = mr.step, ml.step
+        gr, gl = mr.ratio, ml.ratio
         ur, ul = self._u
         ir, il = self._i
-        lim = self._ilim
-        limited = lim != math.inf
-        for _ in range(nstep):
+        prev = self._w_prev
+        for k in range(nstep):
             wr = gr * qvel[jr]
             wl = gl * qvel[jl]
-            ssr = (ur - ker * wr) * ginvr
-            ssl = (ul - kel * wl) * ginvl
-            ir = ssr + (ir - ssr) * decr
-            il = ssl + (il - ssl) * decl
-            if limited:
-                ir = _clip(ir, lim)
-                il = _clip(il, lim)
-            ctrl[ar] = etar * (ktr * ir - bmr * wr)
-            ctrl[al] = etal * (ktl * il - bml * wl)
-            step(model, data)
+            if prev is None:
+                mid_r, mid_l = wr, wl
+            else:
+                mid_r = wr + 0.5 * (wr - prev[0])
+                mid_l = wl + 0.5 * (wl - prev[1])
+            ir, ctrl[ar] = step_r(ir, ur, mid_r)
+            il, ctrl[al] = step_l(il, ul, mid_l)
+            prev = (wr, wl)
+            (first if k == 0 else step)(model, data)
+        mujoco.mj_step1(model, data)
         self._i = [float(ir), float(il)]
+        self._w_prev = [float(prev[0]), float(prev[1])] if prev is not None else None
 
 
 class NativeDCMotor:
@@ -242,6 +300,7 @@ class NativeDCMotor:
                     "configure_spec must run before compilation")
             adr.append(int(model.actuator_actadr[a]))
         self._act_adr = (adr[0], adr[1])
+        self._advance = period_stepper(model, data)
         self._bound = True
 
     def reset(self) -> None:
@@ -273,8 +332,8 @@ class NativeDCMotor:
                 float(act[self._act_adr[1]]) / self._scale[1])
 
     def advance(self, nstep: int) -> None:
-        """``nstep`` MuJoCo steps in one call (MuJoCo integrates the currents itself)."""
-        mujoco.mj_step(self._model, self._data, nstep=nstep)
+        """``nstep`` MuJoCo steps (MuJoCo integrates the currents itself)."""
+        self._advance(nstep)
 
 
 class PluginDCMotor:
@@ -317,6 +376,7 @@ class PluginDCMotor:
         self._state_adr = (adr[0], adr[1])
         # live views, read and written as Python floats
         self._state, self._ctrl = memoryview(data.plugin_state), memoryview(data.ctrl)
+        self._advance = period_stepper(model, data)
         self._bound = True
 
     def reset(self) -> None:
@@ -350,8 +410,8 @@ class PluginDCMotor:
         return s[a], s[b]
 
     def advance(self, nstep: int) -> None:
-        """``nstep`` MuJoCo steps in one call (the plugin integrates the currents)."""
-        mujoco.mj_step(self._model, self._data, nstep)
+        """``nstep`` MuJoCo steps in C (the plugin integrates the currents)."""
+        self._advance(nstep)
 
 
 ACTUATORS: dict[str, type] = {"plugin": PluginDCMotor, "python": PythonDCMotor,

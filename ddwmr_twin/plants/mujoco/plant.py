@@ -27,6 +27,7 @@ from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.base import Motion, Pose, Reading, rolling_velocity
 from ddwmr_twin.plants.mujoco.actuators import make_actuator
 from ddwmr_twin.plants.mujoco.model import RobotHandles, build_spec, compile_spec
+from ddwmr_twin.plants.mujoco.stepping import VEL_STAGE
 
 __all__ = ["MujocoPlant", "SpecEdit", "TIP_OVER_TILT_RAD", "CONTACT_GEOMS"]
 
@@ -265,7 +266,8 @@ class MujocoPlant:
         the tyre slides over the floor, longitudinal and lateral together: the body's speed at
         the contact point minus the wheel-implied r·φ̇ along the wheel, plus any sideways
         skid. 0 for rolling without slip (here ≈ 1–4 mm/s from the soft contact). Like
-        :meth:`body_velocity`, it reflects the state at the start of the last physics step.
+        :meth:`read` and :meth:`body_velocity`, it is the state at this instant (the backends
+        end every period with the new state's sensors, :mod:`~ddwmr_twin.plants.mujoco.stepping`).
         """
         _, _, _, slip_r, slip_l = self._velocities()
         return slip_r, slip_l
@@ -304,8 +306,12 @@ class MujocoPlant:
         return slots, wheel_bodies, robot  # type: ignore[return-value]
 
     def capture(self) -> tuple[np.ndarray, ...]:
-        """MuJoCo's own state now, without changing it (no ``mj_forward``): the quantities of
-        the last forward pass, where :meth:`read` takes the pose from too.
+        """MuJoCo's own state now, without changing it: the body poses, wheel angles and
+        contacts of the state at this instant, where :meth:`read` takes the pose from too (the
+        position stage the last period ended with), and the contact forces of MuJoCo's
+        constraint solve at this state under the motor torques held until now (the force
+        stages are run here, ``mj_forwardSkip`` from the velocity stage; the next step
+        recomputes them under its own voltages, so the run is unchanged bit for bit).
 
         Returns:
             ``(xpos, xquat, wheel_angles, contact_point, contact_force, normal_force,
@@ -334,6 +340,7 @@ class MujocoPlant:
             self._f6 = np.zeros(6)
             self._v6 = np.zeros(6)
         slots, wheel_bodies, robot = self._contacts
+        mujoco.mj_forwardSkip(m, d, VEL_STAGE, 1)      # the contact forces at this state
         n_c = len(CONTACT_GEOMS)
         # per contact geom: force x, y, z; normal force; Σ fn·point x, y, z; normal x, y, z
         acc = [[0.0] * 10 for _ in range(n_c)]

@@ -20,9 +20,10 @@ ATTRIBUTES = ("resistance_ohm", "inductance_h", "torque_constant_nm_per_a",
               "supply_voltage_v", "current_limit_a")
 """Config attributes of one instance, in the plugin's order."""
 
-NSTATE = 4
+NSTATE = 7
 """Plugin state per instance: the current [A] (index 0), the current and torque of the step
-under way, and the time the current holds at (see ``dcmotor.c``)."""
+under way, the time the current holds at, the motor speed at the start of the last step and
+of the step under way [rad/s], and the timestep of the former (see ``dcmotor.c``)."""
 
 
 def motor_config(params: RobotParams, side: str) -> dict[str, str]:

@@ -2,36 +2,52 @@
  * ddwmr.dcmotor: the twin's DC motor with gearbox as a MuJoCo actuator plugin.
  *
  * Per actuator (one plugin instance each), with u the terminal voltage (data.ctrl of the
- * actuator, clipped to +/- supply_voltage_v) and omega_m = gear_ratio * (actuator velocity)
- * the motor speed, held at its value at the start of the physics step of length h:
+ * actuator, clipped to +/- supply_voltage_v), h the physics step and omega_m = gear_ratio *
+ * (actuator velocity) the motor speed at the start of the step, the motor speed over the step
+ * is taken at its middle, extrapolated from the speed at the start of the previous step:
  *
- *   L di/dt = u - R i - K_e omega_m     exact zero-order-hold solution over the step:
- *   i_ss = (u - K_e omega_m) / R,   i <- i_ss + (i - i_ss) exp(-h R / L)
- *   i    <- clip(i, +/- current_limit_a)              (an ideal current-limiting driver)
- *   tau   = eta_G i_G (K_t i - B_m omega_m)           (torque at the transmission, N m)
+ *   w = omega_m + (omega_m - omega_prev) / 2     (omega_m alone on the first step after a
+ *                                                 reset or a change of timestep)
  *
- * The torque uses the updated current (as MuJoCo's actearly does). This is, operation for
- * operation, ddwmr_twin.plants.mujoco.actuators.PythonDCMotor, so both give the same numbers.
+ * and with w held the armature current is integrated exactly over the step:
+ *
+ *   L di/dt = u - R i - K_e w,   i_ss = (u - K_e w) / R,   tau_e = L / R,
+ *   i(t) = i_ss + (i0 - i_ss) exp(-t / tau_e)                  (0 <= t <= h)
+ *   i1   = i(h) = i_ss + (i0 - i_ss) exp(-h / tau_e)           (the new current state)
+ *   i_mean = (1/h) int_0^h i dt = i_ss + (i0 - i_ss) (1 - exp(-h/tau_e)) tau_e / h
+ *   tau  = eta_G i_G (K_t i_mean - B_m w)      (wheel torque, N m, held over the step)
+ *
+ * so the torque's impulse over the step is the exact one of the current under w. With a
+ * current limit (an ideal current-limiting driver) the current follows the exponential until
+ * it reaches +/- current_limit_a and is held there: i1 = the limit and i_mean the exact mean
+ * of that path (the crossing time t* = tau_e ln((i_ss - i0) / (i_ss - limit))). Second order
+ * in h (the previous design, the torque from the end-of-step current under omega_m, was first
+ * order: docs/model.md §3). This is, operation for operation,
+ * ddwmr_twin.plants.mujoco.actuators.PythonDCMotor, so both give the same numbers.
  * The actuator's MJCF gear should be 1: the gearbox is i_G here, and the output is the wheel
  * torque.
  *
- * Plugin state (4 mjtNum per instance; MuJoCo's physics state, so mj_getState / mj_setState,
+ * Plugin state (7 mjtNum per instance; MuJoCo's physics state, so mj_getState / mj_setState,
  * mujoco.rollout and mujoco.batch carry it):
  *   [0] armature current after the last completed step [A]
  *   [1] current at the end of the step under way, computed by compute() [A]
  *   [2] output torque of the step under way [N m]
  *   [3] simulation time at which [0] holds [s]
- * compute() evaluates the motor from [0] and the present velocity and writes [1], [2] and the
- * actuator force; it reads nothing it writes, so mj_forward may run any number of times.
- * advance() (after MuJoCo's integration) commits [1] into [0]. Under RK4, compute() runs at
- * every stage of a step; a stage (data.time != [3]) applies the torque of the step's start,
- * which holds the torque over the step, as a torque motor whose ctrl is set before mj_step.
+ *   [4] motor speed at the start of the last completed step [rad/s]
+ *   [5] motor speed at the start of the step under way, computed by compute() [rad/s]
+ *   [6] timestep of the step [4] began (0: none since the reset) [s]
+ * compute() evaluates the motor from [0], [4], [6] and the present velocity and writes [1],
+ * [2], [5] and the actuator force; it reads nothing it writes, so mj_forward may run any
+ * number of times. advance() (after MuJoCo's integration) commits [1] into [0] and [5] into
+ * [4]. Under RK4, compute() runs at every stage of a step; a stage (data.time != [3]) applies
+ * the torque of the step's start, which holds the torque over the step, as a torque motor
+ * whose ctrl is set before mj_step.
  *
  * Config attributes (SI, strings): resistance_ohm, inductance_h, torque_constant_nm_per_a,
  * back_emf_constant_vs, gear_ratio, gear_efficiency, viscous_friction_nms, supply_voltage_v,
  * current_limit_a (empty or "none": no limit). They are parsed at init and again only when an
  * mjData is stepped with a model whose config text differs (mujoco.batch with per-simulation
- * models), and the exponential is recomputed only when the timestep changes.
+ * models), and the step constants are recomputed only when the timestep changes.
  *
  * Version check: the library registers the plugin only if the libmujoco it is loaded into
  * reports the version of the headers it was compiled against; otherwise it registers nothing,
@@ -52,7 +68,7 @@
 #endif
 
 #define DDWMR_PLUGIN_NAME "ddwmr.dcmotor"
-#define DDWMR_NSTATE 4
+#define DDWMR_NSTATE 7
 
 enum {
   ATTR_R, ATTR_L, ATTR_KT, ATTR_KE, ATTR_GEAR, ATTR_ETA, ATTR_BM, ATTR_SUPPLY, ATTR_ILIM,
@@ -67,8 +83,6 @@ static const char* const kAttributes[NATTR] = {
 
 typedef struct {
   int actuator;      /* actuator driven by this instance */
-  mjtNum r;          /* R [ohm] */
-  mjtNum l;          /* L [H] */
   mjtNum ratio;      /* i_G */
   mjtNum ke;         /* K_e [V s/rad] */
   mjtNum ginv;       /* 1 / R [S] */
@@ -77,8 +91,10 @@ typedef struct {
   mjtNum bm;         /* B_m [N m s/rad] */
   mjtNum supply;     /* [V] */
   mjtNum ilim;       /* [A]; INFINITY: none */
-  mjtNum dt;         /* timestep of decay [s] */
+  mjtNum tau_e;      /* L / R [s] */
+  mjtNum dt;         /* timestep of decay and gain [s] */
   mjtNum decay;      /* exp(-dt R / L) */
+  mjtNum gain;       /* (1 - decay) L / (R dt): the mean of the decaying part over a step */
   int nconfig;       /* length of the config text these constants come from */
   char* config;      /* that text (the instance's block of mjModel.plugin_attr) */
 } Motor;
@@ -127,6 +143,14 @@ static int parse(const mjModel* m, int instance, int attr, mjtNum low, int low_o
   return 0;
 }
 
+/* the step constants for timestep dt (tau_e set) */
+static void set_step(Motor* mo, mjtNum dt) {
+  mjtNum x = dt / mo->tau_e;
+  mo->dt = dt;
+  mo->decay = exp(-x);
+  mo->gain = -expm1(-x) / x;
+}
+
 /* constants of the motor from m's config; 0 or -1 with a message in err */
 static int load(const mjModel* m, int instance, Motor* mo, char* err, size_t nerr) {
   mjtNum r, l, kt, ke, ratio, eta, bm, supply, ilim;
@@ -152,8 +176,6 @@ static int load(const mjModel* m, int instance, Motor* mo, char* err, size_t ner
   free(mo->config);
   mo->config = copy;
   mo->nconfig = size;
-  mo->r = r;
-  mo->l = l;
   mo->ratio = ratio;
   mo->ke = ke;
   mo->ginv = 1.0 / r;
@@ -162,8 +184,8 @@ static int load(const mjModel* m, int instance, Motor* mo, char* err, size_t ner
   mo->bm = bm;
   mo->supply = supply;
   mo->ilim = ilim;
-  mo->dt = m->opt.timestep;
-  mo->decay = exp(-mo->dt * r / l);
+  mo->tau_e = l / r;
+  set_step(mo, m->opt.timestep);
   return 0;
 }
 
@@ -256,9 +278,36 @@ static void refresh(const mjModel* m, int instance, Motor* mo) {
     if (mo->actuator < 0) mju_error("%s: no actuator for plugin instance %d",
                                     DDWMR_PLUGIN_NAME, instance);
   } else if (m->opt.timestep != mo->dt) {
-    mo->dt = m->opt.timestep;
-    mo->decay = exp(-mo->dt * mo->r / mo->l);
+    set_step(mo, m->opt.timestep);
   }
+}
+
+/* One step of the motor from current i0 [A] under voltage u [V] at mid-step motor speed w
+ * [rad/s]: the current at the step's end into *i1, the torque (from the step's mean current)
+ * returned. Operation for operation PythonDCMotor._step. */
+static mjtNum step_motor(const Motor* mo, mjtNum i0, mjtNum u, mjtNum w, mjtNum* i1) {
+  mjtNum lim = mo->ilim;
+  mjtNum ss = (u - mo->ke * w) * mo->ginv;
+  if (i0 < -lim) {
+    i0 = -lim;
+  } else if (i0 > lim) {
+    i0 = lim;
+  }
+  mjtNum end = ss + (i0 - ss) * mo->decay;
+  mjtNum mean;
+  if (end > lim) {           /* reaches +lim within the step (ss > lim), held there */
+    mjtNum t = mo->tau_e * log((ss - i0) / (ss - lim));
+    mean = lim + ((ss - lim) * t - mo->tau_e * (lim - i0)) / mo->dt;
+    end = lim;
+  } else if (end < -lim) {   /* reaches -lim */
+    mjtNum t = mo->tau_e * log((ss - i0) / (ss + lim));
+    mean = -lim + ((ss + lim) * t + mo->tau_e * (lim + i0)) / mo->dt;
+    end = -lim;
+  } else {
+    mean = ss + (i0 - ss) * mo->gain;
+  }
+  *i1 = end;
+  return mo->eta_ratio * (mo->kt * mean - mo->bm * w);
 }
 
 static void compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
@@ -272,25 +321,24 @@ static void compute(const mjModel* m, mjData* d, int instance, int capability_bi
     refresh(m, instance, mo);
     mjtNum u = d->ctrl[mo->actuator];
     u = u < -mo->supply ? -mo->supply : (u > mo->supply ? mo->supply : u);
-    mjtNum w = mo->ratio * d->actuator_velocity[mo->actuator];
-    mjtNum ss = (u - mo->ke * w) * mo->ginv;
-    mjtNum i = ss + (s[0] - ss) * mo->decay;
-    if (i < -mo->ilim) {
-      i = -mo->ilim;
-    } else if (i > mo->ilim) {
-      i = mo->ilim;
-    }
-    tau = mo->eta_ratio * (mo->kt * i - mo->bm * w);
-    s[1] = i;
+    mjtNum w0 = mo->ratio * d->actuator_velocity[mo->actuator];
+    mjtNum w = s[6] == mo->dt ? w0 + 0.5 * (w0 - s[4]) : w0;
+    mjtNum i1;
+    tau = step_motor(mo, s[0], u, w, &i1);
+    s[1] = i1;
     s[2] = tau;
+    s[5] = w0;
   }
   d->actuator_force[mo->actuator] = tau;
 }
 
 static void advance(const mjModel* m, mjData* d, int instance) {
+  Motor* mo = (Motor*)d->plugin_data[instance];
   mjtNum* s = d->plugin_state + m->plugin_stateadr[instance];
   s[0] = s[1];
   s[3] = d->time;
+  s[4] = s[5];
+  s[6] = mo->dt;
 }
 
 mjPLUGIN_LIB_INIT(ddwmr_dcmotor) {
