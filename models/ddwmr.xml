@@ -30,7 +30,7 @@
 -->
 <mujoco model="ddwmr">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.00025" integrator="implicitfast" cone="elliptic"/>
+  <option timestep="0.002" integrator="RK4" cone="elliptic"/>
   <visual>
     <global offwidth="1280" offheight="720"/>
   </visual>

@@ -12,6 +12,7 @@ import pytest
 
 from ddwmr_twin.cli.main import main
 from ddwmr_twin.model.linear_model import motor_chassis_ss
+from ddwmr_twin.model.names import DEFAULT_TIMESTEP_S
 from ddwmr_twin.model.params import PAPER_PARAMS
 
 
@@ -96,7 +97,7 @@ def test_json_keys_and_determinism(tmp_path):
                 "physics_timestep_s", "control_rate_hz", "sim_time_s"):
         assert key in ja
     assert set(ja["rrmse_percent"]) == {"x", "y", "theta"}
-    assert ja["plant"] == "mujoco" and ja["physics_timestep_s"] == 2.5e-4
+    assert ja["plant"] == "mujoco" and ja["physics_timestep_s"] == DEFAULT_TIMESTEP_S
 
 
 def test_compare_json_has_agreement_and_analytic(tmp_path):

@@ -11,10 +11,12 @@ import pytest
 
 from ddwmr_twin.errors import ModelError, ParameterError
 from ddwmr_twin.io.resources import model_path
+from ddwmr_twin.model.names import DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP_S
 from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
 from ddwmr_twin.plants.mujoco.actuators import ACTUATORS, NativeDCMotor, make_actuator
 from ddwmr_twin.plants.mujoco.model import (
     CHASSIS_INERTIA_RATIO,
+    INTEGRATORS,
     RobotHandles,
     build_model,
     build_spec,
@@ -136,8 +138,9 @@ def test_raw_xml_loads_and_holds_nominal_values() -> None:
             _id(m, kind, name)
     c = _id(m, mujoco.mjtObj.mjOBJ_BODY, "chassis")
     assert m.body_mass[c] == pytest.approx(PAPER_PARAMS.chassis_mass_kg)
-    assert m.opt.timestep == pytest.approx(2.5e-4)
-    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    # the file's option is the twin's default (model.names), so MuJoCo's viewer steps alike
+    assert m.opt.timestep == DEFAULT_TIMESTEP_S
+    assert m.opt.integrator == INTEGRATORS[DEFAULT_INTEGRATOR]
     assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
     m2 = build_model(PAPER_PARAMS)
     np.testing.assert_allclose(m.body_mass, m2.body_mass, rtol=1e-12)

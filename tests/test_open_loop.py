@@ -18,6 +18,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ddwmr_twin.model.linear_model import motor_chassis_ss
+from ddwmr_twin.model.names import DEFAULT_TIMESTEP_S
 from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
 from ddwmr_twin.plants.analytic import AnalyticPlant
 from ddwmr_twin.plants.base import Plant, Pose
@@ -121,12 +122,18 @@ def analytic() -> Trace:
 
 @pytest.fixture(scope="module")
 def mujoco_python() -> Trace:
-    return run(MujocoPlant(PAPER_PARAMS))                  # 0.25 ms, implicitfast, ours
+    return run(MujocoPlant(PAPER_PARAMS))                  # the default: RK4 at 2 ms, ours
+
+
+# MuJoCo's dcmotor is first order in the step under every integrator (measured on this
+# profile, largest error in % of peak against ours at 0.025 ms: 5.7 at 2 ms, 2.9 at 1 ms, 1.5
+# at 0.5 ms, 0.73 at 0.25 ms, RK4): the mapping is checked where its own splitting is small.
+NATIVE_TIMESTEP_S = 2.5e-4
 
 
 @pytest.fixture(scope="module")
 def mujoco_native() -> Trace:
-    return run(MujocoPlant(PAPER_PARAMS, actuator="native"))
+    return run(MujocoPlant(PAPER_PARAMS, actuator="native", timestep_s=NATIVE_TIMESTEP_S))
 
 
 @pytest.fixture(scope="module")
@@ -155,7 +162,8 @@ def _max_rel(a: np.ndarray, ref: np.ndarray) -> float:
 # The twin's accuracy claim against eq. (4). What separates them physically: the chassis CoM
 # offset (its centripetal coupling m_B·d·ν·ω slows the turn by ≈0.5 % of ω), the soft contact
 # (penetration ≈0.03 mm, 0.05 % of the rolling radius; compliance time constant 5 ms) and the
-# 0.25 ms discretisation (≤0.4 %, test_timestep_convergence). Each is below 1 %.
+# discretisation at the default step (≤0.37 %, test_timestep_convergence). Each is below 1 %
+# (measured at RK4, 2 ms: ν 0.10 %, ω 0.30 % RMS; at implicitfast, 0.25 ms: 0.11 %, 0.30 %).
 SPEED_RMS_TOL = 0.01
 
 
@@ -198,9 +206,10 @@ def test_heading_gap_is_com_offset_coupling(mujoco_python: Trace, analytic: Trac
 
 
 # Ours and MuJoCo's dcmotor integrate the same continuous model (the mapping of
-# docs/model.md is exact); they split the electrical and mechanical updates differently within
-# a step (ours: explicit B_m and back-EMF; MuJoCo: implicit damping), a first-order error of
-# about dt·|λ| = 0.25 ms × 60 rad/s = 1.5 % (|λ| ≈ 60 rad/s: the poles of eq. (4)).
+# docs/model.md is exact); MuJoCo's splits the electrical and mechanical updates within a
+# step, a first-order error of about dt·|λ| = 0.25 ms × 60 rad/s = 1.5 % (|λ| ≈ 60 rad/s: the
+# poles of eq. (4); measured at NATIVE_TIMESTEP_S against ours at the default: 1.2 % of the
+# wheel-speed peak, 0.73 % of the current's), ours being second order (≤0.37 %).
 BACKEND_TOL = 0.02
 
 
@@ -211,25 +220,27 @@ def test_native_backend_matches_python(mujoco_native: Trace, mujoco_python: Trac
     assert _max_rel(a, b) < BACKEND_TOL
 
 
-# The tyre-floor contact is a spring-damper of time constant τ = solref[0] = 5 ms; right after
-# a voltage step from rest the wheel spins up against it, a mode a first-order integrator
-# follows with a relative error of about dt / (2 τ) = 0.25 ms / 10 ms = 2.5 % (measured:
-# 1.01 % of the wheel-speed peak, at the first sample after the launch; 0.03 % RMS).
-WHEEL_SPEED_MAX_TOL = 0.025
+# The default step (RK4, 2 ms; our motor second order in the step) against a tenth of it, on
+# this profile of voltage steps. The largest errors are right after the launch from rest,
+# where the wheels spin up against the tyre-floor contact (a spring-damper of time constant
+# τ = solref[0] = 5 ms, the fastest mode one 2 ms step has to resolve). Measured, largest |Δ|
+# in % of the peak: ν 0.082, ω 0.16, currents 0.24 / 0.22, wheel speeds 0.37; RMS: wheel
+# speeds 0.012 %. Each tolerance is about 3 times its figure (the previous design's, at
+# 0.25 ms: 1 % for all and 2.5 % for the wheel speeds' largest error, first order).
+CONVERGENCE_MAX_TOL = {"nu": 0.0025, "omega": 0.005, "i_r": 0.007, "i_l": 0.007,
+                       "wheel_r": 0.01, "wheel_l": 0.01}
+WHEEL_SPEED_RMS_TOL = 4e-4
 
 
 def test_timestep_convergence(mujoco_python: Trace, mujoco_fine: Trace) -> None:
-    # The discretisation may use at most 1 % of the peak (the twin's accuracy target) of the
-    # body speeds and the currents, and WHEEL_SPEED_MAX_TOL of the wheel speeds; a run at a
-    # tenth of the timestep stands in for the exact solution (first-order: its own error is a
-    # tenth of the default's).
-    for signal in ("nu", "omega", "i_r", "i_l"):
+    # A run at a tenth of the timestep stands in for the exact solution (RK4 and the motor's
+    # second-order step: its own error is about a hundredth of the default's).
+    for signal, tol in CONVERGENCE_MAX_TOL.items():
         a, ref = getattr(mujoco_python, signal), getattr(mujoco_fine, signal)
-        assert _max_rel(a, ref) < 0.01, signal
+        assert _max_rel(a, ref) < tol, signal
     for signal in ("wheel_r", "wheel_l"):
         a, ref = getattr(mujoco_python, signal), getattr(mujoco_fine, signal)
-        assert _max_rel(a, ref) < WHEEL_SPEED_MAX_TOL, signal
-        assert _rms_rel(a, ref) < 0.01, signal
+        assert _rms_rel(a, ref) < WHEEL_SPEED_RMS_TOL, signal
 
 
 # ---------------------------------------------------------------------------------------------
@@ -254,7 +265,9 @@ def step_analytic() -> dict[str, float]:
 
 @pytest.fixture(scope="module")
 def step_mujoco() -> dict[str, float]:
-    return step_figures(MujocoPlant(PAPER_PARAMS))
+    # the largest physics step not above the default that divides the 1 ms period
+    return step_figures(MujocoPlant(PAPER_PARAMS,
+                                    timestep_s=min(DEFAULT_TIMESTEP_S, STEP_PERIOD_S)))
 
 
 def test_step_final_values_are_dc_gain(step_analytic: dict[str, float],

@@ -179,25 +179,28 @@ def test_chassis_height_and_tilt_vary_as_simulated(twin_rrd, oracle_run):
 
 
 def test_contact_arrows_carry_the_robots_weight(twin_rrd, oracle_run):
-    """Newton: averaged over the run the floor carries m·g (the chassis' vertical
-    acceleration averages out); each arrow starts on the floor, at its contact point."""
+    """Newton: the robot starts at rest on its contacts, so the floor carries m·g at t = 0
+    (static equilibrium, solved to 1e-9 of the weight: the trace's forces sum to it within
+    float32's 1e-7), and averaged over the run (the chassis' vertical acceleration averages
+    out); each arrow starts on the floor, at its contact point."""
     sc, res, _, _ = oracle_run
     rrd = twin_rrd
     b = rrd.batch("/plants/mujoco/contacts/force", "Arrows3D:vectors")
     lengths = np.array([len(v) for v in b.column("Arrows3D:vectors").to_pylist()])
     vec = np.array([p for row in b.column("Arrows3D:vectors").to_pylist() for p in row])
     org = np.array([p for row in b.column("Arrows3D:origins").to_pylist() for p in row])
-    assert lengths[0] == 0            # placed at rest height, not yet pressing the floor
-    assert np.all(lengths[1:] == 3)   # then both wheels and the caster touch throughout
+    assert np.all(lengths == 3)       # both wheels and the caster touch throughout
     np.testing.assert_allclose(org[:, 2], 0.0, atol=1e-3)
     fz = vec[:, 2] / FORCE_SCALE_M_PER_N
     rows = np.repeat(np.arange(lengths.size), lengths)
-    per_row = np.bincount(rows, weights=fz, minlength=lengths.size)[1:]
+    per_row = np.bincount(rows, weights=fz, minlength=lengths.size)
     p = sc.params
     weight = 9.81 * (p.chassis_mass_kg + p.right.wheel_mass_kg + p.left.wheel_mass_kg)
+    assert per_row[0] == pytest.approx(weight, rel=1e-6)
+    assert np.sum(res.trace.contact_normal_force_n[0]) == pytest.approx(weight, rel=1e-9)
     assert np.mean(per_row) == pytest.approx(weight, rel=0.02)
     labels = [v for row in b.column("Arrows3D:labels").to_pylist() for v in row]
-    load = res.trace.contact_normal_force_n[1:].ravel()
+    load = res.trace.contact_normal_force_n.ravel()
     assert labels[0] == f"right_wheel {load[0]:.0f} N"
 
 

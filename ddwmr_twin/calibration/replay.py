@@ -3,13 +3,14 @@ pose, with the nominal and (optionally) the fitted parameters, and compare signa
 
 The twin runs open loop (:class:`~ddwmr_twin.sim.voltage.VoltageSeries`, zero-order hold)
 at the log's sample rate: the control period is the median sample interval and the MuJoCo
-timestep the largest one ≤ 0.25 ms that divides it. The twin starts from the log's first
-row (:func:`initial_motion`): at the logged pose (the origin without a pose), the wheels at
-the logged speeds with the chassis rolling without slip, the armature currents at the logged
-ones (without currents, at the steady current (u − K_e i_G ω)/R_a of the first voltage and
-speed with that run's parameters). The comparison interpolates the twin's true signals to
-the log's times; for each signal the RMS and the largest |twin − log|, and for the wheel
-speeds also the RMS as a percentage of the log's peak |speed|.
+timestep the largest one not above the plant's default (2 ms) that divides it. The twin
+starts from the log's first row (:func:`initial_motion`): at the logged pose (the origin
+without a pose), the wheels at the logged speeds with the chassis rolling without slip, the
+armature currents at the logged ones (without currents, at the steady current
+(u − K_e i_G ω)/R_a of the first voltage and speed with that run's parameters). The
+comparison interpolates the twin's true signals to the log's times; for each signal the RMS
+and the largest |twin − log|, and for the wheel speeds also the RMS as a percentage of the
+log's peak |speed|.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 
 from ddwmr_twin.calibration.logs import check_supply
 from ddwmr_twin.io.robot_log import RobotLog
+from ddwmr_twin.model.names import DEFAULT_TIMESTEP_S
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.base import Motion, Pose
 from ddwmr_twin.sim.loop import run
@@ -34,7 +36,7 @@ __all__ = ["ReplayResult", "replay_scenario", "replay_log", "replay_json", "diff
 
 REST_SPEED_RAD_S = 0.05
 """A log starts at rest when both first wheel speeds are below this [rad/s]."""
-_MAX_TIMESTEP_S = 2.5e-4
+_MAX_TIMESTEP_S = DEFAULT_TIMESTEP_S
 
 
 @dataclass(frozen=True, eq=False)

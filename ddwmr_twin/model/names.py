@@ -8,7 +8,8 @@ MuJoCo model against :data:`INTEGRATOR_NAMES`, the actuator layer against
 from __future__ import annotations
 
 __all__ = ["PLANT_NAMES", "ACTUATOR_NAMES", "INTEGRATOR_NAMES", "MODE_NAMES",
-           "REFERENCE_TYPES", "CONTROLLER_TYPES", "INNER_DESIGNS", "VELOCITY_FEEDBACKS", "SIDES"]
+           "REFERENCE_TYPES", "CONTROLLER_TYPES", "INNER_DESIGNS", "VELOCITY_FEEDBACKS", "SIDES",
+           "DEFAULT_INTEGRATOR", "DEFAULT_TIMESTEP_S"]
 
 PLANT_NAMES = ("mujoco", "analytic")
 """``mujoco``: the MuJoCo twin; ``analytic``: the paper's model (eq. 1–4)."""
@@ -18,6 +19,11 @@ ACTUATOR_NAMES = ("native", "plugin", "python")
 dcmotor)."""
 INTEGRATOR_NAMES = ("euler", "implicit", "implicitfast", "rk4")
 """MuJoCo integrators."""
+DEFAULT_INTEGRATOR = "rk4"
+"""The MuJoCo plant's default integrator, chosen with :data:`DEFAULT_TIMESTEP_S` as the
+cheapest setting inside the accuracy budget (docs/model.md §2, ``benchmarks/timestep.py``)."""
+DEFAULT_TIMESTEP_S = 2e-3
+"""The MuJoCo plant's default physics timestep [s] (one step per period at 500 Hz)."""
 MODE_NAMES = ("tracking", "open_loop")
 """Scenario modes: closed-loop tracking or an open-loop voltage profile."""
 REFERENCE_TYPES = ("circle", "eight", "lissajous", "spline")

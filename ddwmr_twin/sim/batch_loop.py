@@ -6,9 +6,9 @@ The runs of a study share one scenario and one controller design; only the plant
 actuator plugin), puts them in one :class:`mujoco.batch.Batch` over those per-run models and
 steps it a control period at a time (``mj_step`` × nstep per run, in C, on ``threads``
 threads, ending with the sensors of the new state as the per-run plant does:
-``stage=mjSTAGE_VEL``, :mod:`ddwmr_twin.plants.mujoco.stepping`), with the controller evaluated for all runs at once
-(:class:`~ddwmr_twin.controllers.batched.BatchedCascaded`). No Python runs per physics step
-or per run within a tick.
+``stage=mjSTAGE_VEL``, :mod:`ddwmr_twin.plants.mujoco.stepping`), with the controller
+evaluated for all runs at once (:class:`~ddwmr_twin.controllers.batched.BatchedCascaded`).
+No Python runs per physics step or per run within a tick.
 
 Each run is :func:`ddwmr_twin.sim.loop.run` operation for operation: MuJoCo's batch is bit-
 identical to one MjData per run (its state rows carry the warm start and the plugin's
@@ -16,8 +16,9 @@ currents), and the reading (heading unwrapped as ``MujocoPlant.read``), the body
 wheel slip (from the wheels' velocity sensors), the supply clip, the controller and the
 divergence checks repeat the per-run code elementwise, so every result equals the per-run one
 bit for bit (wall time aside). A run that fails any check (a non-finite or runaway state, a
-voltage that is not finite, a MuJoCo warning or error, a tilted chassis) leaves the batch at
-once and is reported as ``None``: the caller reruns it alone through the per-run loop, which
+voltage that is not finite, a MuJoCo warning or error, a tilted chassis) or whose wheel
+slides (the per-run plant then steps finely, :mod:`ddwmr_twin.plants.mujoco.stepping`) leaves
+the batch at once and is reported as ``None``: the caller reruns it alone through the per-run loop, which
 gives its exact outcome and message (a check here that is stricter than the per-run loop's
 costs time, never a wrong result).
 
@@ -42,7 +43,7 @@ from ddwmr_twin.controllers.batched import BatchedCascaded, math_map, supports
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.mujoco.plant import TIP_OVER_TILT_RAD, MujocoPlant
 from ddwmr_twin.plants.mujoco.plugin.library import plugin_available
-from ddwmr_twin.plants.mujoco.stepping import VEL_STAGE
+from ddwmr_twin.plants.mujoco.stepping import SLIDE_SPEED_M_S, VEL_STAGE
 from ddwmr_twin.sim import loop
 from ddwmr_twin.sim.faults.schedule import faults_of
 from ddwmr_twin.sim.result import SimulationResult
@@ -144,6 +145,7 @@ def run_batch(scenario: Scenario, params: Sequence[RobotParams | None], *, threa
                               "source": resolved.source}
         controller = BatchedCascaded(scalar, len(plants))
     info["actuator"] = "plugin"
+    info["fine_periods"] = 0            # a run whose wheel slides leaves the batch
     rows, failed = _simulate(scenario, batch, first, plist, controller, n, ts, steps, on_tick)
     wall = (time.perf_counter() - t0) / len(plants)
     timestep = first.timestep_s
@@ -276,6 +278,12 @@ def _simulate(scenario: Scenario, batch: mjbatch.Batch, plant: MujocoPlant,
             if bad.any():
                 drop(bad)
             if k < n and ids.size:
+                # a wheel sliding: the per-run plant steps this period finely, a batch cannot
+                bad = _sliding(sd, every, wcols, state["radii"])
+                if bad.any():
+                    drop(bad)
+                    if ids.size == 0:
+                        break
                 try:
                     batch.step(every, nstep=steps, stage=VEL_STAGE)
                 except mjbatch.SimulationError as exc:    # MuJoCo raised in some runs
@@ -311,6 +319,23 @@ def _remainder(d: np.ndarray) -> np.ndarray:
         d[idx] = [math.remainder(v, _TWO_PI) if math.isfinite(v) else math.nan
                   for v in d[idx].tolist()]
     return d
+
+
+def _sliding(sd: np.ndarray, every: np.ndarray | None, wcols: np.ndarray,
+             radii: np.ndarray) -> np.ndarray:
+    """Which of the runs ``every`` (``None``: all) have a drive wheel sliding now
+    (:func:`~ddwmr_twin.plants.mujoco.stepping.sliding_now`, operation for operation, so that
+    the batch and the per-run plant decide alike), shape (runs,) bool."""
+    rwx, rwy, rvx, rvy, lwx, lwy, lvx, lvy = (sd[:, wcols] if every is None
+                                              else sd[every][:, wcols]).T
+    rr, rl = radii[:, 0], radii[:, 1]
+    limit2 = SLIDE_SPEED_M_S ** 2
+    out = np.zeros(rr.shape, dtype=bool)
+    for vx, vy, wx, wy, r in ((rvx, rvy, rwx, rwy, rr), (lvx, lvy, lwx, lwy, rl)):
+        dx = vx - r * wy
+        dy = vy + r * wx
+        out |= ~(dx * dx + dy * dy <= limit2)
+    return out
 
 
 def _slip(sd: np.ndarray, every: np.ndarray | None, wcols: np.ndarray,

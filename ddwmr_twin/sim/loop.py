@@ -207,6 +207,8 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
     _loop(scenario, plant_obj, controller, chain, schedule, n, ts, store, block, on_flush,
           tracer, timings)
     wall = time.perf_counter() - t0
+    if motor is not None:       # periods the MuJoCo plant stepped finely (a wheel slid)
+        info["fine_periods"] = plant_obj.fine_periods  # type: ignore[attr-defined]
     if timings is not None:
         info["controller_update_s"] = np.array(timings, dtype=float)
     events = tuple(schedule.events) if schedule is not None else ()

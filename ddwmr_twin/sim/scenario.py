@@ -23,6 +23,8 @@ from ddwmr_twin.io.resources import scenario_dir
 from ddwmr_twin.model import uncertainty
 from ddwmr_twin.model.names import (
     ACTUATOR_NAMES,
+    DEFAULT_INTEGRATOR,
+    DEFAULT_TIMESTEP_S,
     INTEGRATOR_NAMES,
     MODE_NAMES,
     PLANT_NAMES,
@@ -58,8 +60,8 @@ class PlantConfig:
     """
 
     type: str = "mujoco"
-    timestep_s: float = 2.5e-4
-    integrator: str = "implicitfast"
+    timestep_s: float = DEFAULT_TIMESTEP_S
+    integrator: str = DEFAULT_INTEGRATOR
     actuator: str = "plugin"
 
 
@@ -278,9 +280,9 @@ def _plant(table: Any) -> PlantConfig:
     t = _check_keys(table, ("type", "timestep_s", "integrator", "actuator"), "plant")
     return PlantConfig(
         type=_string(t.get("type", "mujoco"), "plant.type", PLANTS),
-        timestep_s=_number(t.get("timestep_s", 2.5e-4), "plant.timestep_s", low=0.0,
+        timestep_s=_number(t.get("timestep_s", DEFAULT_TIMESTEP_S), "plant.timestep_s", low=0.0,
                            high=0.01, low_open=True),
-        integrator=_string(t.get("integrator", "implicitfast"), "plant.integrator",
+        integrator=_string(t.get("integrator", DEFAULT_INTEGRATOR), "plant.integrator",
                            INTEGRATOR_NAMES),
         actuator=_string(t.get("actuator", "plugin"), "plant.actuator",
                          ACTUATOR_NAMES))

@@ -29,7 +29,11 @@ in the model (:data:`ddwmr_twin.plants.mujoco.model.WHEEL_ACTUATORS`).
 
 from __future__ import annotations
 
+import ctypes
 import math
+from collections.abc import Callable
+from functools import partial
+from operator import itemgetter
 from typing import Protocol
 
 import mujoco
@@ -40,7 +44,7 @@ from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.mujoco.model import RobotHandles
 from ddwmr_twin.plants.mujoco.plugin.build import PluginUnavailable
 from ddwmr_twin.plants.mujoco.plugin.config import NSTATE
-from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin, note_fallback
+from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin, note_fallback, period_function
 from ddwmr_twin.plants.mujoco.stepping import first_step, period_stepper
 
 __all__ = ["ACTUATORS", "ActuatorBackend", "NativeDCMotor", "PluginDCMotor", "PythonDCMotor",
@@ -90,8 +94,20 @@ class MotorStep:
         timestep_s: the physics step h [s].
     """
 
-    __slots__ = ("ratio", "ke", "ginv", "eta_ratio", "kt", "bm", "lim", "supply", "tau_e",
-                 "dt", "decay", "gain")
+    __slots__ = (
+        "bm",
+        "decay",
+        "dt",
+        "eta_ratio",
+        "gain",
+        "ginv",
+        "ke",
+        "kt",
+        "lim",
+        "ratio",
+        "supply",
+        "tau_e",
+    )
 
     def __init__(self, params, *, current_limit_a: float, supply_voltage_v: float,
                  timestep_s: float) -> None:
@@ -151,22 +167,32 @@ class PythonDCMotor:
         self._ilim = math.inf if params.current_limit_a is None else float(params.current_limit_a)
         self._u = [0.0, 0.0]
         self._i = [0.0, 0.0]
-        self._w_prev: list[float] | None = None   # motor speeds at the last step's start
+        # motor speeds at the last step's start and that step's timestep (dcmotor.c's [4], [6])
+        self._w_prev: tuple[float, float, float] | None = None
         self._bound = False
 
     def configure_spec(self, spec: mujoco.MjSpec) -> None:  # torque motors as in the XML
         return None
 
     def bind(self, model: mujoco.MjModel, data: mujoco.MjData, handles: RobotHandles) -> None:
-        dt = float(model.opt.timestep)
         self._model, self._data = model, data
         self._dof = handles.wheel_dof
         self._act = handles.actuator
-        self._steps = tuple(MotorStep(self._params.side(side), current_limit_a=self._ilim,
-                                      supply_voltage_v=self._supply, timestep_s=dt)
-                            for side in SIDES)
+        self._by_dt: dict[float, tuple[MotorStep, MotorStep]] = {}
+        self._steps = self._steps_for(float(model.opt.timestep))
         self._first = first_step(model)
         self._bound = True
+
+    def _steps_for(self, dt: float) -> tuple[MotorStep, MotorStep]:
+        """The (right, left) step constants for timestep ``dt`` [s] (the plant steps finely
+        while a wheel slides: two timesteps in one run)."""
+        steps = self._by_dt.get(dt)
+        if steps is None:
+            steps = self._by_dt[dt] = tuple(
+                MotorStep(self._params.side(side), current_limit_a=self._ilim,
+                          supply_voltage_v=self._supply, timestep_s=dt)
+                for side in SIDES)  # type: ignore[assignment]
+        return steps
 
     def reset(self) -> None:
         self._u = [0.0, 0.0]
@@ -193,7 +219,8 @@ class PythonDCMotor:
         first, step = self._first, mujoco.mj_step
         jr, jl = self._dof
         ar, al = self._act
-        mr, ml = self._steps
+        dt = model.opt.timestep
+        mr, ml = self._steps if self._steps[0].dt == dt else self._steps_for(dt)
         step_r, step_l = mr.step, ml.step
         gr, gl = mr.ratio, ml.ratio
         ur, ul = self._u
@@ -202,18 +229,18 @@ class PythonDCMotor:
         for k in range(nstep):
             wr = gr * qvel[jr]
             wl = gl * qvel[jl]
-            if prev is None:
+            if prev is None or prev[2] != dt:        # none, or taken over another step
                 mid_r, mid_l = wr, wl
             else:
                 mid_r = wr + 0.5 * (wr - prev[0])
                 mid_l = wl + 0.5 * (wl - prev[1])
             ir, ctrl[ar] = step_r(ir, ur, mid_r)
             il, ctrl[al] = step_l(il, ul, mid_l)
-            prev = (wr, wl)
+            prev = (wr, wl, dt)
             (first if k == 0 else step)(model, data)
         mujoco.mj_step1(model, data)
         self._i = [float(ir), float(il)]
-        self._w_prev = [float(prev[0]), float(prev[1])] if prev is not None else None
+        self._w_prev = None if prev is None else (float(prev[0]), float(prev[1]), dt)
 
 
 class NativeDCMotor:
@@ -377,6 +404,8 @@ class PluginDCMotor:
         # live views, read and written as Python floats
         self._state, self._ctrl = memoryview(data.plugin_state), memoryview(data.ctrl)
         self._advance = period_stepper(model, data)
+        # currents() as one C call (no Python frame): the hot path reads it every tick
+        self.currents = partial(itemgetter(*self._state_adr), self._state)
         self._bound = True
 
     def reset(self) -> None:
@@ -412,6 +441,17 @@ class PluginDCMotor:
     def advance(self, nstep: int) -> None:
         """``nstep`` MuJoCo steps in C (the plugin integrates the currents)."""
         self._advance(nstep)
+
+    def checked_period(self) -> Callable[..., int]:
+        """``period(nstep, tilt_adr, cos_tip, wheel_adr, slide) -> int``: :meth:`advance` and
+        the plant's checks after it in one C call (``ddwmr_period`` of the plugin library, the
+        same steps as :func:`~ddwmr_twin.plants.mujoco.stepping.period_stepper`): 0, or 1 for
+        an instability warning since the reset, 2 for a chassis tilted past ``cos_tip`` (the
+        free joint's quaternion x, y at ``qpos[tilt_adr]``, ``qpos[tilt_adr + 1]``), else 4
+        when a drive wheel slides at the new state (``MujocoPlant._sliding_now``; the wheel
+        sensors' addresses and the radii and squared speed limit as ctypes arrays)."""
+        return partial(period_function(), ctypes.c_void_p(self._model._address),
+                       ctypes.c_void_p(self._data._address))
 
 
 ACTUATORS: dict[str, type] = {"plugin": PluginDCMotor, "python": PythonDCMotor,

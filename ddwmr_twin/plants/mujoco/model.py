@@ -24,7 +24,7 @@ import mujoco
 
 from ddwmr_twin.errors import ModelError, ParameterError
 from ddwmr_twin.io.resources import model_path
-from ddwmr_twin.model.names import INTEGRATOR_NAMES, SIDES
+from ddwmr_twin.model.names import DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP_S, INTEGRATOR_NAMES, SIDES
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.mujoco.plugin.config import PLUGIN_NAME, motor_config
 from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin
@@ -89,8 +89,8 @@ def torque_motor_xml(path: str | Path | None = None) -> str:
     return _torque_xml(str(p), p.stat().st_mtime_ns)
 
 
-def build_spec(params: RobotParams, *, timestep_s: float = 2.5e-4,
-               integrator: str = "implicitfast",
+def build_spec(params: RobotParams, *, timestep_s: float = DEFAULT_TIMESTEP_S,
+               integrator: str = DEFAULT_INTEGRATOR,
                wheel_actuators: str = "plugin") -> mujoco.MjSpec:
     """The robot's MjSpec with ``params`` written in (not compiled).
 
@@ -189,8 +189,8 @@ def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
             f"MuJoCo could not compile the robot model: {exc}".replace("\n", " ")) from None
 
 
-def build_model(params: RobotParams, *, timestep_s: float = 2.5e-4,
-                integrator: str = "implicitfast",
+def build_model(params: RobotParams, *, timestep_s: float = DEFAULT_TIMESTEP_S,
+                integrator: str = DEFAULT_INTEGRATOR,
                 wheel_actuators: str = "plugin") -> mujoco.MjModel:
     """Compiled MjModel for ``params`` (see :func:`build_spec`)."""
     return compile_spec(build_spec(params, timestep_s=timestep_s, integrator=integrator,

@@ -6,13 +6,15 @@ angles (for encoder counts), a payload added at run time, an external wrench on 
 and hooks that edit the MjSpec before compilation (a low-friction floor patch).
 
 Divergence is caught at the end of every :meth:`MujocoPlant.advance` (one control period):
-MuJoCo's instability warnings (bad qpos / qvel / qacc / ctrl; MuJoCo then silently resets
-the data, so the warning is the only trace) and a chassis tipped over raise
-:class:`~ddwmr_twin.errors.SimulationError` with the time and the offending state.
+MuJoCo's instability warnings and a chassis tipped over raise
+:class:`~ddwmr_twin.errors.SimulationError` (:mod:`~ddwmr_twin.plants.mujoco.checks`). A period
+that starts with a drive wheel sliding is stepped finely
+(:mod:`~ddwmr_twin.plants.mujoco.stepping`).
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 import struct
 from collections.abc import Callable, Sequence
@@ -22,12 +24,22 @@ from operator import itemgetter
 import mujoco
 import numpy as np
 
-from ddwmr_twin.errors import ParameterError, SimulationError
+from ddwmr_twin.errors import ParameterError
+from ddwmr_twin.model.names import DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP_S
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.base import Motion, Pose, Reading, rolling_velocity
 from ddwmr_twin.plants.mujoco.actuators import make_actuator
+from ddwmr_twin.plants.mujoco.checks import (
+    COS_TIP,
+    INSTABILITY,
+    TIP_OVER_TILT_RAD,
+    clear_last_warning,
+    install_warning_handler,
+    raise_if_failed,
+)
 from ddwmr_twin.plants.mujoco.model import RobotHandles, build_spec, compile_spec
-from ddwmr_twin.plants.mujoco.stepping import VEL_STAGE
+from ddwmr_twin.plants.mujoco.rest import rest_offsets
+from ddwmr_twin.plants.mujoco.stepping import SLIDE_SPEED_M_S, VEL_STAGE, fine_plan, sliding_now
 
 __all__ = ["MujocoPlant", "SpecEdit", "TIP_OVER_TILT_RAD", "CONTACT_GEOMS"]
 
@@ -36,33 +48,11 @@ _TWO_PI = 2.0 * math.pi
 SpecEdit = Callable[[mujoco.MjSpec], None]
 """A function that edits the robot's MjSpec before compilation (e.g. adds a floor patch)."""
 
-TIP_OVER_TILT_RAD = 0.5
-"""Tilt of the chassis (angle between its z axis and the vertical) beyond which the robot is
-declared tipped over [rad] (≈ 29°; in normal driving the tilt is a few mrad)."""
-
-_COS_TIP = math.cos(TIP_OVER_TILT_RAD)
-
 CONTACT_GEOMS: tuple[tuple[str, str], ...] = (("right_wheel", "right_wheel_contact"),
                                               ("left_wheel", "left_wheel_contact"),
                                               ("caster", "caster"))
 """The robot's contact geoms watched by :meth:`MujocoPlant.capture`: (name in the trace,
 MJCF geom name); the wheels first, in the order (right, left)."""
-
-_INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
-                mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL)
-
-_last_warning: list[str] = [""]
-
-
-def _warning_handler(message: str) -> None:
-    """MuJoCo warning callback: keep the text for the SimulationError (instead of MuJoCo's
-    default of printing it and appending it to MUJOCO_LOG.TXT in the working directory)."""
-    _last_warning[0] = str(message).strip()
-
-
-def _install_warning_handler() -> None:
-    if mujoco.get_mju_user_warning() is None:
-        mujoco.set_mju_user_warning(_warning_handler)
 
 
 _new_tuple = tuple.__new__
@@ -106,10 +96,10 @@ class MujocoPlant:
 
     name = "mujoco"
 
-    def __init__(self, params: RobotParams, *, timestep_s: float = 2.5e-4,
-                 integrator: str = "implicitfast", actuator: str = "plugin",
+    def __init__(self, params: RobotParams, *, timestep_s: float = DEFAULT_TIMESTEP_S,
+                 integrator: str = DEFAULT_INTEGRATOR, actuator: str = "plugin",
                  spec_edits: Sequence[SpecEdit] = ()) -> None:
-        _install_warning_handler()
+        install_warning_handler()
         self.params = params
         self.actuator = make_actuator(actuator, params)
         spec = build_spec(params, timestep_s=timestep_s, integrator=integrator,
@@ -123,16 +113,30 @@ class MujocoPlant:
         self.handles = RobotHandles.resolve(self.model)
         self.actuator.bind(self.model, self.data, self.handles)
         self._advance = self.actuator.advance
-        # live views, looked up once; the memoryviews read as Python ints and floats
-        self._warn_count = memoryview(self.data.warning.number)   # one count per kind
-        self._warn_idx = tuple(int(k) for k in _INSTABILITY)
-        self._qpos = memoryview(self.data.qpos)
         self._tilt_adr = self.handles.free_qpos + 4      # x, y of the chassis quaternion
+        checked = getattr(self.actuator, "checked_period", None)
+        # the plugin steps a period and checks it in one C call; the others in Python
+        self._period = checked() if checked is not None else None
+        self.set_voltage = self.actuator.set_voltage      # the hot path: no extra frame
+        # live views, looked up once; the memoryviews read as Python ints and floats
+        self._qpos = memoryview(self.data.qpos)
         self._sensordata = self.data.sensordata
         self._sensors = _sensor_reader(self.handles, self._sensordata)
-        self._steps: dict[float, int] = {}
         self.timestep_s = float(self.model.opt.timestep)
+        self._plans: dict[tuple[float, bool], tuple[int, float]] = {}
+        h = self.handles
+        self._wheel_adr = (h.wheel_angvel_adr[0], h.wheel_linvel_adr[0], h.wheel_angvel_adr[1],
+                           h.wheel_linvel_adr[1])
+        radii = (params.right.wheel_radius_m, params.left.wheel_radius_m)
+        self._slide = (radii[0], radii[1], SLIDE_SPEED_M_S ** 2)
+        self._c_slide = ((ctypes.c_int * 4)(*self._wheel_adr), (ctypes.c_double * 3)(*self._slide))
+        self._sliding = False
+        self.fine_periods = 0
+        """Control periods stepped finely because a wheel slid (since the last reset)."""
         self._z0 = 0.5 * (params.right.wheel_radius_m + params.left.wheel_radius_m)
+        # a reset places the robot at rest on its contacts (static equilibrium)
+        self._rest_z, self._rest_tilt = rest_offsets(self.model, self.handles, self._z0)
+        self._quat = np.empty(4)
         self._theta_prev = 0.0
         self._theta_unwrapped = 0.0
         self._mass0 = self._inertial()
@@ -141,16 +145,24 @@ class MujocoPlant:
         self.reset(Pose(0.0, 0.0, 0.0))
 
     def reset(self, pose: Pose) -> None:
+        """Place the robot at ``pose`` at rest on its contacts (the chassis height and tilt of
+        static equilibrium, :mod:`~ddwmr_twin.plants.mujoco.rest`), currents zero, time 0."""
         m, d, h = self.model, self.data, self.handles
-        _last_warning[0] = ""
+        clear_last_warning()
         self._restore_inertial()
         mujoco.mj_resetData(m, d)
         q = h.free_qpos
-        d.qpos[q:q + 3] = (pose.x_m, pose.y_m, self._z0)
+        d.qpos[q:q + 3] = (pose.x_m, pose.y_m, self._rest_z)
         half = 0.5 * pose.theta_rad
-        d.qpos[q + 3:q + 7] = (math.cos(half), 0.0, 0.0, math.sin(half))
+        quat = self._quat
+        mujoco.mju_mulQuat(quat, np.array([math.cos(half), 0.0, 0.0, math.sin(half)]),
+                           np.array(self._rest_tilt))
+        d.qpos[q + 3:q + 7] = quat
         self.actuator.reset()
+        m.opt.timestep = self.timestep_s
         mujoco.mj_forward(m, d)
+        self._sliding = self._sliding_now()
+        self.fine_periods = 0
         self._theta_prev = math.remainder(pose.theta_rad, _TWO_PI)
         self._theta_unwrapped = float(pose.theta_rad)
         self.time_s = 0.0
@@ -160,7 +172,8 @@ class MujocoPlant:
         velocity of rolling without slip (:func:`~ddwmr_twin.plants.base.rolling_velocity`
         with this robot's radii and half-track: ``qvel`` of the free joint, linear in the
         world frame, angular in the chassis frame), the armature currents set in the motor
-        layer; then ``mj_forward``. The contacts start at their rest penetration."""
+        layer; then ``mj_forward``. The contacts start at their rest penetration (the
+        chassis height and tilt :meth:`reset` gave it)."""
         m, d, h = self.model, self.data, self.handles
         p = self.params
         nu, om = rolling_velocity(motion, radius_m=self._wheel_radii,
@@ -175,6 +188,7 @@ class MujocoPlant:
         d.qvel[jl] = float(motion.wheel_speed_left_rad_s)
         self.actuator.set_currents(float(motion.current_right_a), float(motion.current_left_a))
         mujoco.mj_forward(m, d)
+        self._sliding = self._sliding_now()
 
     def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
         return self.actuator.set_voltage(u_right_v, u_left_v)
@@ -189,47 +203,46 @@ class MujocoPlant:
         return n
 
     def advance(self, duration_s: float) -> None:
-        """Integrate ``duration_s`` [s]; SimulationError on MuJoCo instability or tip-over."""
-        n = self._steps.get(duration_s)
-        if n is None:
-            n = self._steps[duration_s] = self.steps_for(duration_s)
+        """Integrate ``duration_s`` [s]; SimulationError on MuJoCo instability or tip-over.
+        A period that starts with a drive wheel sliding is stepped finely (:mod:`stepping`)."""
+        sliding = self._sliding
+        plan = self._plans.get((duration_s, sliding))
+        if plan is None:
+            plan = self._plans[(duration_s, sliding)] = self._plan(duration_s, sliding)
+        n, dt = plan
+        m = self.model
+        if m.opt.timestep != dt:
+            m.opt.timestep = dt
+        if sliding:
+            self.fine_periods += 1
         t_start = self.time_s
+        if self._period is not None:
+            adr, slide = self._c_slide
+            rc = self._period(n, self._tilt_adr, COS_TIP, adr, slide)
+            self.time_s = self.data.time
+            self._sliding = rc == 4
+            if rc & 3:
+                self._failed(t_start, duration_s)
+            return
         self._advance(n)
         self.time_s = self.data.time
-        count = self._warn_count
-        a, b, c, e = self._warn_idx
-        if count[a] or count[b] or count[c] or count[e]:
-            for kind in _INSTABILITY:
-                if count[int(kind)]:
-                    self._instability(kind, t_start, n)
-        q, a = self._qpos, self._tilt_adr
-        qx, qy = q[a], q[a + 1]
-        if not 1.0 - 2.0 * (qx * qx + qy * qy) >= _COS_TIP:   # also catches NaN
-            tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy)))) \
-                if math.isfinite(qx + qy) else math.nan
-            raise SimulationError(
-                f"the chassis tipped over at t = {self.time_s:.4f} s: tilt = {tilt:.3f} rad "
-                f"(limit {TIP_OVER_TILT_RAD:g} rad)", time_s=self.time_s, state="chassis tilt")
+        self._failed(t_start, duration_s)
+        self._sliding = self._sliding_now()
 
-    def _instability(self, kind: mujoco.mjtWarning, t_start: float, n: int) -> None:
-        t_end = t_start + n * self.timestep_s
-        info = int(self.data.warning[kind].lastinfo)
-        what = {mujoco.mjtWarning.mjWARN_BADCTRL: "actuator"}.get(kind, "DOF")
-        name = self._dof_name(info) if what == "DOF" else str(info)
-        self.time_s = t_end
-        detail = f"; MuJoCo: {_last_warning[0]}" if _last_warning[0] else ""
-        raise SimulationError(
-            f"MuJoCo reported {kind.name} (numerical instability, {what} {name}) between "
-            f"t = {t_start:.4f} s and {t_end:.4f} s{detail}", time_s=t_end,
-            state=f"{kind.name} ({what} {name})")
+    def _plan(self, duration_s: float, sliding: bool) -> tuple[int, float]:
+        if sliding:
+            return fine_plan(duration_s, self.timestep_s)
+        return self.steps_for(duration_s), self.timestep_s
 
-    def _dof_name(self, dof: int) -> str:
-        m = self.model
-        if not 0 <= dof < m.nv:
-            return str(dof)
-        j = int(m.dof_jntid[dof])
-        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint {j}"
-        return f"{dof} = {name}"
+    def _sliding_now(self) -> bool:
+        return sliding_now(self._sensordata, self._wheel_adr, self._slide[:2], self._slide[2])
+
+    def _failed(self, t_start: float, duration_s: float) -> None:
+        t_end = t_start + duration_s
+        if any(self.data.warning.number[int(k)] for k in INSTABILITY):
+            self.time_s = t_end    # MuJoCo reset the data: its time is 0
+        raise_if_failed(self.model, self.data, t_start=t_start, t_end=t_end,
+                        tilt_adr=self._tilt_adr)
 
     def read(self) -> Reading:
         return self.observe()[0]

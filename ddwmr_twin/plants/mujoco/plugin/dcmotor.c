@@ -341,6 +341,60 @@ static void advance(const mjModel* m, mjData* d, int instance) {
   s[6] = mo->dt;
 }
 
+/* Whether a drive wheel slides (MujocoPlant._sliding_now, operation for operation): per wheel
+ * (right, left), with (wx, wy) its body's angular and (vx, vy) its linear velocity, x and y,
+ * at sensordata[wheel_adr[2k]] and sensordata[wheel_adr[2k + 1]], and r = slide[k] its radius,
+ * the velocity of the point below its centre, (vx - r wy, vy + r wx), has a squared speed
+ * above slide[2] (or NaN). */
+int ddwmr_sliding(const mjData* d, const int* wheel_adr, const double* slide) {
+  for (int k = 0; k < 2; k++) {
+    const mjtNum* w = d->sensordata + wheel_adr[2 * k];
+    const mjtNum* v = d->sensordata + wheel_adr[2 * k + 1];
+    mjtNum dx = v[0] - slide[k] * w[1];
+    mjtNum dy = v[1] + slide[k] * w[0];
+    if (!(dx * dx + dy * dy <= slide[2])) {
+      return 1;
+    }
+  }
+  return 0;
+}
+
+/* The MuJoCo plant's control period in one call (ddwmr_twin/plants/mujoco/stepping.py,
+ * call for call): the first physics step from the stages the previous period (or mj_forward)
+ * left computed (mj_checkPos and mj_checkVel as mj_step starts, then mj_step2; under RK4,
+ * which mj_step2 does not support, the rest of mj_step from the velocity stage), nstep - 1 x
+ * mj_step, then mj_step1, so that the new state's
+ * positions, velocities and sensors are computed. Returns 0; 1 if MuJoCo has counted an
+ * instability warning (bad qacc, qvel, qpos or ctrl) since the last reset; 2 if the chassis
+ * is tilted beyond the limit: with (x, y) the free joint's quaternion components at
+ * qpos[tilt_adr], qpos[tilt_adr + 1], not 1 - 2 (x^2 + y^2) >= cos_tip (NaN included); else
+ * 4 if a drive wheel slides at the new state (ddwmr_sliding). */
+int ddwmr_period(const mjModel* m, mjData* d, int nstep, int tilt_adr, double cos_tip,
+                 const int* wheel_adr, const double* slide) {
+  mj_checkPos(m, d);          /* as mj_step does first: the state may have been edited */
+  mj_checkVel(m, d);
+  if (m->opt.integrator == mjINT_RK4) {
+    mj_forwardSkip(m, d, mjSTAGE_VEL, 0);
+    mj_checkAcc(m, d);
+    mj_RungeKutta(m, d, 4);
+  } else {
+    mj_step2(m, d);
+  }
+  for (int k = 1; k < nstep; k++) {
+    mj_step(m, d);
+  }
+  mj_step1(m, d);
+  if (d->warning[mjWARN_BADQACC].number || d->warning[mjWARN_BADQVEL].number
+      || d->warning[mjWARN_BADQPOS].number || d->warning[mjWARN_BADCTRL].number) {
+    return 1;
+  }
+  mjtNum qx = d->qpos[tilt_adr], qy = d->qpos[tilt_adr + 1];
+  if (!(1.0 - 2.0 * (qx * qx + qy * qy) >= cos_tip)) {
+    return 2;
+  }
+  return ddwmr_sliding(d, wheel_adr, slide) ? 4 : 0;
+}
+
 mjPLUGIN_LIB_INIT(ddwmr_dcmotor) {
   int running = mj_version();
   if (running != DDWMR_BUILT_FOR_MJVERSION) {

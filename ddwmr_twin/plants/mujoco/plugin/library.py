@@ -38,7 +38,7 @@ from ddwmr_twin.plants.mujoco.plugin.build import (
 from ddwmr_twin.plants.mujoco.plugin.config import PLUGIN_NAME
 
 __all__ = ["ensure_plugin", "load_library", "load_cached", "loaded_library",
-           "plugin_available", "note_fallback", "FALLBACK_ENV"]
+           "plugin_available", "note_fallback", "period_function", "FALLBACK_ENV"]
 
 FALLBACK_ENV = "DDWMR_TWIN_PLUGIN_FALLBACK_NOTED"
 """Set once the fallback line was printed, so that worker processes do not repeat it."""
@@ -138,6 +138,24 @@ def ensure_plugin() -> Path:
 def loaded_library() -> Path | None:
     """Path of the plugin library loaded in this process, if any."""
     return _state.get("path")  # type: ignore[return-value]
+
+
+def period_function():
+    """The library's ``ddwmr_period(model, data, nstep, tilt_adr, cos_tip, wheel_adr, slide)
+    -> int`` (a control period of the MuJoCo plant in one call, ``dcmotor.c``) as a ctypes
+    function: arguments ``ctypes.c_void_p`` of ``MjModel._address`` and ``MjData._address``,
+    two ints, a float, ``(ctypes.c_int * 4)`` and ``(ctypes.c_double * 3)`` arrays; it
+    releases the GIL while it runs. Loads the plugin first (ensure_plugin)."""
+    fn = _state.get("period")
+    if fn is None:
+        ensure_plugin()
+        fn = _state["handle"].ddwmr_period  # type: ignore[attr-defined]
+        fn.restype = ctypes.c_int
+        fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_int,
+                       ctypes.c_double, ctypes.POINTER(ctypes.c_int),
+                       ctypes.POINTER(ctypes.c_double)]
+        _state["period"] = fn
+    return fn
 
 
 def plugin_available() -> tuple[bool, str]:

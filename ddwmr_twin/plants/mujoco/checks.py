@@ -1,0 +1,81 @@
+"""The MuJoCo plant's divergence checks after every control period.
+
+MuJoCo's instability warnings (bad qpos / qvel / qacc / ctrl; MuJoCo then silently resets
+the data, so the warning is the only trace) and a chassis tipped over raise
+:class:`~ddwmr_twin.errors.SimulationError` with the time and the offending state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+
+from ddwmr_twin.errors import SimulationError
+
+__all__ = ["TIP_OVER_TILT_RAD", "COS_TIP", "INSTABILITY", "install_warning_handler",
+           "clear_last_warning", "raise_if_failed"]
+
+TIP_OVER_TILT_RAD = 0.5
+"""Tilt of the chassis (angle between its z axis and the vertical) beyond which the robot is
+declared tipped over [rad] (≈ 29°; in normal driving the tilt is a few mrad)."""
+
+COS_TIP = math.cos(TIP_OVER_TILT_RAD)
+"""cos :data:`TIP_OVER_TILT_RAD`: the check is 1 − 2 (x² + y²) >= COS_TIP on the chassis
+quaternion's x, y."""
+
+INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+               mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL)
+"""MuJoCo's warnings that mean the simulation went numerically unstable."""
+
+_last_warning: list[str] = [""]
+
+
+def _warning_handler(message: str) -> None:
+    """MuJoCo warning callback: keep the text for the SimulationError (instead of MuJoCo's
+    default of printing it and appending it to MUJOCO_LOG.TXT in the working directory)."""
+    _last_warning[0] = str(message).strip()
+
+
+def install_warning_handler() -> None:
+    """Keep MuJoCo's warning texts for the errors (unless someone installed a handler)."""
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(_warning_handler)
+
+
+def clear_last_warning() -> None:
+    _last_warning[0] = ""
+
+
+def _dof_name(model: mujoco.MjModel, dof: int) -> str:
+    if not 0 <= dof < model.nv:
+        return str(dof)
+    j = int(model.dof_jntid[dof])
+    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint {j}"
+    return f"{dof} = {name}"
+
+
+def raise_if_failed(model: mujoco.MjModel, data: mujoco.MjData, *, t_start: float,
+                    t_end: float, tilt_adr: int) -> None:
+    """SimulationError for an instability warning since the reset (naming the DOF or the
+    actuator and the period [t_start, t_end] [s]) or a chassis tilted beyond
+    :data:`TIP_OVER_TILT_RAD` (the quaternion x, y at ``qpos[tilt_adr]``; at ``data.time``)."""
+    count = data.warning.number
+    for kind in INSTABILITY:
+        if count[int(kind)]:
+            info = int(data.warning[kind].lastinfo)
+            what = {mujoco.mjtWarning.mjWARN_BADCTRL: "actuator"}.get(kind, "DOF")
+            name = _dof_name(model, info) if what == "DOF" else str(info)
+            detail = f"; MuJoCo: {_last_warning[0]}" if _last_warning[0] else ""
+            raise SimulationError(
+                f"MuJoCo reported {kind.name} (numerical instability, {what} {name}) between "
+                f"t = {t_start:.4f} s and {t_end:.4f} s{detail}", time_s=t_end,
+                state=f"{kind.name} ({what} {name})")
+    qx, qy = float(data.qpos[tilt_adr]), float(data.qpos[tilt_adr + 1])
+    if not 1.0 - 2.0 * (qx * qx + qy * qy) >= COS_TIP:   # also catches NaN
+        tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy)))) \
+            if math.isfinite(qx + qy) else math.nan
+        t = float(data.time)
+        raise SimulationError(
+            f"the chassis tipped over at t = {t:.4f} s: tilt = {tilt:.3f} rad "
+            f"(limit {TIP_OVER_TILT_RAD:g} rad)", time_s=t, state="chassis tilt")
