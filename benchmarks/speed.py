@@ -4,7 +4,13 @@ Measured in one run, interleaved, each as the minimum and the median of --repeat
 (wall time of the simulation loop alone: no imports, no model compilation):
 
 - twin: ``ddwmr_twin.run`` of the built-in ``circle`` on the MuJoCo plant with our DC motors
-  as the MuJoCo actuator plugin (the default), controller at 500 Hz;
+  as the MuJoCo actuator plugin (the default: RK4 at 2 ms), controller at 500 Hz; its
+  real-time factor 30 s / wall (target >= 100 on one core) and its Python per control tick
+  ((twin − C replay) / ticks);
+- the previous default setting: the same with ``implicitfast`` at 0.25 ms (this code), and
+  with ``--baseline DIR`` the circle of the code in DIR at its own default (e.g. the tree
+  before this work, ``git worktree add DIR main``), in a subprocess: target default /
+  previous <= 0.5;
 - twin, Python motor layer: the same with ``actuator = "python"`` (the motor equations in a
   Python loop around ``mj_step``, one iteration per physics step);
 - C floor: one ``mujoco.mj_step(model, data, nstep=N)`` call on the twin's own model (plugin
@@ -24,9 +30,10 @@ Measured in one run, interleaved, each as the minimum and the median of --repeat
   same controller, same rate; its trajectory is printed against the analytic plant's.
 
 The ratios use the minima (the least disturbed repetition on a shared machine); the medians
-are printed beside them. Target: twin / C floor <= 1.25.
+are printed beside them. ``--profile`` instead prints where one twin run spends its time
+(cProfile, the functions by their own time).
 
-Usage: python benchmarks/speed.py [--repeat N] [--json PATH]
+Usage: python benchmarks/speed.py [--repeat N] [--baseline DIR] [--json PATH] [--profile]
 """
 
 from __future__ import annotations
@@ -35,8 +42,12 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import control
 import mujoco
@@ -81,10 +92,35 @@ def _c_replay(scenario, result) -> tuple[float, float]:
     t0 = time.perf_counter()
     states, _ = rollout.rollout(m, mujoco.MjData(m), state0[None], controls)
     wall = time.perf_counter() - t0
-    # the run's reading at its last tick is the state one physics step before its end
-    # (MuJoCo computes the sensors before integrating the last step)
-    q = states[0, -2, 1:3]
+    # the run's reading at its last tick is the state at its end (its pose sensor at the
+    # chassis frame origin is the free joint's qpos)
+    q = states[0, -1, 1 + plant.handles.free_qpos:3 + plant.handles.free_qpos]
     return wall, float(max(abs(q[0] - result.x_m[-1]), abs(q[1] - result.y_m[-1])))
+
+
+def _baseline_wall(tree: str) -> float:
+    """The circle's loop wall time [s] of the code in ``tree`` at its own defaults."""
+    code = ("import ddwmr_twin as dt; r = dt.run(dt.load_scenario('circle')); "
+            "print(r.wall_time_s)")
+    env = dict(os.environ, PYTHONPATH=str(Path(tree).resolve()))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True, cwd=tree)
+    return float(out.stdout.split()[-1])
+
+
+def _profile(sc) -> None:
+    import cProfile
+    import pstats
+
+    run(sc)                              # compile and build the plugin outside the profile
+    prof = cProfile.Profile()
+    prof.enable()
+    result = run(sc)
+    prof.disable()
+    ticks = round(sc.duration_s / sc.controller.period_s)
+    print(f"one 30 s circle, {ticks} control ticks; loop {result.wall_time_s:.3f} s "
+          "without the profiler; by own time:")
+    pstats.Stats(prof).sort_stats("tottime").print_stats(20)
 
 
 def python_control_peer(scenario) -> tuple[float, dict[str, float], float]:
@@ -144,17 +180,28 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", metavar="PATH")
+    ap.add_argument("--baseline", metavar="DIR")
+    ap.add_argument("--profile", action="store_true")
     args = ap.parse_args()
     sc = load_scenario("circle")
+    if args.profile:
+        _profile(sc)
+        return
     python_layer = sc.with_changes(plant=dataclasses.replace(sc.plant, actuator="python"))
+    previous = sc.with_changes(plant=dataclasses.replace(sc.plant, integrator="implicitfast",
+                                                         timestep_s=2.5e-4))
     n_steps = round(sc.duration_s / sc.plant.timestep_s)
-    twin, pyl, floor, replay, analytic, peer = [], [], [], [], [], []
+    ticks = round(sc.duration_s / sc.controller.period_s)
+    twin, pyl, floor, replay, analytic, peer, prev, base = [], [], [], [], [], [], [], []
     replay_dev = math.nan
     for _ in range(args.repeat):
         result = run(sc)
         if result.info.get("actuator") != "plugin":
             raise SystemExit("the twin did not run on the plugin: nothing to measure")
         twin.append(result.wall_time_s)
+        prev.append(run(previous).wall_time_s)
+        if args.baseline:
+            base.append(_baseline_wall(args.baseline))
         pyl.append(run(python_layer).wall_time_s)
         floor.append(_c_floor(sc, n_steps))
         w, replay_dev = _c_replay(sc, result)
@@ -181,7 +228,15 @@ def main() -> None:
         "analytic_over_python_control_ratio": med(analytic) / med(peer),
         "python_control_peer_rrmse_percent": peer_rrmse,
         "python_control_peer_vs_analytic_max_m": peer_diff,
+        "real_time_factor": sc.duration_s / min(twin),
+        "python_per_tick_s": (min(twin) - min(replay)) / ticks,
+        "previous_default_setting_s": {"min": min(prev), "median": med(prev)},
+        "twin_over_previous_default_setting": min(twin) / min(prev),
+        "load_average": list(os.getloadavg()),
     }
+    if base:
+        fig["baseline_s"] = {"min": min(base), "median": med(base)}
+        fig["twin_over_baseline"] = min(twin) / min(base)
 
     def row(label: str, key: str) -> str:
         v = fig[key]
@@ -191,7 +246,16 @@ def main() -> None:
           f"control {sc.controller.rate_hz:g} Hz, MuJoCo {fig['mujoco_version']}; "
           f"min / median of {args.repeat}")
     print(row("twin, DC motors as the MuJoCo plugin (default)", "twin_plugin_s")
-          + f"   twin / C floor = {fig['twin_over_c_floor']:.2f} (target <= 1.25)")
+          + f"   twin / C floor = {fig['twin_over_c_floor']:.2f}; "
+          f"{fig['real_time_factor']:.0f}x real time (target >= 100); Python per tick "
+          f"{fig['python_per_tick_s'] * 1e6:.1f} us")
+    print(row("the previous default setting (implicitfast, 0.25 ms)",
+              "previous_default_setting_s")
+          + f"   default / previous = {fig['twin_over_previous_default_setting']:.3f} "
+          "(target <= 0.5)")
+    if base:
+        print(row(f"{args.baseline} at its own default (subprocess)", "baseline_s")
+              + f"   default / baseline = {fig['twin_over_baseline']:.3f} (target <= 0.5)")
     print(row("twin, Python motor layer", "twin_python_layer_s")
           + f"   Python layer / C floor = {fig['python_layer_over_c_floor']:.2f}")
     print(row(f"C floor: mj_step(nstep={n_steps}), same model, at rest",
@@ -204,6 +268,7 @@ def main() -> None:
           f"{fig['python_control_nlsys_s']:7.3f} s"
           f"   analytic / peer = {fig['analytic_over_python_control_ratio']:.2f} (target < 1)")
     print(f"  peer vs analytic plant: largest position difference {peer_diff:.2e} m")
+    print(f"  load average {fig['load_average']}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(fig, f, indent=2)

@@ -197,6 +197,23 @@ def test_a_run_that_fails_a_check_leaves_the_batch_and_gets_its_exact_outcome(mo
     assert any(not o.diverged for o in (alone.nominal, *alone.outcomes))
 
 
+def test_a_run_whose_wheel_slides_leaves_the_batch_and_gets_its_exact_outcome():
+    """Full-scale voltage reversals make the wheels slide; the per-run plant then steps those
+    periods finely, which a batch cannot: each sliding run is rerun alone and gets the per-run
+    loop's result bit for bit."""
+    sc = scenario_from_dict({"name": "reversal", "mode": "open_loop", "duration_s": 1.5,
+                             "open_loop": {"segments": [
+                                 {"until_s": 1.0, "voltage_v": [24.0, 24.0]},
+                                 {"until_s": 1.5, "voltage_v": [-24.0, 24.0]}]}})
+    spec = spec_for(sc, samples=2, seed=3)
+    params = [None, *(spec.sample_params(sc.params, k) for k in range(2))]
+    assert all(r is None for r in run_batch(sc, params))      # all slide, all leave
+    batched = mc.run_study(sc, samples=2, seed=3, series_rate_hz=50.0)
+    alone = mc.run_study(sc, samples=2, seed=3, series_rate_hz=50.0, batch=False)
+    _same_outcomes(batched, alone)
+    assert simulate_sample(sc, spec, 0).info["fine_periods"] > 0
+
+
 # ------------------------------------------------------------------ studies
 
 @pytest.fixture(scope="module")

@@ -145,14 +145,12 @@ def replay_log(log: RobotLog, *, nominal: RobotParams, fitted: RobotParams | Non
         SimulationError: the twin diverged.
     """
     sets = {"nominal": nominal} if fitted is None else {"nominal": nominal, "fitted": fitted}
-    runs: dict[str, SimulationResult] = {}
-    scenario = None
+    scenarios: dict[str, Scenario] = {}
     for label, params in sets.items():
         check_supply(log, params.supply_voltage_v)
-        sc = replay_scenario(log, params, plant=plant)
-        scenario = scenario or sc
-        runs[label] = run(sc)
-    assert scenario is not None
+        scenarios[label] = replay_scenario(log, params, plant=plant)
+    runs = _run_all(scenarios)
+    scenario = scenarios["nominal"]
     diffs = {label: differences(log, r) for label, r in runs.items()}
     peak = {k: float(np.max(np.abs(v))) for k, v in _log_signals(log).items()}
     rest = bool(np.all(np.abs(log.wheel_speed_rad_s[0]) < REST_SPEED_RAD_S))
@@ -160,6 +158,22 @@ def replay_log(log: RobotLog, *, nominal: RobotParams, fitted: RobotParams | Non
     src.update(sources or {})
     return ReplayResult(log=log, scenario=scenario, runs=runs, differences=diffs, peak=peak,
                         starts_at_rest=rest, params_source=src)
+
+
+def _run_all(scenarios: dict[str, Scenario]) -> dict[str, SimulationResult]:
+    """Each scenario's run; two or more on threads (they are independent, and the MuJoCo
+    plant's stepping releases the GIL), the results and any error as if run in order."""
+    if len(scenarios) < 2:
+        return {label: run(sc) for label, sc in scenarios.items()}
+    from concurrent.futures import ThreadPoolExecutor  # lazy: only with two runs
+
+    if any(sc.plant.type == "mujoco" for sc in scenarios.values()):
+        from ddwmr_twin.plants.mujoco.plugin.library import plugin_available
+
+        plugin_available()             # build and load the plugin once, before the threads
+    with ThreadPoolExecutor(max_workers=len(scenarios)) as pool:
+        futures = {label: pool.submit(run, sc) for label, sc in scenarios.items()}
+        return {label: f.result() for label, f in futures.items()}
 
 
 def replay_json(result: ReplayResult) -> dict[str, Any]:

@@ -17,10 +17,10 @@ wheel slip (from the wheels' velocity sensors), the supply clip, the controller 
 divergence checks repeat the per-run code elementwise, so every result equals the per-run one
 bit for bit (wall time aside). A run that fails any check (a non-finite or runaway state, a
 voltage that is not finite, a MuJoCo warning or error, a tilted chassis) or whose wheel
-slides (the per-run plant then steps finely, :mod:`ddwmr_twin.plants.mujoco.stepping`) leaves
-the batch at once and is reported as ``None``: the caller reruns it alone through the per-run loop, which
-gives its exact outcome and message (a check here that is stricter than the per-run loop's
-costs time, never a wrong result).
+slides (the per-run plant then steps finely, :mod:`ddwmr_twin.plants.mujoco.stepping`)
+leaves the batch at once and is reported as ``None``: the caller reruns it alone through the
+per-run loop, which gives its exact outcome and message (a check here that is stricter than
+the per-run loop's costs time, never a wrong result).
 
 :func:`unsupported_reason` says which scenarios this covers: the MuJoCo plant with the plugin
 actuator, ideal sensors, no faults, and an open-loop profile or the paper's controller; the

@@ -8,6 +8,7 @@ the data, so the warning is the only trace) and a chassis tipped over raise
 from __future__ import annotations
 
 import math
+import threading
 
 import mujoco
 
@@ -28,13 +29,14 @@ INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVE
                mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL)
 """MuJoCo's warnings that mean the simulation went numerically unstable."""
 
-_last_warning: list[str] = [""]
+_last = threading.local()
+"""The last MuJoCo warning text of this thread (runs may step in threads, e.g. a replay)."""
 
 
 def _warning_handler(message: str) -> None:
     """MuJoCo warning callback: keep the text for the SimulationError (instead of MuJoCo's
     default of printing it and appending it to MUJOCO_LOG.TXT in the working directory)."""
-    _last_warning[0] = str(message).strip()
+    _last.text = str(message).strip()
 
 
 def install_warning_handler() -> None:
@@ -44,7 +46,7 @@ def install_warning_handler() -> None:
 
 
 def clear_last_warning() -> None:
-    _last_warning[0] = ""
+    _last.text = ""
 
 
 def _dof_name(model: mujoco.MjModel, dof: int) -> str:
@@ -66,7 +68,8 @@ def raise_if_failed(model: mujoco.MjModel, data: mujoco.MjData, *, t_start: floa
             info = int(data.warning[kind].lastinfo)
             what = {mujoco.mjtWarning.mjWARN_BADCTRL: "actuator"}.get(kind, "DOF")
             name = _dof_name(model, info) if what == "DOF" else str(info)
-            detail = f"; MuJoCo: {_last_warning[0]}" if _last_warning[0] else ""
+            text = getattr(_last, "text", "")
+            detail = f"; MuJoCo: {text}" if text else ""
             raise SimulationError(
                 f"MuJoCo reported {kind.name} (numerical instability, {what} {name}) between "
                 f"t = {t_start:.4f} s and {t_end:.4f} s{detail}", time_s=t_end,

@@ -131,6 +131,7 @@ class MujocoPlant:
         self._slide = (radii[0], radii[1], SLIDE_SPEED_M_S ** 2)
         self._c_slide = ((ctypes.c_int * 4)(*self._wheel_adr), (ctypes.c_double * 3)(*self._slide))
         self._sliding = False
+        self._dt_now = self.timestep_s
         self.fine_periods = 0
         """Control periods stepped finely because a wheel slid (since the last reset)."""
         self._z0 = 0.5 * (params.right.wheel_radius_m + params.left.wheel_radius_m)
@@ -159,7 +160,7 @@ class MujocoPlant:
                            np.array(self._rest_tilt))
         d.qpos[q + 3:q + 7] = quat
         self.actuator.reset()
-        m.opt.timestep = self.timestep_s
+        m.opt.timestep = self._dt_now = self.timestep_s
         mujoco.mj_forward(m, d)
         self._sliding = self._sliding_now()
         self.fine_periods = 0
@@ -209,16 +210,14 @@ class MujocoPlant:
         plan = self._plans.get((duration_s, sliding))
         if plan is None:
             plan = self._plans[(duration_s, sliding)] = self._plan(duration_s, sliding)
-        n, dt = plan
-        m = self.model
-        if m.opt.timestep != dt:
-            m.opt.timestep = dt
+        n, dt, call = plan
+        if dt != self._dt_now:
+            self.model.opt.timestep = self._dt_now = dt
         if sliding:
             self.fine_periods += 1
         t_start = self.time_s
-        if self._period is not None:
-            adr, slide = self._c_slide
-            rc = self._period(n, self._tilt_adr, COS_TIP, adr, slide)
+        if call is not None:
+            rc = call()
             self.time_s = self.data.time
             self._sliding = rc == 4
             if rc & 3:
@@ -229,10 +228,13 @@ class MujocoPlant:
         self._failed(t_start, duration_s)
         self._sliding = self._sliding_now()
 
-    def _plan(self, duration_s: float, sliding: bool) -> tuple[int, float]:
-        if sliding:
-            return fine_plan(duration_s, self.timestep_s)
-        return self.steps_for(duration_s), self.timestep_s
+    def _plan(self, duration_s: float, sliding: bool) -> tuple[int, float, Callable | None]:
+        """(steps, step [s], the plugin's C call for the period with its arguments bound)."""
+        n, dt = fine_plan(duration_s, self.timestep_s) if sliding else \
+            (self.steps_for(duration_s), self.timestep_s)
+        call = None if self._period is None else partial(
+            self._period, n, self._tilt_adr, COS_TIP, *self._c_slide)
+        return n, dt, call
 
     def _sliding_now(self) -> bool:
         return sliding_now(self._sensordata, self._wheel_adr, self._slide[:2], self._slide[2])
