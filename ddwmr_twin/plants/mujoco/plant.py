@@ -38,7 +38,7 @@ from ddwmr_twin.plants.mujoco.checks import (
     raise_if_failed,
 )
 from ddwmr_twin.plants.mujoco.model import RobotHandles, build_spec, compile_spec
-from ddwmr_twin.plants.mujoco.rest import rest_offsets
+from ddwmr_twin.plants.mujoco.rest import heading_quat, rest_offsets, vertical_rate
 from ddwmr_twin.plants.mujoco.stepping import SLIDE_SPEED_M_S, VEL_STAGE, fine_plan, sliding_now
 
 __all__ = ["MujocoPlant", "SpecEdit", "TIP_OVER_TILT_RAD", "CONTACT_GEOMS"]
@@ -137,7 +137,6 @@ class MujocoPlant:
         self._z0 = 0.5 * (params.right.wheel_radius_m + params.left.wheel_radius_m)
         # a reset places the robot at rest on its contacts (static equilibrium)
         self._rest_z, self._rest_tilt = rest_offsets(self.model, self.handles, self._z0)
-        self._quat = np.empty(4)
         self._theta_prev = 0.0
         self._theta_unwrapped = 0.0
         self._mass0 = self._inertial()
@@ -154,11 +153,7 @@ class MujocoPlant:
         mujoco.mj_resetData(m, d)
         q = h.free_qpos
         d.qpos[q:q + 3] = (pose.x_m, pose.y_m, self._rest_z)
-        half = 0.5 * pose.theta_rad
-        quat = self._quat
-        mujoco.mju_mulQuat(quat, np.array([math.cos(half), 0.0, 0.0, math.sin(half)]),
-                           np.array(self._rest_tilt))
-        d.qpos[q + 3:q + 7] = quat
+        d.qpos[q + 3:q + 7] = heading_quat(pose.theta_rad, self._rest_tilt)
         self.actuator.reset()
         m.opt.timestep = self._dt_now = self.timestep_s
         mujoco.mj_forward(m, d)
@@ -181,9 +176,10 @@ class MujocoPlant:
                                   half_track_m=p.half_track_m)
         q = h.free_qpos
         w, _, _, z = d.qpos[q + 3:q + 7]
-        yaw = 2.0 * math.atan2(z, w)
+        yaw = 2.0 * math.atan2(z, w)           # exact for yaw · (the rest tilt)
         v = h.free_dof
-        d.qvel[v:v + 6] = (nu * math.cos(yaw), nu * math.sin(yaw), 0.0, 0.0, 0.0, om)
+        d.qvel[v:v + 6] = (nu * math.cos(yaw), nu * math.sin(yaw), 0.0,
+                           *vertical_rate(d.qpos[q + 3:q + 7], om))
         jr, jl = h.wheel_dof
         d.qvel[jr] = float(motion.wheel_speed_right_rad_s)
         d.qvel[jl] = float(motion.wheel_speed_left_rad_s)

@@ -22,7 +22,7 @@ import numpy as np
 
 from ddwmr_twin.plants.mujoco.model import RobotHandles
 
-__all__ = ["rest_offsets", "level_quat", "MAX_ITERATIONS"]
+__all__ = ["rest_offsets", "level_quat", "heading_quat", "vertical_rate", "MAX_ITERATIONS"]
 
 MAX_ITERATIONS = 12
 """Newton iterations before the equilibrium is given up (it converges in 3–4)."""
@@ -83,3 +83,22 @@ def rest_offsets(model: mujoco.MjModel, handles: RobotHandles,
         if not (np.all(np.isfinite(x)) and abs(x[1]) <= math.pi and abs(x[2]) <= math.pi):
             break
     return z_touch_m, level_quat
+
+
+def heading_quat(theta_rad: float, tilt: tuple[float, float, float, float]) -> np.ndarray:
+    """The chassis orientation (w, x, y, z) at heading ``theta_rad`` [rad] with the rest
+    ``tilt`` of :func:`rest_offsets`: the yaw about the vertical, then the tilt."""
+    half = 0.5 * theta_rad
+    out = np.empty(4)
+    mujoco.mju_mulQuat(out, np.array([math.cos(half), 0.0, 0.0, math.sin(half)]),
+                       np.array(tilt))
+    return out
+
+
+def vertical_rate(quat, omega_rad_s: float) -> np.ndarray:
+    """A yaw rate ``omega_rad_s`` [rad/s] about the world's vertical as the angular velocity
+    in the chassis frame of orientation ``quat`` (w, x, y, z): the free joint's qvel[3:6]."""
+    conj, local = np.empty(4), np.empty(3)
+    mujoco.mju_negQuat(conj, np.asarray(quat, dtype=float))
+    mujoco.mju_rotVecQuat(local, np.array([0.0, 0.0, float(omega_rad_s)]), conj)
+    return local
