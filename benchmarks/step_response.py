@@ -5,8 +5,10 @@ Run from the repository root::
     PYTHONPATH=. python benchmarks/step_response.py
 
 Rows: the analytic model of eq. (4) (:class:`~ddwmr_twin.plants.analytic.AnalyticPlant`), the
-MuJoCo twin with our DC-motor layer and with MuJoCo's native dcmotor, and the paper's nominal
-values (Tran & Vu 2024, §4.2). See docs/model.md for the discussion of the gap.
+MuJoCo twin with our DC-motor layer (the default integrator, at the largest step not above
+the default that divides the 1 ms sampling period: 1 ms) and with MuJoCo's native dcmotor (at
+0.25 ms: it is first order in the step, docs/model.md §3.2), and the paper's nominal values
+(Tran & Vu 2024, §4.2). See docs/model.md for the discussion of the gap.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import control
 
 from ddwmr_twin.model.linear_model import motor_chassis_ss
+from ddwmr_twin.model.names import DEFAULT_TIMESTEP_S
 from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
 from ddwmr_twin.plants.analytic import AnalyticPlant
 from ddwmr_twin.plants.base import Plant, Pose
@@ -51,8 +54,10 @@ def main(params: RobotParams = PAPER_PARAMS) -> None:
     gain = control.dcgain(motor_chassis_ss(params))
     print(f"DC gain of eq. (4): ν {gain[0, 0]:.5f} m/s/V, ω {gain[1, 0]:.5f} rad/s/V\n")
     rows = [("analytic, eq. (4)", step_figures(AnalyticPlant(params))),
-            ("MuJoCo, our motor layer", step_figures(MujocoPlant(params))),
-            ("MuJoCo, native dcmotor", step_figures(MujocoPlant(params, actuator="native")))]
+            ("MuJoCo, our motor layer", step_figures(
+                MujocoPlant(params, timestep_s=min(DEFAULT_TIMESTEP_S, PERIOD_S)))),
+            ("MuJoCo, native dcmotor", step_figures(
+                MujocoPlant(params, actuator="native", timestep_s=2.5e-4)))]
     print("| model | peak ν [m/s] (t) | final ν [m/s] | peak ω [rad/s] (t) | final ω [rad/s] |")
     print("|---|---|---|---|---|")
     for name, f in rows:

@@ -274,22 +274,25 @@ class VariantMotor(PythonDCMotor):
         self._w_prev = prev
 
 
-def _ablation_run(sc: Scenario, dt: float, integ: str, motor: dict,
+def _ablation_run(sc: Scenario, dt: float, integ: str, motor: dict | None,
                   opt: dict | None = None, solref: float | None = None,
                   half_step: bool = False):
+    """The run of a variant; ``motor=None``: the shipped plugin (a converged run of a model
+    change)."""
     if solref is not None:
         p = sc.params
         sc = sc.with_changes(params=dataclasses.replace(
             p, contact=dataclasses.replace(p.contact, wheel_solref_timeconst_s=solref)))
-    sc = configured(sc, integ, dt, "python")
+    sc = configured(sc, integ, dt, "python" if motor is not None else "plugin")
     make = loop.make_plant
 
     def plant(scenario, **kw):
         pl = make(scenario, **kw)
-        mot = VariantMotor(pl.params, **motor)
-        mot.bind(pl.model, pl.data, pl.handles)
-        pl.actuator, pl._advance, pl._period = mot, mot.advance, None
-        pl.set_voltage = mot.set_voltage
+        if motor is not None:
+            mot = VariantMotor(pl.params, **motor)
+            mot.bind(pl.model, pl.data, pl.handles)
+            pl.actuator, pl._advance, pl._period = mot, mot.advance, None
+            pl.set_voltage = mot.set_voltage
         for k, v in (opt or {}).items():
             setattr(pl.model.opt, k, v)
         if half_step:          # the reading's pose moved back half a step: q − (h/2) v
@@ -335,11 +338,15 @@ def ablation(args) -> dict:
     ]
     rows = []
     for label, integ, motor, extra in variants:
+        # a change of the model (contact time constant, noslip) against its own converged run
+        model_change = {k: v for k, v in extra.items() if k in ("solref", "opt")}
+        own = {name: _ablation_run(sc, REFERENCE[1], REFERENCE[0], None, **model_change)
+               for name, sc in scs.items()} if model_change else refs
         for dt in args.timesteps:
             row = {"variant": label, "integrator": integ, "timestep_s": dt, "errors": {}}
             for name, sc in scs.items():
                 row["errors"][name] = errors(_ablation_run(sc, dt, integ, motor, **extra),
-                                             refs[name])
+                                             own[name])
             row["within_budget"] = all(within(e) for e in row["errors"].values())
             rows.append(row)
             print(f"  {label[:60]:60s} {integ:12s} {dt * 1e3:5.3g} ms  "
