@@ -18,6 +18,12 @@ class ScenarioError(TwinError, ValueError):
     """A scenario (file, dictionary or CLI option) is malformed or names something unknown."""
 
 
+class RobotFileError(ScenarioError):
+    """A user's robot MJCF (``[robot]``, ``--robot``) cannot be the twin: MuJoCo cannot read
+    it, it names an unknown body or joint, or its shape is not a differential drive (wheels
+    not hinges, axes not parallel or level, no floor, a massless chassis…)."""
+
+
 class ModelError(TwinError):
     """The MuJoCo model lacks a named element the twin relies on, or does not compile."""
 

@@ -26,7 +26,7 @@ DRIVE_FIELDS = [f.name for f in dataclasses.fields(DriveParams)
 ROBOT_FIELDS = ["chassis_mass_kg", "chassis_yaw_inertia_kgm2", "half_track_m", "com_offset_m",
                 "caster_distance_m", "caster_radius_m", "supply_voltage_v"]
 CONTACT_FIELDS = [f.name for f in dataclasses.fields(ContactParams)]
-ZERO_ALLOWED = {"viscous_friction_nms", "com_offset_m"}
+ZERO_ALLOWED = {"viscous_friction_nms", "wheel_damping_nms", "com_offset_m"}
 
 BAD_VALUES = {
     "negative": -1.0,

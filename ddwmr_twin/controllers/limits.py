@@ -25,7 +25,8 @@ is not applied.)
 
 **Motors (supply voltage).** The steady voltage side s needs for (a, α) at wheel speed
 v_s = ν ± W ω follows from eq. (1)–(4) without the inductance:
-K_t i = (r F + J_W (a ± W α)/r) / (η i_G) + B_m i_G v / r and u = R i + K_e i_G v / r;
+K_t i = (r F + J_W (a ± W α)/r + b_W v/r) / (η i_G) + B_m i_G v / r and u = R i + K_e i_G v / r
+(b_W the wheel's own viscous friction, ``wheel_damping_nms``);
 |u| ≤ f_v U with U = ``supply_voltage_v`` and f_v = ``voltage_fraction`` (the rest is the
 inner loop's headroom for the current transient and for disturbances). At zero acceleration
 this bound is the top speed the supply allows.
@@ -96,6 +97,8 @@ class DriveLimits:
             ga = kr * (r * 0.5 * m + s.wheel_inertia_kgm2 / r) / (eta * ig)
             gal = sigma * kr * (r * 0.5 * self._j_w + s.wheel_inertia_kgm2 * w / r) / (eta * ig)
             gv = kr * s.viscous_friction_nms * ig / r + s.ke_vs * ig / r
+            if s.wheel_damping_nms:        # the wheel's own viscous friction b_W v / r
+                gv += kr * s.wheel_damping_nms / (r * eta * ig)
             sides.append((sigma, ga, gal, gv))
         self._sides = tuple(sides)
         self._w = w

@@ -5,12 +5,15 @@ input u = [u_R, u_L] (terminal voltages [V]), output y = [ν, ω] (forward speed
 rate [rad/s]). The derivation from first principles is in docs/model.md; in short, per side s:
 
     L_s di_s/dt = u_s - R_s i_s - K_e,s ω_s                          (armature circuit)
-    F_s = [η_s i_G,s (K_t,s i_s - B_m,s ω_s) - J_W,s ω̇_s / i_G,s] / r_s (gearbox, wheel)
+    F_s = [η_s i_G,s (K_t,s i_s - B_m,s ω_s) - b_W,s ω_s / i_G,s
+           - J_W,s ω̇_s / i_G,s] / r_s                                   (gearbox, wheel)
     m ν̇ = F_R + F_L,   J ω̇ = W (F_R - F_L)                            (chassis)
     r_s ω_s / i_G,s = ν ± W ω                                          (rolling, no slip)
 
-Eliminating F and ν̇, ω̇ gives M ω̇_m = G (diag(c K_t) i - diag(c B_m) ω_m) with the 2×2 mass
-coupling M; the k-constants of eq. (4) are the entries of the resulting A, B, C.
+with b_W the viscous friction at the wheel (``wheel_damping_nms``, an MJCF joint's damping;
+0 on the paper's robot). Eliminating F and ν̇, ω̇ gives M ω̇_m = G (diag(c K_t) i -
+diag(c B_m + b_W/(i_G r)) ω_m) with the 2×2 mass coupling M; the k-constants of eq. (4) are
+the entries of the resulting A, B, C.
 """
 
 from __future__ import annotations
@@ -61,7 +64,8 @@ def _side_terms(params: RobotParams) -> dict[str, np.ndarray]:
     ke = np.array([s.ke_vs for s in sides], dtype=float)
     la = np.array([s.inductance_h for s in sides], dtype=float)
     ra = np.array([s.resistance_ohm for s in sides], dtype=float)
-    return dict(r=r, ig=ig, eta=eta, jw=jw, bm=bm, kt=kt, ke=ke, la=la, ra=ra)
+    bw = np.array([s.wheel_damping_nms for s in sides], dtype=float)
+    return dict(r=r, ig=ig, eta=eta, jw=jw, bm=bm, kt=kt, ke=ke, la=la, ra=ra, bw=bw)
 
 
 def state_matrices(params: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -79,7 +83,9 @@ def state_matrices(params: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndar
     mass = np.diag(a_kin) + g @ np.diag(d)
     minv_g = np.linalg.solve(mass, g)
     torque_gain = minv_g @ np.diag(c * p["kt"])   # ω̇_m per ampere
-    friction = minv_g @ np.diag(c * p["bm"])      # ω̇_m per motor rad/s
+    # ω̇_m per motor rad/s: the motor's B_m through the gearbox, the wheel's own damping b_W
+    # (ground force b_W ω_m / (i_G r); + 0.0 exactly where there is none)
+    friction = minv_g @ np.diag(c * p["bm"] + p["bw"] / (p["ig"] * p["r"]))
 
     a = np.zeros((4, 4))
     b = np.zeros((4, 2))

@@ -43,6 +43,9 @@ class DriveParams:
             (the SI identity of an ideal DC machine).
         inductance_h: armature inductance L_a [H].
         resistance_ohm: armature resistance R_a [Ω].
+        wheel_damping_nms: viscous friction at the wheel, torque per wheel speed
+            [N·m·s/rad] (an MJCF wheel joint's ``damping``; 0 on the paper's robot). It adds
+            to the motor-side B_m as B_m + wheel_damping_nms / (η_G i_G²).
     """
 
     wheel_radius_m: float = 0.0675
@@ -55,6 +58,7 @@ class DriveParams:
     back_emf_constant_vs: float | None = None
     inductance_h: float = 0.0172
     resistance_ohm: float = 0.7424
+    wheel_damping_nms: float = 0.0
 
     def __post_init__(self) -> None:
         own = "DriveParams"
@@ -71,6 +75,8 @@ class DriveParams:
             _check(own, "back_emf_constant_vs", self.back_emf_constant_vs, low=0.0, high=1e3)
         _check(own, "inductance_h", self.inductance_h, low=0.0, high=1e3)
         _check(own, "resistance_ohm", self.resistance_ohm, low=0.0, high=1e6)
+        _check(own, "wheel_damping_nms", self.wheel_damping_nms, low=0.0, high=1e3,
+               low_open=False)
 
     @property
     def ke_vs(self) -> float:

@@ -114,7 +114,7 @@ def run_batch(scenario: Scenario, params: Sequence[RobotParams | None], *, threa
     cfg = scenario.plant
     plist = [scenario.params if p is None else p for p in params]
     plants = [MujocoPlant(p, timestep_s=cfg.timestep_s, integrator=cfg.integrator,
-                          actuator="plugin") for p in plist]
+                          actuator="plugin", robot=scenario.robot) for p in plist]
     for p in plants:
         p.reset(scenario.initial_pose)
     first = plants[0]

@@ -77,7 +77,7 @@ def make_plant(scenario: Scenario, *, plant: str | None = None,
 
     cfg = scenario.plant
     return MujocoPlant(p, timestep_s=cfg.timestep_s, integrator=cfg.integrator,
-                       actuator=cfg.actuator, spec_edits=spec_edits)
+                       actuator=cfg.actuator, spec_edits=spec_edits, robot=scenario.robot)
 
 
 def reference_series(scenario: Scenario, t: np.ndarray,

@@ -115,6 +115,9 @@ class Scenario:
         source: file the scenario came from, if any.
         extra: validated tables of the extensions (``uncertainty``, ``sensors``, ``faults``),
             see :data:`EXTENSIONS`.
+        robot: a user's robot (``[robot]``, :mod:`ddwmr_twin.sim.robot_table`): its MJCF file
+            and the design model derived from it, the base of ``params``; ``None``: the
+            paper's robot (``models/ddwmr.xml``, Table 2).
     """
 
     name: str
@@ -133,6 +136,7 @@ class Scenario:
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     source: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    robot: Any = None
 
     @property
     def controller_params(self) -> RobotParams:
@@ -155,7 +159,8 @@ class Scenario:
 # ----------------------------------------------------------------------------------- parsing
 
 _TOP_KEYS = ("name", "description", "mode", "duration_s", "initial_pose", "reference",
-             "open_loop", "controller", "controller_model", "plant", "parameters", "metrics")
+             "open_loop", "controller", "controller_model", "plant", "parameters", "metrics",
+             "robot")
 CONTROLLER_MODEL_BASES = ("plant", "paper")
 """Where ``[controller_model]`` starts from: the plant's parameters or Table 2."""
 EXTENSIONS: dict[str, Callable[[Any], Any]] = {
@@ -299,11 +304,11 @@ def _metrics(table: Any) -> MetricsConfig:
                                   low_open=True))
 
 
-def _params(table: Any) -> RobotParams:
+def _params(table: Any, base: RobotParams) -> RobotParams:
     if not isinstance(table, dict):
         raise ScenarioError(f"[parameters] must be a table, got {table!r}")
     try:
-        return PAPER_PARAMS.with_overrides(table)
+        return base.with_overrides(table)
     except ParameterError as exc:
         raise ScenarioError(f"parameters: {exc}") from None
 
@@ -363,7 +368,15 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
             profile = opened
     controller = _controller(data.get("controller", {}))
     plant = _plant(data.get("plant", {}))
-    params = _params(data.get("parameters", {}))
+    robot = None
+    if "robot" in data:
+        from ddwmr_twin.sim.robot_table import check_robot_params, parse_robot
+
+        robot = parse_robot(data["robot"],
+                            base_dir=Path(source).parent if source is not None else None)
+    params = _params(data.get("parameters", {}), PAPER_PARAMS if robot is None else robot.params)
+    if robot is not None:
+        check_robot_params(robot, params)
     controller_model = _controller_model(data.get("controller_model", {}), params)
     metrics = _metrics(data.get("metrics", {}))
     period = controller.period_s
@@ -389,7 +402,7 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
                     initial_pose=pose, reference=reference, reference_spec=ref_spec,
                     voltage_profile=profile, controller=controller, plant=plant,
                     params=params, controller_model=controller_model, metrics=metrics,
-                    source=source, extra=extra)
+                    source=source, extra=extra, robot=robot)
 
 
 def _extension(key: str, table: Any) -> Any:
@@ -404,8 +417,11 @@ def builtin_scenarios() -> dict[str, Path]:
     return {p.stem: p for p in sorted(scenario_dir().glob("*.toml"))}
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """A built-in scenario by name (``circle``, ``eight``, ``step``, …) or a TOML file."""
+def load_scenario(name_or_path: str | Path, *, robot: dict[str, Any] | None = None
+                  ) -> Scenario:
+    """A built-in scenario by name (``circle``, ``eight``, ``step``, …) or a TOML file;
+    ``robot``: a ``[robot]`` table that replaces the file's (``--robot``; its ``model`` path
+    relative to the working folder)."""
     builtins = builtin_scenarios()
     key = str(name_or_path)
     if key in builtins:
@@ -425,6 +441,11 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"scenario file {path.name!r} is not valid TOML: {exc}") from None
+    if robot is not None:
+        table = dict(robot)
+        table["model"] = str(Path(table["model"]).expanduser().resolve()) \
+            if isinstance(table.get("model"), str) else table.get("model")
+        data = {**data, "robot": table}
     try:
         return scenario_from_dict(data, name=path.stem, source=str(path))
     except ScenarioError as exc:

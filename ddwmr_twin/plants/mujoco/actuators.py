@@ -188,12 +188,16 @@ class NativeDCMotor:
 
     Args:
         params: robot parameters.
+        actuator_names: the model's (right, left) wheel torque motors it turns into dcmotors.
     """
 
     name = "native"
     wheel_actuators = "torque"
 
-    def __init__(self, params: RobotParams) -> None:
+    def __init__(self, params: RobotParams, *,
+                 actuator_names: tuple[str, str] = ("right_wheel_torque", "left_wheel_torque")
+                 ) -> None:
+        self._names = actuator_names
         if params.current_limit_a is not None:
             raise ParameterError(
                 "current_limit_a is set, but the native dcmotor backend cannot represent an "
@@ -212,9 +216,8 @@ class NativeDCMotor:
 
     def configure_spec(self, spec: mujoco.MjSpec) -> None:
         """Turn the two wheel torque motors of ``spec`` into native dcmotors (same names)."""
-        for side, c in zip(SIDES, self._scale, strict=True):
+        for side, c, name in zip(SIDES, self._scale, self._names, strict=True):
             d = self._params.side(side)
-            name = f"{side}_wheel_torque"
             act = spec.actuator(name)
             if act is None:
                 raise ModelError(f"MJCF model has no actuator named {name!r}")
@@ -238,7 +241,7 @@ class NativeDCMotor:
             if (model.actuator_dyntype[a] != mujoco.mjtDyn.mjDYN_DCMOTOR
                     or model.actuator_actnum[a] != 1):
                 raise ModelError(
-                    f"actuator {side}_wheel_torque is not a dcmotor with one current state; "
+                    f"the {side} wheel's actuator is not a dcmotor with one current state; "
                     "configure_spec must run before compilation")
             adr.append(int(model.actuator_actadr[a]))
         self._act_adr = (adr[0], adr[1])
@@ -360,8 +363,11 @@ ACTUATORS: dict[str, type] = {"plugin": PluginDCMotor, "python": PythonDCMotor,
 assert tuple(sorted(ACTUATORS)) == ACTUATOR_NAMES
 
 
-def make_actuator(name: str, params: RobotParams) -> ActuatorBackend:
-    """The actuator backend called ``name`` for ``params``.
+def make_actuator(name: str, params: RobotParams, *,
+                  actuator_names: tuple[str, str] = ("right_wheel_torque", "left_wheel_torque")
+                  ) -> ActuatorBackend:
+    """The actuator backend called ``name`` for ``params`` (``actuator_names``: the model's
+    wheel actuators, for the native layer that rewrites them).
 
     ``"plugin"`` where the plugin cannot be built or loaded gives the Python layer (the same
     model), after one line on stderr saying why (once per process tree).
@@ -377,4 +383,6 @@ def make_actuator(name: str, params: RobotParams) -> ActuatorBackend:
         except PluginUnavailable as exc:
             note_fallback(str(exc))
             return PythonDCMotor(params)
+    if cls is NativeDCMotor:
+        return NativeDCMotor(params, actuator_names=actuator_names)
     return cls(params)

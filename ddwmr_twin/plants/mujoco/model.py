@@ -30,7 +30,8 @@ from ddwmr_twin.plants.mujoco.plugin.config import PLUGIN_NAME, motor_config
 from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin
 
 __all__ = ["SIDES", "CHASSIS_INERTIA_RATIO", "INTEGRATORS", "WHEEL_ACTUATORS", "build_spec",
-           "compile_spec", "build_model", "torque_motor_xml", "RobotHandles", "yaw_of"]
+           "compile_spec", "build_model", "torque_motor_xml", "RobotHandles", "RobotNames",
+           "PAPER_NAMES", "SENSOR_KEYS", "yaw_of"]
 
 WHEEL_ACTUATORS = ("plugin", "torque")
 """What drives the wheel hinges in :func:`build_spec`: the XML's ``ddwmr.dcmotor`` plugin
@@ -49,9 +50,51 @@ _JOINTS = ("chassis_free", "right_wheel", "left_wheel")
 _GEOMS = ("floor", "caster", "right_wheel_contact", "left_wheel_contact", "right_wheel_tyre",
           "left_wheel_tyre", "right_wheel_spoke", "left_wheel_spoke")
 _ACTUATORS = ("right_wheel_torque", "left_wheel_torque")
-_SENSORS = ("chassis_pos", "chassis_quat", "chassis_linvel", "chassis_angvel",
-            "right_wheel_speed", "left_wheel_speed", "right_wheel_angvel", "right_wheel_linvel",
-            "left_wheel_angvel", "left_wheel_linvel")
+SENSOR_KEYS = ("chassis_pos", "chassis_quat", "chassis_linvel", "chassis_angvel",
+               "right_wheel_speed", "left_wheel_speed", "right_wheel_angvel",
+               "right_wheel_linvel", "left_wheel_angvel", "left_wheel_linvel")
+"""The sensors the plant reads (``sensor_prefix`` + key): the robot frame's position,
+orientation, linear and angular velocity (world frame), the wheel hinges' speeds, each wheel
+centre's angular and linear velocity (world frame)."""
+_SENSORS = SENSOR_KEYS
+
+
+@dataclass(frozen=True)
+class RobotNames:
+    """The names of what the plant relies on in a compiled robot model.
+
+    The defaults are ``models/ddwmr.xml``'s; a user's robot built from its own MJCF
+    (:mod:`ddwmr_twin.plants.mujoco.robot.build`) has its own chassis, wheels and contact
+    geoms and the twin's actuators and sensors under a prefix.
+
+    Attributes:
+        chassis: the chassis body (its frame is the robot frame: axle midpoint, x forward,
+            z up; its free joint is the plant's pose).
+        wheel_joints, wheel_bodies: the (right, left) wheel hinges and their bodies.
+        actuators: the (right, left) wheel actuators.
+        sensor_prefix: prefix of the :data:`SENSOR_KEYS` sensors.
+        contacts: the contact geoms the trace watches: (name in the trace, geom names), the
+            wheels first (right, left), then the casters.
+        floor: the floor plane geom.
+    """
+
+    chassis: str = "chassis"
+    wheel_joints: tuple[str, str] = ("right_wheel", "left_wheel")
+    wheel_bodies: tuple[str, str] = ("right_wheel", "left_wheel")
+    actuators: tuple[str, str] = _ACTUATORS
+    sensor_prefix: str = ""
+    contacts: tuple[tuple[str, tuple[str, ...]], ...] = (
+        ("right_wheel", ("right_wheel_contact",)), ("left_wheel", ("left_wheel_contact",)),
+        ("caster", ("caster",)))
+    floor: str = "floor"
+
+    def sensor(self, key: str) -> str:
+        """The name of sensor ``key`` (one of :data:`SENSOR_KEYS`)."""
+        return self.sensor_prefix + key
+
+
+PAPER_NAMES = RobotNames()
+"""The names of ``models/ddwmr.xml``."""
 
 
 def _need(found, kind: str, name: str):
@@ -153,6 +196,8 @@ def build_spec(params: RobotParams, *, timestep_s: float = 2.5e-4,
         jd = drive.wheel_diametral_inertia_kgm2
         body.inertia = [jd, drive.wheel_inertia_kgm2, jd]
         body.explicitinertial = True
+        hinge = _need(spec.joint(f"{side}_wheel"), "joint", f"{side}_wheel")
+        hinge.damping = [drive.wheel_damping_nms, *hinge.damping[1:]]
         wheel = _need(spec.geom(f"{side}_wheel_contact"), "geom", f"{side}_wheel_contact")
         wheel.size = [drive.wheel_radius_m, 0.0, 0.0]
         wheel.friction = [contact.wheel_friction, wheel.friction[1], wheel.friction[2]]
@@ -229,8 +274,9 @@ class RobotHandles:
     chassis_body: int
 
     @classmethod
-    def resolve(cls, model: mujoco.MjModel) -> RobotHandles:
-        """Look every element up by name in ``model``; ModelError if one is missing."""
+    def resolve(cls, model: mujoco.MjModel, names: RobotNames = PAPER_NAMES) -> RobotHandles:
+        """Look every element of ``names`` up in ``model``; ModelError if one is missing. The
+        chassis' free joint is the chassis body's joint."""
 
         def ident(kind: mujoco.mjtObj, name: str) -> int:
             i = mujoco.mj_name2id(model, kind, name)
@@ -241,18 +287,20 @@ class RobotHandles:
         def joint(name: str) -> int:
             return ident(mujoco.mjtObj.mjOBJ_JOINT, name)
 
-        def sensor(name: str) -> int:
-            return int(model.sensor_adr[ident(mujoco.mjtObj.mjOBJ_SENSOR, name)])
+        def sensor(key: str) -> int:
+            return int(model.sensor_adr[ident(mujoco.mjtObj.mjOBJ_SENSOR, names.sensor(key))])
 
-        free = joint("chassis_free")
-        wheels = tuple(joint(f"{s}_wheel") for s in SIDES)
+        chassis = ident(mujoco.mjtObj.mjOBJ_BODY, names.chassis)
+        free = int(model.body_jntadr[chassis])
+        if free < 0 or int(model.jnt_type[free]) != mujoco.mjtJoint.mjJNT_FREE:
+            raise ModelError(f"compiled model: body {names.chassis!r} has no free joint")
+        wheels = tuple(joint(n) for n in names.wheel_joints)
         return cls(
             free_qpos=int(model.jnt_qposadr[free]),
             free_dof=int(model.jnt_dofadr[free]),
             wheel_dof=tuple(int(model.jnt_dofadr[j]) for j in wheels),
             wheel_qpos=tuple(int(model.jnt_qposadr[j]) for j in wheels),
-            actuator=tuple(ident(mujoco.mjtObj.mjOBJ_ACTUATOR, f"{s}_wheel_torque")
-                           for s in SIDES),
+            actuator=tuple(ident(mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names.actuators),
             pos_adr=sensor("chassis_pos"),
             quat_adr=sensor("chassis_quat"),
             linvel_adr=sensor("chassis_linvel"),
@@ -260,7 +308,7 @@ class RobotHandles:
             wheel_speed_adr=tuple(sensor(f"{s}_wheel_speed") for s in SIDES),
             wheel_angvel_adr=tuple(sensor(f"{s}_wheel_angvel") for s in SIDES),
             wheel_linvel_adr=tuple(sensor(f"{s}_wheel_linvel") for s in SIDES),
-            chassis_body=ident(mujoco.mjtObj.mjOBJ_BODY, "chassis"),
+            chassis_body=chassis,
         )
 
 

@@ -26,7 +26,7 @@ from ddwmr_twin.errors import ParameterError, SimulationError
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.base import Motion, Pose, Reading, rolling_velocity
 from ddwmr_twin.plants.mujoco.actuators import make_actuator
-from ddwmr_twin.plants.mujoco.model import RobotHandles, build_spec, compile_spec
+from ddwmr_twin.plants.mujoco.model import PAPER_NAMES, RobotHandles, build_spec, compile_spec
 
 __all__ = ["MujocoPlant", "SpecEdit", "TIP_OVER_TILT_RAD", "CONTACT_GEOMS"]
 
@@ -41,11 +41,10 @@ declared tipped over [rad] (≈ 29°; in normal driving the tilt is a few mrad).
 
 _COS_TIP = math.cos(TIP_OVER_TILT_RAD)
 
-CONTACT_GEOMS: tuple[tuple[str, str], ...] = (("right_wheel", "right_wheel_contact"),
-                                              ("left_wheel", "left_wheel_contact"),
-                                              ("caster", "caster"))
-"""The robot's contact geoms watched by :meth:`MujocoPlant.capture`: (name in the trace,
-MJCF geom name); the wheels first, in the order (right, left)."""
+CONTACT_GEOMS: tuple[tuple[str, tuple[str, ...]], ...] = PAPER_NAMES.contacts
+"""The paper robot's contact geoms watched by :meth:`MujocoPlant.capture`: (name in the
+trace, MJCF geom names); the wheels first, in the order (right, left). A user's robot has its
+own (``plant.names.contacts``)."""
 
 _INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                 mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL)
@@ -101,25 +100,36 @@ class MujocoPlant:
             ``"native"`` (MuJoCo's dcmotor). ``self.actuator.name`` is the one in use.
         spec_edits: functions applied to the MjSpec after the actuator layer configured it
             and before compilation (e.g. :mod:`ddwmr_twin.sim.faults` adds floor patches).
+        robot: a user's robot (:class:`~ddwmr_twin.plants.mujoco.robot.records.RobotModel`):
+            its own MJCF file with ``params`` written in; ``None``: ``models/ddwmr.xml``.
     """
 
     name = "mujoco"
 
     def __init__(self, params: RobotParams, *, timestep_s: float = 2.5e-4,
                  integrator: str = "implicitfast", actuator: str = "plugin",
-                 spec_edits: Sequence[SpecEdit] = ()) -> None:
+                 spec_edits: Sequence[SpecEdit] = (), robot: object | None = None) -> None:
         _install_warning_handler()
         self.params = params
-        self.actuator = make_actuator(actuator, params)
-        spec = build_spec(params, timestep_s=timestep_s, integrator=integrator,
-                          wheel_actuators=self.actuator.wheel_actuators)
+        self.robot = robot
+        self.names = PAPER_NAMES
+        floor_z = 0.0
+        if robot is not None:
+            from ddwmr_twin.plants.mujoco.robot.build import build_robot_spec, names_of
+
+            self.names, floor_z = names_of(robot), robot.floor_z_m  # type: ignore[arg-type]
+        self.actuator = make_actuator(actuator, params, actuator_names=self.names.actuators)
+        kinds = dict(timestep_s=timestep_s, integrator=integrator,
+                     wheel_actuators=self.actuator.wheel_actuators)
+        spec = build_spec(params, **kinds) if robot is None else \
+            build_robot_spec(robot, params, **kinds)[0]  # type: ignore[arg-type]
         self.actuator.configure_spec(spec)
         for edit in spec_edits:
             edit(spec)
         self.spec = spec
         self.model = compile_spec(spec)
         self.data = mujoco.MjData(self.model)
-        self.handles = RobotHandles.resolve(self.model)
+        self.handles = RobotHandles.resolve(self.model, self.names)
         self.actuator.bind(self.model, self.data, self.handles)
         self._advance = self.actuator.advance
         # live views, looked up once; the memoryviews read as Python ints and floats
@@ -131,7 +141,7 @@ class MujocoPlant:
         self._sensors = _sensor_reader(self.handles, self._sensordata)
         self._steps: dict[float, int] = {}
         self.timestep_s = float(self.model.opt.timestep)
-        self._z0 = 0.5 * (params.right.wheel_radius_m + params.left.wheel_radius_m)
+        self._z0 = floor_z + 0.5 * (params.right.wheel_radius_m + params.left.wheel_radius_m)
         self._theta_prev = 0.0
         self._theta_unwrapped = 0.0
         self._mass0 = self._inertial()
@@ -289,17 +299,19 @@ class MujocoPlant:
         m = self.model
         bodies = tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
                        for b in range(1, m.nbody))
-        return bodies, tuple(name for name, _ in CONTACT_GEOMS)
+        return bodies, tuple(name for name, _ in self.names.contacts)
 
     def _contact_handles(self) -> tuple[dict[int, int], tuple[int, int], list[bool]]:
         m = self.model
         slots = {}
-        for k, (_, geom) in enumerate(CONTACT_GEOMS):
-            g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, geom)
-            if g < 0:
-                raise ParameterError(f"the robot model has no contact geom named {geom!r}")
-            slots[g] = k
-        wheel_bodies = tuple(int(m.geom_bodyid[g]) for g, k in slots.items() if k < 2)
+        for k, (_, geoms) in enumerate(self.names.contacts):
+            for geom in geoms:
+                g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, geom)
+                if g < 0:
+                    raise ParameterError(f"the robot model has no contact geom named {geom!r}")
+                slots[g] = k
+        wheel_bodies = tuple(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b)
+                             for b in self.names.wheel_bodies)
         robot = (np.asarray(m.geom_bodyid) != 0).tolist()   # geoms on the robot, not world
         return slots, wheel_bodies, robot  # type: ignore[return-value]
 
@@ -334,7 +346,7 @@ class MujocoPlant:
             self._f6 = np.zeros(6)
             self._v6 = np.zeros(6)
         slots, wheel_bodies, robot = self._contacts
-        n_c = len(CONTACT_GEOMS)
+        n_c = len(self.names.contacts)
         # per contact geom: force x, y, z; normal force; Σ fn·point x, y, z; normal x, y, z
         acc = [[0.0] * 10 for _ in range(n_c)]
         f6 = self._f6
