@@ -75,17 +75,19 @@ WORSE_TOLERANCE = 0.01
 than the analytic fit's by more than this (in the fit's weighted criterion) is refused."""
 
 
-def twin_log(log: RobotLog, params: RobotParams, *, plant: str = "mujoco") -> RobotLog:
+def twin_log(log: RobotLog, params: RobotParams, *, plant: str = "mujoco",
+             robot: Any = None) -> RobotLog:
     """The log the twin with ``params`` records when driven by ``log``'s voltages from its
     first row (:func:`~ddwmr_twin.calibration.replay.replay_scenario`): its true
     (ideal-sensor) signals, the signals ``log`` has, at the replay's own ticks (the log's
     median sample interval, from the log's first time) with the voltages the twin was
     given there. A log sampled uniformly gets its own times back; a jittered one a uniform
     twin log that is consistent in itself (voltages held between its samples), which the
-    fit models as exactly as the log."""
+    fit models as exactly as the log. ``robot``: a user's robot (its own MJCF file; ``None``:
+    the paper's)."""
     from ddwmr_twin.sim.loop import run  # the simulation loop only when refining
 
-    result = run(replay_scenario(log, params, plant=plant))
+    result = run(replay_scenario(log, params, plant=plant, robot=robot))
     pose = None
     if log.pose is not None:
         pose = np.column_stack([result.x_m, result.y_m, result.theta_rad])
@@ -104,9 +106,10 @@ def _rms_against(log: RobotLog, twin: RobotLog) -> dict[str, float]:
 
 
 def refine_on_twin(fit: FitResult, *, plant: str = "mujoco",
-                   steps: int = TWIN_STEPS) -> FitResult:
+                   steps: int = TWIN_STEPS, robot: Any = None) -> FitResult:
     """``fit`` (an analytic fit of a log) refined on the twin (module docstring): the
     estimate, parameters, intervals and combinations moved; ``refinement`` says how.
+    ``robot``: the twin of a user's robot (its own MJCF file); ``None``: the paper's.
 
     Raises:
         ParameterError: a step gives parameters the twin refuses. SimulationError: the twin
@@ -124,7 +127,7 @@ def refine_on_twin(fit: FitResult, *, plant: str = "mujoco",
     converged = False
     for k in range(max(1, steps)):
         params = _params(fit, theta)
-        twin = twin_log(log, params, plant=plant)
+        twin = twin_log(log, params, plant=plant, robot=robot)
         if k == 0:
             analytic_rms = _rms_against(log, twin)
         # started at the log's estimate (the same held values as the log's fit): the same
@@ -143,7 +146,7 @@ def refine_on_twin(fit: FitResult, *, plant: str = "mujoco",
             converged = True
             break
     params = _params(fit, theta)
-    twin_rms = _rms_against(log, twin_log(log, params, plant=plant))
+    twin_rms = _rms_against(log, twin_log(log, params, plant=plant, robot=robot))
     refused = _refusal(converged=converged, steps=len(history), sigma=fit.sigma,
                        analytic=analytic_rms, refined=twin_rms)
     refinement: dict[str, Any] = {
@@ -206,8 +209,12 @@ def _params(fit: FitResult, values: dict[str, float]) -> RobotParams:
 
 
 def fit_twin(log: RobotLog, *, start: RobotParams = PAPER_PARAMS, fix: tuple[str, ...] = (),
-             plant: str | None = "mujoco", steps: int = TWIN_STEPS) -> FitResult:
+             plant: str | None = "mujoco", steps: int = TWIN_STEPS,
+             robot: Any = None) -> FitResult:
     """The fit of ``log`` (:func:`~ddwmr_twin.calibration.fit.fit_log`), refined on the
-    ``plant`` twin (:func:`refine_on_twin`); ``plant=None``: the analytic fit alone."""
+    ``plant`` twin (:func:`refine_on_twin`) of ``robot`` (a user's robot; ``None``: the
+    paper's); ``plant=None``: the analytic fit alone. For a user's robot ``start`` is
+    normally its derived design model (``robot.params``, with the motors given)."""
     fit = fit_log(log, start=start, fix=fix)
-    return fit if plant is None else refine_on_twin(fit, plant=plant, steps=steps)
+    return fit if plant is None else refine_on_twin(fit, plant=plant, steps=steps,
+                                                    robot=robot)

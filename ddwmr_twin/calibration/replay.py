@@ -83,9 +83,11 @@ def initial_motion(log: RobotLog, params: RobotParams) -> Motion | None:
     return None if not any(motion) else motion
 
 
-def replay_scenario(log: RobotLog, params: RobotParams, *, plant: str = "mujoco") -> Scenario:
+def replay_scenario(log: RobotLog, params: RobotParams, *, plant: str = "mujoco",
+                    robot: Any = None) -> Scenario:
     """The open-loop scenario that drives the twin with ``log``'s voltages from its first row
-    (:func:`initial_motion`)."""
+    (:func:`initial_motion`); ``robot``: a user's robot (its own MJCF file; ``None``: the
+    paper's)."""
     from ddwmr_twin.controllers.config import ControllerConfig
 
     period, dt, ticks = _timing(log)
@@ -98,7 +100,7 @@ def replay_scenario(log: RobotLog, params: RobotParams, *, plant: str = "mujoco"
                     mode="open_loop", duration_s=ticks * period, initial_pose=pose,
                     initial_motion=initial_motion(log, params),
                     voltage_profile=series, controller=ControllerConfig(rate_hz=1.0 / period),
-                    plant=PlantConfig(type=plant, timestep_s=dt), params=params)
+                    plant=PlantConfig(type=plant, timestep_s=dt), params=params, robot=robot)
 
 
 def _signals_of(result: SimulationResult) -> dict[str, np.ndarray]:
@@ -135,8 +137,10 @@ def differences(log: RobotLog, result: SimulationResult) -> dict[str, dict[str, 
 
 
 def replay_log(log: RobotLog, *, nominal: RobotParams, fitted: RobotParams | None = None,
-               plant: str = "mujoco", sources: dict[str, str] | None = None) -> ReplayResult:
-    """Run the twin on ``log`` with the ``nominal`` and the ``fitted`` parameters.
+               plant: str = "mujoco", sources: dict[str, str] | None = None,
+               robot: Any = None) -> ReplayResult:
+    """Run the twin (of ``robot``, a user's robot; ``None``: the paper's) on ``log`` with
+    the ``nominal`` and the ``fitted`` parameters.
 
     Raises:
         LogError: a logged voltage beyond a parameter set's supply.
@@ -147,14 +151,15 @@ def replay_log(log: RobotLog, *, nominal: RobotParams, fitted: RobotParams | Non
     scenario = None
     for label, params in sets.items():
         check_supply(log, params.supply_voltage_v)
-        sc = replay_scenario(log, params, plant=plant)
+        sc = replay_scenario(log, params, plant=plant, robot=robot)
         scenario = scenario or sc
         runs[label] = run(sc)
     assert scenario is not None
     diffs = {label: differences(log, r) for label, r in runs.items()}
     peak = {k: float(np.max(np.abs(v))) for k, v in _log_signals(log).items()}
     rest = bool(np.all(np.abs(log.wheel_speed_rad_s[0]) < REST_SPEED_RAD_S))
-    src = {"nominal": "Table 2", **({"fitted": "fitted"} if fitted is not None else {})}
+    src = {"nominal": "Table 2" if robot is None else f"derived from {robot.name}",
+           **({"fitted": "fitted"} if fitted is not None else {})}
     src.update(sources or {})
     return ReplayResult(log=log, scenario=scenario, runs=runs, differences=diffs, peak=peak,
                         starts_at_rest=rest, params_source=src)

@@ -21,6 +21,7 @@ from ddwmr_twin.cli.main import (
     _positive_int,
     announce_controller,
 )
+from ddwmr_twin.cli.robot import ROBOT_HELP
 from ddwmr_twin.errors import (
     ScenarioError,
 )
@@ -66,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "paper,kanayama,mpc")
     p.add_argument("--plant", choices=("mujoco", "analytic"), help="plant (default: the "
                    "scenario's)")
+    p.add_argument("--robot", metavar="PATH", help=ROBOT_HELP)
     p.add_argument("--duration", type=_positive_float, metavar="S", help="simulated time [s]")
     p.add_argument("--sensors", choices=("ideal", "realistic"), help="sensor chain (default: "
                    "the scenario's)")
@@ -93,7 +95,8 @@ def _scenario(args: argparse.Namespace):
     from ddwmr_twin.cli.main import _scenario as cli_scenario  # lazy: start-up
 
     ns = argparse.Namespace(scenario=args.scenario, actuator=None, duration=args.duration,
-                            sensors=args.sensors, controller=None, params=None)
+                            sensors=args.sensors, controller=None, params=None,
+                            robot=args.robot, quiet=args.quiet)
     return cli_scenario(ns, announce=False)
 
 

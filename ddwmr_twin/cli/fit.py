@@ -13,7 +13,14 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ddwmr_twin.cli.logopts import SubParser, add_log_options, bag_topics, load_params, run_guarded
+from ddwmr_twin.cli.logopts import (
+    SubParser,
+    add_log_options,
+    add_robot_option,
+    bag_topics,
+    load_params,
+    run_guarded,
+)
 from ddwmr_twin.io.format import format_number
 from ddwmr_twin.io.outputs import check_output_file
 
@@ -34,7 +41,8 @@ def build_fit_parser() -> argparse.ArgumentParser:
                    "chassis_mass_kg, right.resistance_ohm, resistance_ohm (both sides)...; "
                    "repeatable")
     p.add_argument("--params", metavar="FILE.toml", help="starting and held values: the "
-                   "[parameters] table of FILE (default: Table 2)")
+                   "[parameters] table of FILE (default: Table 2, or --robot's design model)")
+    add_robot_option(p)
     p.add_argument("--twin", choices=("mujoco", "none"), default="mujoco",
                    help="refine the analytic model's fit on the MuJoCo twin, so that the twin "
                    "reproduces the log (default), or not (none: the analytic model's fit)")
@@ -126,10 +134,14 @@ def _body(args: argparse.Namespace) -> int:
         check_output_file(args.toml, "--toml", suffix=".toml")
     if args.record:
         check_output_file(args.record, "--record", suffix=".rrd")
-    start = load_params(args.params)
+    from ddwmr_twin.cli.robot import announce_robot, robot_of_option
+
+    robot = robot_of_option(args.robot)
+    announce_robot(robot, prog=PROG, quiet=args.quiet)
+    start = load_params(args.params, robot=robot)
     log = read_log(args.log, topics=bag_topics(args))
     result = fit_twin(log, start=start, fix=tuple(args.fix),
-                      plant=None if args.twin == "none" else args.twin)
+                      plant=None if args.twin == "none" else args.twin, robot=robot)
     if args.json:
         write_json(args.json, fit_json(result))
     if args.toml:

@@ -19,7 +19,7 @@ from ddwmr_twin.errors import (
 )
 
 __all__ = ["add_log_options", "bag_topics", "load_params", "run_guarded", "SubParser",
-           "fail", "exit_for"]
+           "fail", "exit_for", "add_robot_option"]
 
 BAD_INPUT_ERRORS = (ScenarioError, ParameterError, OutputError, JournalError, LogError)
 """The errors that mean bad input (exit 2)."""
@@ -89,18 +89,33 @@ def bag_topics(args: argparse.Namespace) -> Any:
     return topics
 
 
-def load_params(path: str | None, option: str = "--params") -> Any:
-    """Table 2 (``None``), or Table 2 overridden by the ``[parameters]`` table of ``path``."""
+def load_params(path: str | None, option: str = "--params", *, robot: Any = None) -> Any:
+    """The base parameters (Table 2, or ``robot``'s derived design model) overridden by the
+    ``[parameters]`` table of ``path`` (``None``: none)."""
     from ddwmr_twin.io.params_toml import read_parameters_file  # lazy: start-up
     from ddwmr_twin.model.params import PAPER_PARAMS
 
+    base = PAPER_PARAMS if robot is None else robot.params
     if path is None:
-        return PAPER_PARAMS
+        return base
     table = read_parameters_file(path, option)
     try:
-        return PAPER_PARAMS.with_overrides(table)
-    except ParameterError as exc:
+        params = base.with_overrides(table)
+        if robot is not None:
+            from ddwmr_twin.sim.robot_table import check_robot_params  # lazy: mujoco
+
+            check_robot_params(robot, params)
+        return params
+    except (ParameterError, ScenarioError) as exc:
         raise ParameterError(f"{option} {path!r}: {exc}") from None
+
+
+def add_robot_option(p: argparse.ArgumentParser) -> None:
+    """``--robot PATH``: the twin of a user's robot (:mod:`ddwmr_twin.cli.robot`)."""
+    from ddwmr_twin.cli.robot import ROBOT_HELP
+
+    p.add_argument("--robot", metavar="PATH", help=ROBOT_HELP + "; the fit starts from its "
+                   "derived design model")
 
 
 def run_guarded(prog: str, parser: argparse.ArgumentParser, argv: list[str],

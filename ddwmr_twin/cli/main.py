@@ -25,6 +25,7 @@ from ddwmr_twin.cli.report import (
     print_summary_table,
     silence_stdout,
 )
+from ddwmr_twin.cli.robot import ROBOT_HELP, announce_robot, robot_option
 from ddwmr_twin.errors import (
     OutputError,
     ParameterError,
@@ -77,8 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog=PROG, description=(
         "Digital twin of a differential-drive robot: run a scenario (a built-in name or a "
         "TOML file) on the MuJoCo twin or the paper's analytic model. Other commands: "
-        "'fit LOG' (calibrate the twin from a robot's log) and 'replay LOG' (the twin "
-        "driven by a log); see 'fit --help', 'replay --help'."))
+        "'fit LOG' (calibrate the twin from a robot's log), 'replay LOG' (the twin "
+        "driven by a log), 'robot MODEL.xml' (the design model derived from your robot's "
+        "MJCF file); see 'fit --help', 'replay --help', 'robot --help'."))
     p.add_argument("scenario", nargs="?", help="built-in scenario name (see --list) or a "
                    "path to a scenario .toml file")
     p.add_argument("--list", action="store_true", help="list the built-in scenarios and exit")
@@ -136,7 +138,9 @@ def build_parser() -> argparse.ArgumentParser:
     lg.add_argument("--bag", metavar="PATH.mcap", help="write the run as a ROS 2 bag (.mcap "
                     "or .db3)")
     lg.add_argument("--params", metavar="FILE.toml", help="robot parameters: the "
-                    "[parameters] table of FILE (e.g. from fit --toml) over the scenario's")
+                    "[parameters] table of FILE (e.g. from fit --toml; or the parameters of a "
+                    "fit or robot --json) over the scenario's")
+    lg.add_argument("--robot", metavar="PATH", help=ROBOT_HELP)
     return p
 
 
@@ -182,7 +186,8 @@ def _scenario(args: argparse.Namespace, *, announce: bool = True):
     controller is resolved now and a user's file named (:func:`announce_controller`)."""
     from ddwmr_twin.sim.scenario import load_scenario  # lazy: start-up
 
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, robot=robot_option(getattr(args, "robot", None)))
+    announce_robot(sc.robot, quiet=bool(getattr(args, "quiet", False)))
     changes: dict[str, Any] = {}
     if args.params:
         from ddwmr_twin.io.params_toml import read_parameters_file  # lazy: start-up
@@ -190,7 +195,11 @@ def _scenario(args: argparse.Namespace, *, announce: bool = True):
         table = read_parameters_file(args.params)
         try:
             changes["params"] = sc.params.with_overrides(table)
-        except ParameterError as exc:
+            if sc.robot is not None:
+                from ddwmr_twin.sim.robot_table import check_robot_params  # lazy: mujoco
+
+                check_robot_params(sc.robot, changes["params"])
+        except (ParameterError, ScenarioError) as exc:
             raise ParameterError(f"--params {args.params!r}: {exc}") from None
     if args.actuator:
         changes["plant"] = dataclasses.replace(sc.plant, actuator=args.actuator)
@@ -358,6 +367,7 @@ SUBCOMMANDS: dict[str, str] = {
     "fit": "ddwmr_twin.cli.fit:cli_fit",
     "replay": "ddwmr_twin.cli.replay:cli_replay",
     "compare-controllers": "ddwmr_twin.cli.compare:compare_main",
+    "robot": "ddwmr_twin.cli.robot:cli_robot",
 }
 """Commands other than running a scenario: first argument → ``module:function``. The function
 takes the remaining arguments (``list[str]``) and returns the exit code; it is imported only

@@ -13,7 +13,14 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ddwmr_twin.cli.logopts import SubParser, add_log_options, bag_topics, load_params, run_guarded
+from ddwmr_twin.cli.logopts import (
+    SubParser,
+    add_log_options,
+    add_robot_option,
+    bag_topics,
+    load_params,
+    run_guarded,
+)
 from ddwmr_twin.io.format import format_number
 from ddwmr_twin.io.outputs import check_output_file
 
@@ -30,7 +37,8 @@ def build_replay_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", metavar="FILE.toml", help="fitted parameters ([parameters] "
                    "table, e.g. from fit --toml)")
     p.add_argument("--nominal", metavar="FILE.toml", help="nominal parameters (default: "
-                   "Table 2)")
+                   "Table 2, or --robot's design model)")
+    add_robot_option(p)
     p.add_argument("--plant", choices=("mujoco", "analytic"), default="mujoco",
                    help="plant of the twin (default mujoco)")
     p.add_argument("--json", metavar="PATH", help="write the differences as JSON")
@@ -83,13 +91,19 @@ def _body(args: argparse.Namespace) -> int:
         from ddwmr_twin.errors import ScenarioError
 
         raise ScenarioError(f"--log-rate must be > 0, got {args.log_rate!r}")
-    nominal = load_params(args.nominal, "--nominal")
-    fitted = load_params(args.params) if args.params else None
+    from ddwmr_twin.cli.robot import announce_robot, robot_of_option
+
+    robot = robot_of_option(args.robot)
+    announce_robot(robot, prog=PROG, quiet=args.quiet)
+    nominal = load_params(args.nominal, "--nominal", robot=robot)
+    fitted = load_params(args.params, robot=robot) if args.params else None
     log = read_log(args.log, topics=bag_topics(args))
-    sources = {"nominal": args.nominal or "Table 2"}
+    base = "Table 2" if robot is None else f"derived from {robot.name}"
+    sources = {"nominal": args.nominal or base}
     if args.params:
         sources["fitted"] = args.params
-    result = replay_log(log, nominal=nominal, fitted=fitted, plant=args.plant, sources=sources)
+    result = replay_log(log, nominal=nominal, fitted=fitted, plant=args.plant, sources=sources,
+                        robot=robot)
     if args.json:
         write_json(args.json, replay_json(result))
     if args.record:

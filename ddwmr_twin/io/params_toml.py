@@ -9,6 +9,7 @@ whose value is ``None`` (no current limit) is left out: TOML has no null.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import tomllib
@@ -57,8 +58,9 @@ def write_parameters_toml(path: str | os.PathLike[str], table: dict[str, Any], *
 
 
 def read_parameters_file(path: str | os.PathLike[str], option: str = "--params") -> dict:
-    """The ``[parameters]`` table of a TOML file; ParameterError naming the file if it is
-    missing, not TOML, or has no such table."""
+    """The ``[parameters]`` table of a TOML file, or the ``parameters`` object of a JSON file
+    (``fit --json``, ``robot --json``: the same layout, ``null`` for an unset current limit);
+    ParameterError naming the file if it is missing, not TOML (JSON), or has no such table."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -66,6 +68,14 @@ def read_parameters_file(path: str | os.PathLike[str], option: str = "--params")
         raise ParameterError(f"{option} {str(p)!r} does not exist") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ParameterError(f"{option} {str(p)!r} cannot be read: {exc}") from None
+    if p.suffix.lower() == ".json":
+        try:
+            table = json.loads(text).get("parameters")
+        except (ValueError, AttributeError) as exc:
+            raise ParameterError(f"{option} {str(p)!r} is not a JSON object: {exc}") from None
+        if not isinstance(table, dict):
+            raise ParameterError(f"{option} {str(p)!r} has no \"parameters\" object")
+        return table
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -70,6 +70,8 @@ class PlantTrace:
         wheel_slip_velocity_m_s: velocity of each wheel's material point at its contact
             relative to the floor, tangential part, world frame, shape (M, 2, 3) [m/s]; zero
             for rolling without slip; NaN while the wheel is off the floor.
+        chassis_name: the chassis body among ``body_names`` (its frame is the robot frame:
+            axle midpoint, x forward, z up).
     """
 
     sample_index: np.ndarray
@@ -83,6 +85,7 @@ class PlantTrace:
     contact_force_n: np.ndarray
     contact_normal_force_n: np.ndarray
     wheel_slip_velocity_m_s: np.ndarray
+    chassis_name: str = "chassis"
 
     @property
     def n_samples(self) -> int:
@@ -108,7 +111,7 @@ class PlantTrace:
         forward x axis, positive to the right side down; pitch about its left y axis,
         positive nose down) and its tilt (angle of its z axis from the vertical), each
         shape (M,) [rad]."""
-        q = self.body_quat_wxyz[:, self.body("chassis")]
+        q = self.body_quat_wxyz[:, self.body(self.chassis_name)]
         w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
         roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
         pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
@@ -124,7 +127,8 @@ class PlantTrace:
             contact_names=self.contact_names, contact_point_m=self.contact_point_m[:n],
             contact_force_n=self.contact_force_n[:n],
             contact_normal_force_n=self.contact_normal_force_n[:n],
-            wheel_slip_velocity_m_s=self.wheel_slip_velocity_m_s[:n])
+            wheel_slip_velocity_m_s=self.wheel_slip_velocity_m_s[:n],
+            chassis_name=self.chassis_name)
 
 
 @dataclass(frozen=True)

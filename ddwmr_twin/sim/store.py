@@ -73,8 +73,10 @@ class TraceStore:
     (written in place by ``MujocoPlant.capture_into``)."""
 
     def __init__(self, capture: Callable[[Sequence[np.ndarray], int], None],
-                 layout: tuple[tuple[str, ...], tuple[str, ...]], idx: np.ndarray) -> None:
+                 layout: tuple[tuple[str, ...], tuple[str, ...]], idx: np.ndarray,
+                 chassis: str = "chassis") -> None:
         self.capture = capture
+        self.chassis = chassis
         self.bodies, self.contacts = layout
         self.idx = idx
         m, b, c = idx.size, len(self.bodies), len(self.contacts)
@@ -103,7 +105,7 @@ class TraceStore:
                           body_pos_m=pos, body_quat_wxyz=quat, wheel_angle_rad=wheel,
                           contact_names=self.contacts, contact_point_m=point,
                           contact_force_n=force, contact_normal_force_n=normal,
-                          wheel_slip_velocity_m_s=slip)
+                          wheel_slip_velocity_m_s=slip, chassis_name=self.chassis)
 
 
 def check_capture_rate(rate_hz: Any) -> None:
@@ -121,5 +123,7 @@ def make_tracer(plant: Plant, n: int, rate_hz: float | None, control_rate_hz: fl
     capture = getattr(plant, "capture_into", None)
     if capture is None:   # the analytic plant: its planar pose is all it has
         return None
+    names = getattr(plant, "names", None)
     return TraceStore(capture, plant.trace_layout(),  # type: ignore[attr-defined]
-                       capture_indices(n + 1, control_rate_hz, float(rate_hz)))
+                      capture_indices(n + 1, control_rate_hz, float(rate_hz)),
+                      chassis=names.chassis if names is not None else "chassis")

@@ -28,7 +28,7 @@ def view3d_name(results: Sequence[SimulationResult]) -> str:
 
 
 def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | None = None,
-                    docs_tab: int = 0) -> rrb.Blueprint:
+                    docs_tab: int = 0, chassis: str = "chassis") -> rrb.Blueprint:
     """The default layout: 3D robot(s) and top view on the left with the metrics and scenario
     documents; on the right, tabs of time-series groups.
 
@@ -41,6 +41,7 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
         plots_tab: index of the tab of time series shown first (default: the first, which
             is *Twin vs analytic* with both plants, else *Tracking*).
         docs_tab: document tab shown first (0 metrics, 1 scenario, 2 events).
+        chassis: the robot's chassis body (the 3D camera follows it).
     """
 
     plants = [r.plant for r in results]
@@ -64,7 +65,7 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
         eye_controls=rrb.EyeControls3D(
             position=[x_end + 0.45, y_end - 1.0, 0.65], look_target=[x_end, y_end, 0.05],
             eye_up=[0.0, 0.0, 1.0],
-            tracking_entity=f"{plant_path(plants[0])}/robot/bodies/chassis"),
+            tracking_entity=f"{plant_path(plants[0])}/robot/bodies/{chassis}"),
         line_grid=rrb.LineGrid3D(visible=False),
         background=rrb.Background(color=[235, 238, 242]),
     )

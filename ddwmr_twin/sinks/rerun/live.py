@@ -26,6 +26,7 @@ from ddwmr_twin.sinks.rerun.style import (
 )
 from ddwmr_twin.sinks.rerun.viewer import ViewerConnectionError, viewer_urls
 from ddwmr_twin.sinks.rerun.world import (
+    chassis_of,
     log_events,
     log_paths,
     log_robot_geometry,
@@ -111,7 +112,8 @@ class LiveStream:
         self._multi = len(previews) > 1
         self._rec = rr.RecordingStream(APPLICATION_ID)
         self._rec.set_sinks(*[rr.GrpcSink(u) for u in live])
-        self._rec.send_blueprint(build_blueprint(previews), make_active=True, make_default=True)
+        self._rec.send_blueprint(build_blueprint(previews, chassis=chassis_of(scenario)),
+                                 make_active=True, make_default=True)
         rec = self._rec
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log("/top", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)

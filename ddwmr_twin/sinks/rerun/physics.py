@@ -110,7 +110,7 @@ def log_trace_series(rec: rr.RecordingStream, base: str, trace: PlantTrace, rows
         return
     t = trace.time_s[rows]
     cr, cl = side_colors(k)
-    c = trace.body("chassis")
+    c = trace.body(trace.chassis_name)
     send_series(rec, f"{base}/series/chassis_height", t, trace.body_pos_m[rows, c, 2],
                 [f"chassis frame height z [m]{sfx}"], [(60, 60, 60)])
     roll, pitch, _ = trace.chassis_tilt()

@@ -8,6 +8,7 @@ analytic plant, which has no other pose) they are rebuilt from the planar pose
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Sequence
 from typing import Any
@@ -18,11 +19,11 @@ import rerun as rr
 from rerun_loader_mjcf import MJCFLogger
 
 from ddwmr_twin.errors import TwinError
-from ddwmr_twin.model.names import SIDES
 from ddwmr_twin.model.params import RobotParams
-from ddwmr_twin.plants.mujoco.model import build_spec, compile_spec
+from ddwmr_twin.plants.mujoco.model import PAPER_NAMES, RobotNames, build_spec, compile_spec
 from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import Scenario
+from ddwmr_twin.sinks.rerun.entity_names import escape_names, mapped_paths
 from ddwmr_twin.sinks.rerun.physics import log_contacts, log_trace_poses, trace_rows
 from ddwmr_twin.sinks.rerun.style import (
     EVENT_COLOR,
@@ -43,7 +44,7 @@ from ddwmr_twin.sinks.rerun.style import (
 )
 
 __all__ = ["wheel_angles", "planar_qpos", "pose_source", "log_world", "log_robot",
-           "log_robot_geometry", "log_robot_poses", "log_paths", "log_events"]
+           "log_robot_geometry", "log_robot_poses", "log_paths", "log_events", "chassis_of"]
 
 
 def pose_source(result: SimulationResult) -> str:
@@ -68,31 +69,52 @@ def wheel_angles(result: SimulationResult) -> np.ndarray:
     out[1:] = np.cumsum(0.5 * (w[1:] + w[:-1]) * dt, axis=0)
     return out
 
-def _visual_spec(params: RobotParams, *, ghost: bool = False) -> mujoco.MjSpec:
-    """The twin's MjSpec made for drawing: the caster becomes visual-only so the MJCF loader
-    draws it (the loader draws collision geoms only for bodies that have no visual geom).
-    ``ghost``: every part in :data:`GHOST_RGBA` (the analytic robot beside the twin)."""
+def _visual_spec(params: RobotParams, *, ghost: bool = False, robot: Any = None
+                 ) -> tuple[mujoco.MjSpec, RobotNames, dict[str, str]]:
+    """The twin's MjSpec made for drawing, built as the plant builds it (the paper's robot,
+    or the user's ``robot`` from its own MJCF file, with ``params``), its names and the
+    plant's names escaped in it (:func:`~.entity_names.escape_names`): the
+    casters become visual-only so the MJCF loader draws them (the loader draws collision
+    geoms only for bodies that have no visual geom). ``ghost``: every part in
+    :data:`GHOST_RGBA` (the analytic robot beside the twin)."""
+    if robot is None:
+        spec, names = build_spec(params, wheel_actuators="torque"), PAPER_NAMES
+    else:
+        from ddwmr_twin.plants.mujoco.robot.build import build_robot_spec
 
-    spec = build_spec(params, wheel_actuators="torque")   # drawing: no plugin needed
-    caster = spec.geom("caster")
-    if caster is not None:
-        caster.contype = 0
-        caster.conaffinity = 0
+        spec, names = build_robot_spec(robot, params, timestep_s=2.5e-4,
+                                       integrator="implicitfast", wheel_actuators="torque")
+    for _, geoms in names.contacts[2:]:
+        for name in geoms:
+            caster = spec.geom(name)
+            if caster is not None:
+                caster.contype = 0
+                caster.conaffinity = 0
     if ghost:
         for geom in spec.geoms:
-            if geom.name == "floor":
+            if geom.name == names.floor:
                 continue
             geom.material = ""
             geom.rgba = list(GHOST_RGBA)
-    return spec
+    escaped = escape_names(spec)
+    if escaped:
+        names = dataclasses.replace(names, floor=escaped.get(names.floor, names.floor),
+                                    chassis=escaped.get(names.chassis, names.chassis))
+    return spec, names, escaped
+
+
+def chassis_of(scenario: Scenario) -> str:
+    """The name of the chassis body of ``scenario``'s robot (its entity in a recording)."""
+    return PAPER_NAMES.chassis if scenario.robot is None else scenario.robot.source.chassis
 
 def planar_qpos(model: mujoco.MjModel, result: SimulationResult,
-                idx: np.ndarray) -> np.ndarray:
+                idx: np.ndarray, names: RobotNames = PAPER_NAMES) -> np.ndarray:
     """Joint positions of ``model`` at the samples ``idx`` of ``result``, shape (len(idx), nq).
 
-    The 3D pose is the planar pose of the result: the chassis free joint gets (x, y, z0) and
-    the heading θ about z, with z0 its rest height (the wheel radius) and no roll or pitch;
-    the wheel hinges get :func:`wheel_angles`. Joints are found by name.
+    The 3D pose is the planar pose of the result: the chassis free joint (the robot frame)
+    gets (x, y, z0) and the heading θ about z, with z0 its rest height (the wheel radius above
+    the floor) and no roll or pitch; the wheel hinges get :func:`wheel_angles`. Joints and
+    the chassis are found by name (``names``).
     """
 
     def qadr(name: str) -> int:
@@ -101,9 +123,11 @@ def planar_qpos(model: mujoco.MjModel, result: SimulationResult,
             raise TwinError(f"the robot model has no joint named {name!r}")
         return int(model.jnt_qposadr[j])
 
-    free = qadr("chassis_free")
-    wheels = [qadr(f"{s}_wheel") for s in SIDES]
-    chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "chassis")
+    chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, names.chassis)
+    if chassis < 0 or int(model.body_jntadr[chassis]) < 0:
+        raise TwinError(f"the robot model has no free body named {names.chassis!r}")
+    free = int(model.jnt_qposadr[int(model.body_jntadr[chassis])])
+    wheels = [qadr(n) for n in names.wheel_joints]
     z0 = float(model.body_pos[chassis][2])
     phi = wheel_angles(result)[idx]
     half = 0.5 * result.theta_rad[idx]
@@ -141,9 +165,10 @@ def log_world(rec: rr.RecordingStream, scenario: Scenario, results: Sequence[Sim
     import rerun as rr
 
 
-    model = compile_spec(_visual_spec(_robot_params(results[0], scenario)))
+    spec, names, _ = _visual_spec(_robot_params(results[0], scenario), robot=scenario.robot)
+    model = compile_spec(spec)
     floor = MJCFLogger(model, entity_path_prefix="/world")
-    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, names.floor)
     if gid >= 0:
         floor.log_geom("/world/floor", model.geom(gid), recording=rec)
     axes = 0.3 * np.eye(3)
@@ -195,23 +220,30 @@ def log_robot_geometry(rec: rr.RecordingStream, scenario: Scenario, result: Simu
     """Static robot geometry and heading arrow; returns (visual model, loader) for the poses.
     ``ghost``: drawn in one translucent colour (:data:`GHOST_RGBA`)."""
 
-    spec = _visual_spec(_robot_params(result, scenario), ghost=ghost)
-    floor = spec.geom("floor")
+    spec, names, escaped = _visual_spec(_robot_params(result, scenario), ghost=ghost,
+                                        robot=scenario.robot)
+    floor = spec.geom(names.floor)
     if floor is not None:
         spec.delete(floor)  # the floor is drawn once, under /world
     model = compile_spec(spec)
     base = plant_path(result.plant)
     logger = _geometry_logger(model, entity_path_prefix=f"{base}/robot",
                               opacity=GHOST_RGBA[3] if ghost else None)
+    logger.paths = mapped_paths(logger.paths, escaped)
+    logger.twin_names = names
     rec.set_time(TIMELINE, duration=0.0)  # the loader logs primitive geoms on the timeline
     logger.log_model(recording=rec)
     rec.reset_time()
     # heading arrow, fixed in the chassis frame (it moves with the chassis transform): out of
     # the nose at mid-height, clear of the contact-force arrows rising through the chassis
     color = plant_color(result.plant, 0)
-    rec.log(f"{base}/heading", rr.CoordinateFrame(logger.paths.body_frame("chassis")),
-            rr.Arrows3D(origins=[[0.29, 0.0, 0.035]], vectors=[[0.25, 0.0, 0.0]],
-                        colors=[color], radii=0.012), static=True)
+    origin, vector, radius = [0.29, 0.0, 0.035], [0.25, 0.0, 0.0], 0.012
+    if scenario.robot is not None:    # the same proportions on a robot of its own size
+        s = scenario.robot.params.caster_distance_m / 0.25
+        origin, vector, radius = [0.29 * s, 0.0, 0.035 * s], [0.25 * s, 0.0, 0.0], 0.012 * s
+    rec.log(f"{base}/heading", rr.CoordinateFrame(logger.paths.body_frame(names.chassis)),
+            rr.Arrows3D(origins=[origin], vectors=[vector], colors=[color], radii=radius),
+            static=True)
     return model, logger
 
 def log_robot_poses(rec: rr.RecordingStream, model: Any, logger: Any,
@@ -236,7 +268,8 @@ def log_robot_poses(rec: rr.RecordingStream, model: Any, logger: Any,
     data = mujoco.MjData(model)
     t = result.time_s[idx]
     with MJCFRecorder(logger, timeline_name=TIMELINE, recording=rec) as recorder:
-        for i, q in enumerate(planar_qpos(model, result, idx)):
+        names = getattr(logger, "twin_names", PAPER_NAMES)
+        for i, q in enumerate(planar_qpos(model, result, idx, names)):
             data.qpos[:] = q
             mujoco.mj_kinematics(model, data)
             recorder.record(data, duration=float(t[i]))
