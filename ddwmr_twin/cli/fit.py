@@ -16,11 +16,11 @@ from typing import Any
 from ddwmr_twin.cli.logopts import (
     SubParser,
     add_log_options,
-    add_robot_option,
     bag_topics,
     load_params,
     run_guarded,
 )
+from ddwmr_twin.cli.robot import add_robot_option
 from ddwmr_twin.io.format import format_number
 from ddwmr_twin.io.outputs import check_output_file
 

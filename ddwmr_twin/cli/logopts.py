@@ -19,7 +19,7 @@ from ddwmr_twin.errors import (
 )
 
 __all__ = ["add_log_options", "bag_topics", "load_params", "run_guarded", "SubParser",
-           "fail", "exit_for", "add_robot_option"]
+           "fail", "exit_for"]
 
 BAD_INPUT_ERRORS = (ScenarioError, ParameterError, OutputError, JournalError, LogError)
 """The errors that mean bad input (exit 2)."""
@@ -108,14 +108,6 @@ def load_params(path: str | None, option: str = "--params", *, robot: Any = None
         return params
     except (ParameterError, ScenarioError) as exc:
         raise ParameterError(f"{option} {path!r}: {exc}") from None
-
-
-def add_robot_option(p: argparse.ArgumentParser) -> None:
-    """``--robot PATH``: the twin of a user's robot (:mod:`ddwmr_twin.cli.robot`)."""
-    from ddwmr_twin.cli.robot import ROBOT_HELP
-
-    p.add_argument("--robot", metavar="PATH", help=ROBOT_HELP + "; the fit starts from its "
-                   "derived design model")
 
 
 def run_guarded(prog: str, parser: argparse.ArgumentParser, argv: list[str],

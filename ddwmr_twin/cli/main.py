@@ -140,7 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     lg.add_argument("--params", metavar="FILE.toml", help="robot parameters: the "
                     "[parameters] table of FILE (e.g. from fit --toml; or the parameters of a "
                     "fit or robot --json) over the scenario's")
-    lg.add_argument("--robot", metavar="PATH", help=ROBOT_HELP)
+    lg.add_argument("--robot", metavar="PATH", help=ROBOT_HELP + "; it replaces the "
+                    "scenario's robot, whose [parameters] then override its design model")
     return p
 
 

@@ -22,12 +22,19 @@ from ddwmr_twin.io.format import format_number
 from ddwmr_twin.io.outputs import check_output_file
 
 __all__ = ["ROBOT_HELP", "robot_option", "robot_of_option", "announce_robot", "cli_robot",
-           "build_robot_parser"]
+           "build_robot_parser", "add_robot_option"]
 
 PROG = "ddwmr-twin robot"
 
 ROBOT_HELP = ("your robot: an MJCF file (.xml; chassis and wheels found by shape) or a TOML "
-              "file with a [robot] table; it replaces the scenario's robot (docs/robots.md)")
+              "file with a [robot] table (docs/robots.md)")
+
+
+def add_robot_option(p: argparse.ArgumentParser) -> None:
+    """``--robot PATH`` of the log commands: the twin of a user's robot, whose derived design
+    model is their starting (nominal) parameters."""
+    p.add_argument("--robot", metavar="PATH", help=ROBOT_HELP + "; its derived design model "
+                   "is the starting (nominal) parameters")
 
 
 def robot_option(text: str | None) -> dict[str, Any] | None:
