@@ -188,7 +188,7 @@ def _scenario(args: argparse.Namespace, *, announce: bool = True):
     from ddwmr_twin.sim.scenario import load_scenario  # lazy: start-up
 
     sc = load_scenario(args.scenario, robot=robot_option(getattr(args, "robot", None)))
-    announce_robot(sc.robot, quiet=bool(getattr(args, "quiet", False)))
+    announce_robot(sc.robot, quiet=bool(getattr(args, "quiet", False)), plant=sc.plant)
     changes: dict[str, Any] = {}
     if args.params:
         from ddwmr_twin.io.params_toml import read_parameters_file  # lazy: start-up

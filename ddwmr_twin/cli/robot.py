@@ -75,10 +75,12 @@ def robot_of_option(text: str | None) -> Any:
     return parse_robot(table, base_dir=None)
 
 
-def announce_robot(robot: Any, *, prog: str = "ddwmr-twin", quiet: bool = False) -> None:
+def announce_robot(robot: Any, *, prog: str = "ddwmr-twin", quiet: bool = False,
+                   plant: Any = None) -> None:
     """One line on stderr per thing a user should know about how the twin took the robot:
     what was found by shape, what drove the wheels and was removed, a flipped wheel axis, the
-    file's notes."""
+    file's timestep and integrator where the scenario's ``plant`` runs others, the file's
+    notes."""
     if robot is None or quiet:
         return
     name = robot.name
@@ -94,6 +96,12 @@ def announce_robot(robot: Any, *, prog: str = "ddwmr-twin", quiet: bool = False)
     if flipped:
         lines.append(f"robot {name}: axis of wheel joint {', '.join(flipped)} points right: "
                      "negated, so a positive wheel speed drives forward")
+    if plant is not None and (plant.timestep_s != robot.file_timestep_s
+                              or plant.integrator != robot.file_integrator):
+        lines.append(f"robot {name}: runs at the scenario's timestep {plant.timestep_s:g} s "
+                     f"({plant.integrator}), not the file's {robot.file_timestep_s:g} s "
+                     f"({robot.file_integrator}): the motor model and the control rate are "
+                     "set for the scenario's ([plant] timestep_s, integrator)")
     lines += [f"robot {name}: {note}" for note in robot.notes]
     for line in lines:
         print(f"{prog}: {line}", file=sys.stderr)

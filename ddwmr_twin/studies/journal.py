@@ -35,7 +35,7 @@ import hashlib
 import json
 import math
 import os
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any
 
 import numpy as np
@@ -98,6 +98,8 @@ def _canonical(obj: Any) -> Any:
         return _canonical(obj.item())
     if isinstance(obj, float):
         return {"$float": repr(obj)}  # exact (repr round-trips), NaN included
+    if isinstance(obj, PurePath):     # a user robot's MJCF file (its digest is in the robot)
+        return {"$path": str(obj)}
     if obj is None or isinstance(obj, (bool, int, str)):
         return obj
     if hasattr(obj, "__dict__"):  # e.g. the spline reference: its public attributes

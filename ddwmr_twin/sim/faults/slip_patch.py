@@ -92,6 +92,7 @@ class PatchWatcher:
         self._on_patch = [False] * len(patches)
         self._model: Any = None
         self._geoms: list[int] = []
+        self._side: list[int] = []
         self._mu0: list[float] = []
         self._mu: list[float] = []
 
@@ -107,17 +108,33 @@ class PatchWatcher:
                 contype=0, conaffinity=0, rgba=[0.35, 0.65, 0.95, 0.6])
 
     def bind(self, plant: Plant) -> None:
-        """Find the wheel contact geoms of the plant's compiled model by name."""
+        """Find the wheel contact geoms of the plant's compiled model by name (the plant's
+        ``names``: the paper robot's ``{side}_wheel_contact``, or a user's robot's); each must
+        govern its floor contact (a priority above the floor's), or its friction would not
+        be the contact's."""
         import mujoco  # only for a MuJoCo plant, which has imported it already
 
         model = plant.model  # type: ignore[attr-defined]
-        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{side}_wheel_contact")
-               for side in SIDES]
-        if min(ids) < 0:
+        names = getattr(plant, "names", None)
+        per_side = ([geoms for _, geoms in names.contacts[:2]] if names is not None
+                    else [(f"{side}_wheel_contact",) for side in SIDES])
+        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g)
+               for geoms in per_side for g in geoms]
+        if not ids or min(ids) < 0:
             raise ScenarioError("the MuJoCo model has no wheel contact geoms for the slip "
-                                "patch (right_wheel_contact, left_wheel_contact)")
+                                f"patch ({', '.join(g for gs in per_side for g in gs)})")
+        floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM,
+                                  names.floor if names is not None else "floor")
+        if floor >= 0 and any(model.geom_priority[g] <= model.geom_priority[floor]
+                              for g in ids):
+            raise ScenarioError(
+                "slip_patch needs each wheel's contact geom to govern its contact with the "
+                "floor (an MJCF priority above the floor's, as models/ddwmr.xml's have): "
+                "otherwise MuJoCo takes the larger of the two frictions and the patch has no "
+                "effect; give the wheel geoms priority=\"1\"")
         self._model = model
         self._geoms = ids
+        self._side = [k for k, geoms in enumerate(per_side) for _ in geoms]
         self._mu0 = [float(model.geom_friction[g, 0]) for g in ids]
         self._mu = list(self._mu0)
 
@@ -142,9 +159,9 @@ class PatchWatcher:
                 events.append(Event(t, "slip_patch_exit",
                                     f"both wheels left the {f.describe()}"))
             self._on_patch[j] = bool(on)
-        for k in (0, 1):
+        for j, k in enumerate(self._side):
             patch = under[k]
-            mu = patch.friction if patch is not None else self._mu0[k]
-            if mu != self._mu[k]:
-                self._model.geom_friction[self._geoms[k], 0] = mu
-                self._mu[k] = mu
+            mu = patch.friction if patch is not None else self._mu0[j]
+            if mu != self._mu[j]:
+                self._model.geom_friction[self._geoms[j], 0] = mu
+                self._mu[j] = mu

@@ -69,7 +69,8 @@ def wheel_angles(result: SimulationResult) -> np.ndarray:
     out[1:] = np.cumsum(0.5 * (w[1:] + w[:-1]) * dt, axis=0)
     return out
 
-def _visual_spec(params: RobotParams, *, ghost: bool = False, robot: Any = None
+def _visual_spec(params: RobotParams, *, ghost: bool = False, robot: Any = None,
+                 timestep_s: float | None = None
                  ) -> tuple[mujoco.MjSpec, RobotNames, dict[str, str]]:
     """The twin's MjSpec made for drawing, built as the plant builds it (the paper's robot,
     or the user's ``robot`` from its own MJCF file, with ``params``), its names and the
@@ -82,7 +83,7 @@ def _visual_spec(params: RobotParams, *, ghost: bool = False, robot: Any = None
     else:
         from ddwmr_twin.plants.mujoco.robot.build import build_robot_spec
 
-        spec, names = build_robot_spec(robot, params, timestep_s=2.5e-4,
+        spec, names = build_robot_spec(robot, params, timestep_s=timestep_s,
                                        integrator="implicitfast", wheel_actuators="torque")
     for _, geoms in names.contacts[2:]:
         for name in geoms:
@@ -165,7 +166,8 @@ def log_world(rec: rr.RecordingStream, scenario: Scenario, results: Sequence[Sim
     import rerun as rr
 
 
-    spec, names, _ = _visual_spec(_robot_params(results[0], scenario), robot=scenario.robot)
+    spec, names, _ = _visual_spec(_robot_params(results[0], scenario), robot=scenario.robot,
+                                  timestep_s=scenario.plant.timestep_s)
     model = compile_spec(spec)
     floor = MJCFLogger(model, entity_path_prefix="/world")
     gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, names.floor)
@@ -221,7 +223,8 @@ def log_robot_geometry(rec: rr.RecordingStream, scenario: Scenario, result: Simu
     ``ghost``: drawn in one translucent colour (:data:`GHOST_RGBA`)."""
 
     spec, names, escaped = _visual_spec(_robot_params(result, scenario), ghost=ghost,
-                                        robot=scenario.robot)
+                                        robot=scenario.robot,
+                                        timestep_s=scenario.plant.timestep_s)
     floor = spec.geom(names.floor)
     if floor is not None:
         spec.delete(floor)  # the floor is drawn once, under /world

@@ -227,7 +227,9 @@ def design(source: RobotSource, digest: str, model: mujoco.MjModel, data: mujoco
         wheels=(wheel_frames[0], wheel_frames[1]), chassis_body=chassis_masses[0],
         chassis_others=tuple(chassis_masses[1:]), casters=tuple(c[0] for c in casters),
         caster_forward_m=tuple(c[1] for c in casters), removed=tuple(removed),
-        params=params, derived=rows, notes=tuple(notes))
+        params=params, derived=rows, notes=tuple(notes),
+        file_timestep_s=float(model.opt.timestep),
+        file_integrator=mujoco.mjtIntegrator(int(model.opt.integrator)).name[6:].lower())
 
 
 def _casters(model: mujoco.MjModel, data: mujoco.MjData, frame: RobotFrame,

@@ -112,6 +112,8 @@ class RobotModel:
         params: the derived parameters (motors, gearbox, supply: Table 2's).
         derived: every derived figure with its source, in table order.
         notes: facts about the file worth a line (rear casters, a lateral centre of mass).
+        file_timestep_s, file_integrator: the file's ``<option>`` (the plant uses the
+            scenario's ``[plant]`` timestep and integrator instead).
     """
 
     source: RobotSource
@@ -131,6 +133,8 @@ class RobotModel:
     params: RobotParams
     derived: tuple[Derived, ...]
     notes: tuple[str, ...]
+    file_timestep_s: float = 0.002
+    file_integrator: str = "euler"
 
     @property
     def name(self) -> str:

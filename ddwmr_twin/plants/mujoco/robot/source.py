@@ -116,6 +116,14 @@ def compile_named(spec: mujoco.MjSpec, path: Path) -> tuple[mujoco.MjModel, mujo
     try:
         model = spec.compile()
     except ValueError as exc:
+        text = str(exc)
+        if "mass and inertia of moving bodies" in text:
+            where = text.split("Element name", 1)[-1].split(",")[0].strip(" '") \
+                if "Element name" in text else "a body"
+            raise RobotFileError(
+                f"{path.name}: body {where!r} has no mass (MuJoCo: the mass and inertia of a "
+                "moving body must be positive); give it an <inertial> or geoms with mass") \
+                from None
         raise RobotFileError(f"MuJoCo cannot compile {path.name}: {_short(exc)}") from None
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)

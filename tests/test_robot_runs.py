@@ -1,0 +1,143 @@
+"""A user's robot runs as the twin: three robots track from rest (the paper's, MuJoCo's example
+car, the hand-written heavy base), the twin agrees with the analytic model of the derived
+parameters, a copy with a wheel axis written the other way tracks like the original, the
+twin stays the model of its parameters when they are drawn off the file's, and ``fit
+--robot`` recovers the car's parameters from its log."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+
+import numpy as np
+import pytest
+from robot_files import (
+    CAR,
+    CAR_CIRCLE,
+    CAR_EXCITATION,
+    HEAVY_EIGHT,
+    LEFT_WHEEL,
+    car_scenario,
+    car_variant,
+)
+
+import ddwmr_twin as dt
+from ddwmr_twin.api import compare_plants
+from ddwmr_twin.cli.main import main
+
+
+def _path_size_m(result) -> float:
+    """The reference path's size: the larger side of its bounding box [m]."""
+    return float(max(np.ptp(result.x_ref_m), np.ptp(result.y_ref_m)))
+
+
+@pytest.mark.parametrize("scenario", ["eight", str(CAR_CIRCLE), str(HEAVY_EIGHT)],
+                         ids=["paper_eight", "car_circle", "heavy_base_eight"])
+def test_three_robots_track_from_rest_and_agree_with_the_analytic_model(scenario):
+    """Steady position error (RMS after the settling window) ≤ 5 mm (measured 0.49 / 0.31 /
+    0.35 mm) and the twin within max(5 mm, 2 % of the path's size) of the analytic model of
+    the derived parameters at every instant (measured max 2.4 / 2.9 / 2.7 mm)."""
+    sc = dt.load_scenario(scenario)
+    twin, analytic, agreement = compare_plants(sc)
+    m = dt.scenario_metrics(sc, twin)
+    assert m["tracking"] is True
+    assert m["steady_rmse"]["position_m"] <= 5e-3
+    assert agreement["position_max_m"] <= max(5e-3, 0.02 * _path_size_m(twin))
+    assert dt.scenario_metrics(sc, analytic)["tracking"] is True
+    if sc.robot is not None:         # the analytic model is the design model derived
+        assert analytic.info["params"] == sc.params == twin.info["params"]
+
+
+def test_a_copy_with_a_wheel_axis_the_other_way_tracks_within_1_percent(tmp_path):
+    """The car with its left wheel turned so the wheel's axis points right (body zaxis
+    0 −1 0): the same 10 s of the circle within 1 % of the original's figures and of its
+    path's size (measured: 0.0 % and 0.0 mm, the twin negates the axis so the compiled robots
+    agree to rounding)."""
+    flipped = car_variant(tmp_path, "car_left_flipped",
+                          (LEFT_WHEEL, LEFT_WHEEL.replace('zaxis="0 1 0"', 'zaxis="0 -1 0"')))
+    runs = []
+    for model in (CAR, flipped):
+        sc = dt.load_scenario(car_scenario(tmp_path, model)).with_changes(duration_s=10.0)
+        r = dt.run(sc)
+        runs.append((r, dt.scenario_metrics(sc, r)))
+    (a, ma), (b, mb) = runs
+    assert [w.flipped for w in dt.load_scenario(car_scenario(tmp_path, flipped)).robot.wheels] \
+        == [False, True]
+    for key in ("position_m", "theta_rad"):
+        assert mb["rmse"][key] == pytest.approx(ma["rmse"][key], rel=0.01), key
+    gap = np.hypot(a.x_m - b.x_m, a.y_m - b.y_m).max()
+    assert gap <= 0.01 * _path_size_m(a)
+    assert np.all(b.wheel_speed_rad_s[-1] > 0)      # both wheels turn forward on the circle
+
+
+def test_the_twin_stays_the_model_of_parameters_drawn_off_the_file(tmp_path):
+    """The car with sphere tyres (one contact point, as the paper's twin; the file's
+    cylinders scrub in turns, 7–13 % of the yaw rate, which no rolling model has) and its
+    parameters drawn ±20 % off the file's (radii, half-track, yaw inertia, motors): the twin's
+    wheel speeds on the excitation stay within 0.5 % RMS of the analytic model's of the same
+    parameters (measured 0.18–0.33 %, 0.16 % with the file's): the builder writes what it is
+    given."""
+    from ddwmr_twin.calibration.trials import drawn_robot
+
+    sphere = car_variant(tmp_path, "car_sphere", (
+        '<geom type="cylinder" size=".03 .01" rgba=".5 .5 1 1"/>',
+        '<geom type="sphere" size=".03" rgba=".5 .5 1 1"/>'))
+    data = tomllib.loads(CAR_EXCITATION.read_text())
+    data["robot"]["model"] = str(sphere)
+    data["duration_s"] = 3.0
+    sc = dt.scenario_from_dict(data, name="car_sphere_excitation")
+    for seed in (21, 22):
+        p = drawn_robot(seed, spread=0.2, base=sc.params)
+        a = dt.run(sc, plant="analytic", params=p)
+        m = dt.run(sc, plant="mujoco", params=p)
+        rms = np.sqrt(np.mean((m.wheel_speed_rad_s - a.wheel_speed_rad_s) ** 2, axis=0))
+        assert np.all(rms / np.abs(a.wheel_speed_rad_s).max(axis=0) < 0.005), (seed, rms)
+
+
+def test_fit_robot_recovers_the_cars_parameters_from_its_log(tmp_path):
+    """A car drawn ±20 % off the nominal motors and geometry (unknown to the fit) logs the
+    2 kHz excitation on the MuJoCo twin; ``fit LOG --robot car.xml --params nominal.toml``
+    (the design model derived from the file, the motors as a datasheet gives them, the mass
+    held at the file's) refines on the car's twin and finds every parameter the log
+    determines within 2 % (measured 0.21 %), like the paper robot's 0.00 % (the car's
+    cylinder tyres scrub, which the analytic model does not know: its own fit is off by up
+    to 3 %; the refinement on the twin removes that)."""
+    from ddwmr_twin.calibration.parameters import value_of
+    from ddwmr_twin.calibration.trials import drawn_robot, fit_target
+    from ddwmr_twin.io.params_toml import write_parameters_toml
+
+    sc = dt.load_scenario(CAR_EXCITATION)
+    truth = drawn_robot(21, spread=0.2, base=sc.params)
+    from ddwmr_twin.calibration.parameters import parameters_table
+
+    write_parameters_toml(tmp_path / "truth.toml", parameters_table(truth))
+    nominal = {"supply_voltage_v": 6.0, "drive": tomllib.loads(
+        CAR_EXCITATION.read_text())["parameters"]["drive"]}
+    write_parameters_toml(tmp_path / "nominal.toml", nominal)
+    log = tmp_path / "car.csv"
+    assert main([str(CAR_EXCITATION), "--params", str(tmp_path / "truth.toml"), "--log",
+                 str(log), "--quiet"]) == 0
+    out = tmp_path / "fit.json"
+    assert main(["fit", str(log), "--robot", str(CAR), "--params",
+                 str(tmp_path / "nominal.toml"), "--json", str(out), "--quiet"]) == 0
+    fit = json.loads(out.read_text())
+    assert fit["refinement"]["accepted"] is True
+    fitted = sc.params.with_overrides(fit["parameters"])
+    poor = set(fit["identifiability"]["poorly_determined"])
+    checked = 0
+    for name, status in _flat(fit["status"]):
+        if status != "fitted" or name in poor:
+            continue
+        got = value_of(fitted, name)
+        assert got == pytest.approx(fit_target(truth, name, start=sc.params), rel=0.02), name
+        checked += 1
+    assert checked >= 12 and poor <= {"right.viscous_friction_nms", "left.viscous_friction_nms"}
+    assert value_of(fitted, "chassis_mass_kg") == value_of(sc.params, "chassis_mass_kg")
+
+
+def _flat(status: dict, prefix: str = ""):
+    for k, v in status.items():
+        if isinstance(v, dict):
+            yield from _flat(v, f"{k}.")
+        else:
+            yield prefix + k, v
