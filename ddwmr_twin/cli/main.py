@@ -150,13 +150,21 @@ def _fail(code: int, message: str) -> int:
 
 
 def _list_scenarios() -> int:
+    import tomllib
+
     from ddwmr_twin.sim.scenario import builtin_scenarios, load_scenario  # lazy: start-up
 
-    names = list(builtin_scenarios())
-    width = max(len(n) for n in names) + 1
-    for name in names:
-        sc = load_scenario(name)
-        print(f"{name:<{width}} {sc.mode:<10} {sc.duration_s:>8.1f} s  {sc.description}")
+    files = builtin_scenarios()
+    width = max(len(n) for n in files) + 1
+    for name, path in files.items():
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        if "robot" in data:     # its robot is derived when it runs: no simulator for a list
+            mode, duration = data.get("mode", "tracking"), float(data.get("duration_s", 30.0))
+            desc = data.get("description", "")
+        else:
+            sc = load_scenario(name)
+            mode, duration, desc = sc.mode, sc.duration_s, sc.description
+        print(f"{name:<{width}} {mode:<10} {duration:>8.1f} s  {desc}")
     return 0
 
 
