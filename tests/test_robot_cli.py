@@ -196,3 +196,29 @@ def test_slip_patch_needs_wheels_that_govern_their_contact(tmp_path, capsys):
     sc = car_scenario(tmp_path, CAR, extra=extra)
     code, _, err = _run(capsys, [str(sc), "--duration", "1"])
     assert code == 2 and "slip_patch needs each wheel's contact geom to govern" in err
+
+
+def test_replay_robot_reproduces_a_log_of_the_users_robot(tmp_path, capsys):
+    """A 3 s closed-loop log of the car replayed open loop on the car's twin (``--robot`` a
+    TOML file with a [robot] table, its motors from ``--nominal``): the wheel speeds within
+    0.5 % of their peak RMS (measured 0.01 %: the twin replays its own run; the replay's
+    start and zero-order hold are the only differences); on the paper's robot they are far
+    off (a different robot)."""
+    log = tmp_path / "car.csv"
+    assert main([str(CAR_CIRCLE), "--duration", "3", "--log", str(log), "--quiet"]) == 0
+    motors = tmp_path / "motors.toml"
+    code, _, err = _run(capsys, ["robot", str(CAR_CIRCLE), "--toml", str(motors), "--quiet"])
+    assert code == 0, err
+    out = tmp_path / "replay.json"
+    code, _, err = _run(capsys, ["replay", str(log), "--robot", str(CAR_CIRCLE), "--nominal",
+                                 str(motors), "--json", str(out), "--quiet"])
+    assert code == 0, err
+    diff = json.loads(out.read_text())["runs"]["nominal"]["differences"]
+    for side in ("right", "left"):
+        assert diff[f"wheel_speed_{side}_rad_s"]["rms_percent_of_peak"] < 0.5, diff
+    paper = tmp_path / "paper.json"
+    code, _, err = _run(capsys, ["replay", str(log), "--nominal", str(motors), "--json",
+                                 str(paper), "--quiet"])
+    assert code == 0, err
+    far = json.loads(paper.read_text())["runs"]["nominal"]["differences"]
+    assert far["x_m"]["max"] > 10 * diff["x_m"]["max"]

@@ -141,3 +141,19 @@ def _flat(status: dict, prefix: str = ""):
             yield from _flat(v, f"{k}.")
         else:
             yield prefix + k, v
+
+
+def test_the_paper_robot_through_the_general_front_end_runs_as_its_own_builder():
+    """models/ddwmr.xml taken as a user's file (found by shape, its plugin actuators removed,
+    its frame moved nowhere, its inertias rewritten from MuJoCo's compiled values) runs the
+    paper's eight as the shipped builder does: 10 s within 1e-9 m and 1e-9 rad (measured
+    7.6e-16 m over 30 s)."""
+    from robot_files import PAPER
+
+    sc = dt.load_scenario("eight").with_changes(duration_s=10.0)
+    general = dt.load_scenario("eight", robot={"model": str(PAPER)}).with_changes(
+        duration_s=10.0)
+    assert general.robot is not None and sc.robot is None
+    a, b = dt.run(sc), dt.run(general)
+    assert np.hypot(a.x_m - b.x_m, a.y_m - b.y_m).max() < 1e-9
+    assert np.abs(a.theta_rad - b.theta_rad).max() < 1e-9

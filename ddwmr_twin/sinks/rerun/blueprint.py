@@ -28,7 +28,8 @@ def view3d_name(results: Sequence[SimulationResult]) -> str:
 
 
 def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | None = None,
-                    docs_tab: int = 0, chassis: str = "chassis") -> rrb.Blueprint:
+                    docs_tab: int = 0, chassis: str = "chassis",
+                    scale: float = 1.0) -> rrb.Blueprint:
     """The default layout: 3D robot(s) and top view on the left with the metrics and scenario
     documents; on the right, tabs of time-series groups.
 
@@ -63,7 +64,8 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
                   *[f"- {plant_path(p)}/series/**" for p in plants]],
         overrides=grow3,
         eye_controls=rrb.EyeControls3D(
-            position=[x_end + 0.45, y_end - 1.0, 0.65], look_target=[x_end, y_end, 0.05],
+            position=[x_end + 0.45 * scale, y_end - 1.0 * scale, 0.65 * scale],
+            look_target=[x_end, y_end, 0.05 * scale],
             eye_up=[0.0, 0.0, 1.0],
             tracking_entity=f"{plant_path(plants[0])}/robot/bodies/{chassis}"),
         line_grid=rrb.LineGrid3D(visible=False),

@@ -16,7 +16,7 @@ from ddwmr_twin.sinks.rerun.documents import scenario_markdown
 from ddwmr_twin.sinks.rerun.record import send_to_sinks
 from ddwmr_twin.sinks.rerun.series import log_reference_series, log_series
 from ddwmr_twin.sinks.rerun.style import DEFAULT_LOG_RATE_HZ, decimation_indices
-from ddwmr_twin.sinks.rerun.world import chassis_of, log_events, log_paths, log_robot, log_world
+from ddwmr_twin.sinks.rerun.world import log_events, log_paths, log_robot, log_world, view_of
 from ddwmr_twin.studies.compare import SPREAD_FIGURES, ControllerComparison, figure
 
 __all__ = ["record_comparison", "comparison_markdown"]
@@ -79,5 +79,5 @@ def record_comparison(cmp: ControllerComparison, *, summary: dict[str, Any] | No
             media_type=rr.MediaType.MARKDOWN), static=True)
 
     return send_to_sinks(log, blueprint=build_blueprint(results,
-                                                        chassis=chassis_of(cmp.scenario)),
+                                                        **view_of(cmp.scenario)),
                          path=path, spawn=spawn, connect=connect)

@@ -26,12 +26,12 @@ from ddwmr_twin.sinks.rerun.style import (
 )
 from ddwmr_twin.sinks.rerun.viewer import ViewerConnectionError, viewer_urls
 from ddwmr_twin.sinks.rerun.world import (
-    chassis_of,
     log_events,
     log_paths,
     log_robot_geometry,
     log_robot_poses,
     log_world,
+    view_of,
 )
 
 __all__ = ["LiveStream"]
@@ -112,7 +112,7 @@ class LiveStream:
         self._multi = len(previews) > 1
         self._rec = rr.RecordingStream(APPLICATION_ID)
         self._rec.set_sinks(*[rr.GrpcSink(u) for u in live])
-        self._rec.send_blueprint(build_blueprint(previews, chassis=chassis_of(scenario)),
+        self._rec.send_blueprint(build_blueprint(previews, **view_of(scenario)),
                                  make_active=True, make_default=True)
         rec = self._rec
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)

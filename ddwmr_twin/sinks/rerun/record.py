@@ -40,11 +40,11 @@ from ddwmr_twin.sinks.rerun.style import (
 )
 from ddwmr_twin.sinks.rerun.viewer import ViewerConnectionError, viewer_urls
 from ddwmr_twin.sinks.rerun.world import (
-    chassis_of,
     log_events,
     log_paths,
     log_robot,
     log_world,
+    view_of,
 )
 
 __all__ = ["log_results", "record_results", "send_to_sinks"]
@@ -191,5 +191,5 @@ def record_results(results: Sequence[SimulationResult], *, scenario: Scenario,
     return send_to_sinks(
         lambda rec: log_results(rec, results, scenario=scenario, metrics=metrics,
                                 log_rate_hz=log_rate_hz),
-        blueprint=build_blueprint(results, chassis=chassis_of(scenario)), path=path,
+        blueprint=build_blueprint(results, **view_of(scenario)), path=path,
         spawn=spawn, connect=connect)

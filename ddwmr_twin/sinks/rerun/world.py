@@ -19,7 +19,7 @@ import rerun as rr
 from rerun_loader_mjcf import MJCFLogger
 
 from ddwmr_twin.errors import TwinError
-from ddwmr_twin.model.params import RobotParams
+from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
 from ddwmr_twin.plants.mujoco.model import PAPER_NAMES, RobotNames, build_spec, compile_spec
 from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import Scenario
@@ -44,7 +44,7 @@ from ddwmr_twin.sinks.rerun.style import (
 )
 
 __all__ = ["wheel_angles", "planar_qpos", "pose_source", "log_world", "log_robot",
-           "log_robot_geometry", "log_robot_poses", "log_paths", "log_events", "chassis_of"]
+           "log_robot_geometry", "log_robot_poses", "log_paths", "log_events", "view_of"]
 
 
 def pose_source(result: SimulationResult) -> str:
@@ -104,9 +104,14 @@ def _visual_spec(params: RobotParams, *, ghost: bool = False, robot: Any = None,
     return spec, names, escaped
 
 
-def chassis_of(scenario: Scenario) -> str:
-    """The name of the chassis body of ``scenario``'s robot (its entity in a recording)."""
-    return PAPER_NAMES.chassis if scenario.robot is None else scenario.robot.source.chassis
+def view_of(scenario: Scenario) -> dict[str, Any]:
+    """How the 3D view meets ``scenario``'s robot: its chassis body's entity-path name (the
+    camera follows it) and its size relative to the paper's robot (the camera's distance)."""
+    if scenario.robot is None:
+        return {"chassis": PAPER_NAMES.chassis, "scale": 1.0}
+    size = scenario.robot.params.caster_distance_m / PAPER_PARAMS.caster_distance_m
+    return {"chassis": rr.escape_entity_path_part(scenario.robot.source.chassis),
+            "scale": min(3.0, max(0.3, size))}
 
 def planar_qpos(model: mujoco.MjModel, result: SimulationResult,
                 idx: np.ndarray, names: RobotNames = PAPER_NAMES) -> np.ndarray:
