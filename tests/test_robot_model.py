@@ -283,3 +283,40 @@ def test_found_by_shape_as_named_and_an_ambiguous_file_names_the_candidates(tmp_
     with pytest.raises(RobotFileError, match=r"2 free bodies \('crate', 'car'\)"):
         derive(RobotSource(two))
     assert derive(RobotSource(two, chassis="car")).source.wheels == ("right", "left")
+
+
+def test_where_the_file_puts_the_robot_and_a_missing_free_joint_do_not_matter(tmp_path):
+    """The car turned 1.2 rad and lifted 0.5 m above the floor in its file, and the car
+    without its free joint (the twin adds one): the same design model (to 1e-9) and the
+    same 2 s of the circle, the twin starting every robot on the floor at the scenario's
+    pose. Without the free joint the run is the same to the bit; turned, the robot's frames
+    differ by rounding (1e-16), which MuJoCo's cylinder–floor contact (two rim points whose
+    choice hangs on the tyre's exact tilt) turns into paths 0.70 mm apart after 2 s (with
+    sphere tyres 0.5 µm): within 2 mm."""
+    from robot_files import car_scenario
+
+    import ddwmr_twin as dt
+
+    base = derive(RobotSource(CAR, "car", ("right", "left")))
+    moved = car_variant(tmp_path, "car_moved", ('<body name="car" pos="0 0 .03">',
+                                                '<body name="car" pos="1 -2 .53" '
+                                                'euler="0 0 1.2">'))
+    loose = car_variant(tmp_path, "car_no_free", ("<freejoint/>", ""))
+    runs = []
+    for path in (CAR, moved, loose):
+        r = derive(RobotSource(path, "car", ("right", "left")))
+        assert r.free_joint is (path != loose)
+        for key, v in vars(base.params).items():
+            if isinstance(v, float):
+                assert getattr(r.params, key) == pytest.approx(v, rel=1e-9, abs=1e-12), key
+        for side in ("right", "left"):
+            for key, v in vars(base.params.side(side)).items():
+                if isinstance(v, float):
+                    assert getattr(r.params.side(side), key) == pytest.approx(
+                        v, rel=1e-9, abs=1e-12), (side, key)
+        sc = dt.load_scenario(car_scenario(tmp_path, path)).with_changes(duration_s=2.0)
+        runs.append(dt.run(sc))
+    turned, loose_run = runs[1], runs[2]
+    assert np.array_equal(loose_run.x_m, runs[0].x_m) and np.array_equal(loose_run.y_m,
+                                                                         runs[0].y_m)
+    assert np.hypot(turned.x_m - runs[0].x_m, turned.y_m - runs[0].y_m).max() < 2e-3
