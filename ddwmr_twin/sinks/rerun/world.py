@@ -88,7 +88,9 @@ def _visual_spec(params: RobotParams, *, ghost: bool = False, robot: Any = None,
     for _, geoms in names.contacts[2:]:
         for name in geoms:
             caster = spec.geom(name)
-            if caster is not None:
+            # only where its body has visual geoms: a body with none (MuJoCo's car) has all
+            # its collision geoms drawn, and one visual geom would hide them
+            if caster is not None and any(_is_visual(g) for g in caster.parent.geoms):
                 caster.contype = 0
                 caster.conaffinity = 0
     if ghost:
@@ -102,6 +104,11 @@ def _visual_spec(params: RobotParams, *, ghost: bool = False, robot: Any = None,
         names = dataclasses.replace(names, floor=escaped.get(names.floor, names.floor),
                                     chassis=escaped.get(names.chassis, names.chassis))
     return spec, names, escaped
+
+
+def _is_visual(geom: mujoco.MjsGeom) -> bool:
+    """Whether rerun-loader-mjcf takes ``geom`` for a visual geom (no collision, not group 3)."""
+    return int(geom.contype) == 0 and int(geom.conaffinity) == 0 and int(geom.group) != 3
 
 
 def view_of(scenario: Scenario) -> dict[str, Any]:
