@@ -19,6 +19,7 @@ from ddwmr_twin.model.params import PAPER_PARAMS
 from ddwmr_twin.plants.mujoco.robot.build import build_robot_spec
 from ddwmr_twin.plants.mujoco.robot.derive import derive
 from ddwmr_twin.plants.mujoco.robot.source import RobotSource
+from ddwmr_twin.sim.scenario import PlantConfig
 
 NAMES = {CAR: ("car", ("right", "left")),
          HEAVY: ("base", ("wheel_right_joint", "wheel_left_joint")),
@@ -26,6 +27,7 @@ NAMES = {CAR: ("car", ("right", "left")),
 CASTER = {CAR: "front wheel", HEAVY: "caster_left_ball", PAPER: "caster"}
 
 _B, _J, _G = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_GEOM
+TIMESTEP_S = PlantConfig().timestep_s       # the twin's default
 
 
 def _subtree(m: mujoco.MjModel, root: int) -> list[int]:
@@ -127,7 +129,7 @@ def test_the_paper_robot_through_the_general_front_end_is_table_2():
 
 
 def _compiled(robot, params, kind="torque"):
-    spec, names = build_robot_spec(robot, params, timestep_s=2.5e-4, integrator="implicitfast",
+    spec, names = build_robot_spec(robot, params, timestep_s=TIMESTEP_S, integrator="implicitfast",
                                    wheel_actuators=kind)
     m = spec.compile()
     d = mujoco.MjData(m)
@@ -226,7 +228,7 @@ def test_the_file_fixes_the_caster_and_a_mesh_wheel_keeps_its_radius(tmp_path):
     robot = derive(RobotSource(CAR, *NAMES[CAR]))
     with pytest.raises(ParameterError, match=r"caster_distance_m .* the file.s geometry"):
         build_robot_spec(robot, robot.params.with_overrides({"caster_distance_m": 0.2}),
-                         timestep_s=2.5e-4, integrator="implicitfast", wheel_actuators="torque")
+                         timestep_s=TIMESTEP_S, integrator="implicitfast", wheel_actuators="torque")
     sides = 48
     verts = " ".join(f"{0.03 * math.cos(a):.9f} {0.03 * math.sin(a):.9f} {z}"
                      for a in np.linspace(0, 2 * math.pi, sides, endpoint=False)
@@ -240,7 +242,7 @@ def test_the_file_fixes_the_caster_and_a_mesh_wheel_keeps_its_radius(tmp_path):
     assert mesh_robot.params.right.wheel_radius_m == pytest.approx(perimeter_radius, rel=1e-4)
     bigger = mesh_robot.params.with_overrides({"right": {"wheel_radius_m": 0.033}})
     with pytest.raises(ParameterError, match="is a mesh"):
-        build_robot_spec(mesh_robot, bigger, timestep_s=2.5e-4, integrator="implicitfast",
+        build_robot_spec(mesh_robot, bigger, timestep_s=TIMESTEP_S, integrator="implicitfast",
                          wheel_actuators="torque")
 
 
