@@ -15,7 +15,24 @@ from ddwmr_twin.errors import LogError
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.sim.result import SimulationResult
 
-__all__ = ["log_from_result", "check_for_fit", "check_supply", "MIN_SAMPLES", "MIN_DURATION_S"]
+__all__ = ["log_from_result", "check_for_fit", "check_supply", "MIN_SAMPLES", "MIN_DURATION_S",
+           "REST_SPEED_RAD_S", "starts_at_rest", "voltage_before"]
+
+REST_SPEED_RAD_S = 0.05
+"""A log starts at rest when both first wheel speeds are below this [rad/s]."""
+
+
+def starts_at_rest(log: RobotLog) -> bool:
+    """Whether both first wheel speeds are below :data:`REST_SPEED_RAD_S`."""
+    return bool(np.all(np.abs(log.wheel_speed_rad_s[0]) < REST_SPEED_RAD_S))
+
+
+def voltage_before(log: RobotLog) -> np.ndarray:
+    """The voltages the motors saw before the log's first sample, (2,) [V]: 0 for a log that
+    starts at rest, the first logged voltage for one that starts moving (it was running
+    under it). The fit and the replay both start from it (the quasi-steady current, and the
+    voltage a delayed drive still acts on)."""
+    return np.zeros(2) if starts_at_rest(log) else np.array(log.voltage_v[0], float)
 
 MIN_SAMPLES = 100
 """Fewest samples a fit accepts."""

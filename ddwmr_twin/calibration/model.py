@@ -22,13 +22,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from ddwmr_twin.calibration.dry_sim import (
+    simulate_dry,
+    simulate_dry_stepwise,
+    uniform_interval,
+)
+from ddwmr_twin.calibration.logs import voltage_before
 from ddwmr_twin.calibration.simulate import simulate_zoh
 from ddwmr_twin.io.robot_log import RobotLog
-from ddwmr_twin.model.linear_model import state_matrices
+from ddwmr_twin.model.linear_model import shaft_torque_gain, state_matrices
 from ddwmr_twin.model.params import RobotParams
 
 __all__ = ["SIGNALS", "SIGNAL_UNITS", "measured_signals", "pose_fresh_rows", "predict",
-           "odometry", "initial_state"]
+           "odometry", "initial_state", "simulate_states"]
 
 SIGNALS = ("wheel_speed_right_rad_s", "wheel_speed_left_rad_s", "current_right_a",
            "current_left_a", "x_m", "y_m", "theta_rad")
@@ -63,11 +69,19 @@ def pose_fresh_rows(log: RobotLog) -> np.ndarray:
 
 
 def initial_state(params: RobotParams, log: RobotLog) -> np.ndarray:
-    """x0 = [i_R, ω_mR, i_L, ω_mL] at the first sample: the logged currents (0 without) and
-    the logged wheel speeds times the gear ratios."""
+    """x0 = [i_R, ω_mR, i_L, ω_mL] at the first sample: the logged wheel speeds times the gear
+    ratios, and the logged currents or, without currents, the quasi-steady ones
+    (u⁻ − K_e ω_m)/R_a under the voltage before the log
+    (:func:`~ddwmr_twin.calibration.logs.voltage_before`: 0 at rest)."""
     w = log.wheel_speed_rad_s[0]
-    i = log.current_a[0] if log.current_a is not None else np.zeros(2)
-    return np.array([i[0], w[0] * params.right.gear_ratio, i[1], w[1] * params.left.gear_ratio])
+    wm = (w[0] * params.right.gear_ratio, w[1] * params.left.gear_ratio)
+    if log.current_a is not None:
+        i = log.current_a[0]
+    else:
+        u = voltage_before(log)
+        i = [(float(u[k]) - d.ke_vs * wm[k]) / d.resistance_ohm
+             for k, d in enumerate((params.right, params.left))]
+    return np.array([i[0], wm[0], i[1], wm[1]])
 
 
 def _cumtrapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -106,6 +120,27 @@ def _augmented(params: RobotParams) -> tuple[np.ndarray, np.ndarray]:
     b = np.zeros((6, 2))
     b[:4] = b4
     return a, b
+
+
+def simulate_states(params: RobotParams, log: RobotLog, x0: np.ndarray) -> np.ndarray:
+    """The model's states x = [i_R, ω_mR, i_L, ω_mL, φ_mR, φ_mL] at the log's samples, (N, 6):
+    the linear model exactly (:func:`~ddwmr_twin.calibration.simulate.simulate_zoh`), or,
+    with dry friction or an input delay, :mod:`ddwmr_twin.calibration.dry_sim`."""
+    a, b = _augmented(params)
+    tau = np.array([params.right.coulomb_friction_nm, params.left.coulomb_friction_nm])
+    delay = float(params.input_delay_s)
+    if not np.any(tau > 0.0) and delay == 0.0:
+        return simulate_zoh(a, b, log.time_s, log.voltage_v, x0)
+    f = np.zeros((6, 2))
+    gain = shaft_torque_gain(params)
+    f[1], f[3] = gain[0], gain[1]
+    before = voltage_before(log)
+    h = uniform_interval(log.time_s)
+    if h is None:
+        return simulate_dry_stepwise(a, b, f, (1, 3), tau, log.time_s, log.voltage_v, x0,
+                                     delay_s=delay, u_before=before)
+    return simulate_dry(a, b, f, (1, 3), tau, h, log.voltage_v, x0, delay_s=delay,
+                        u_before=before)
 
 
 def _segment_mean(t: np.ndarray, angle: np.ndarray, speed: np.ndarray, j: np.ndarray,
@@ -163,11 +198,10 @@ def predict(params: RobotParams, log: RobotLog, *, window_s: float = 0.0,
         pose0: the initial pose (x [m], y [m], θ [rad]) of the odometry; default the log's
             first pose.
     """
-    a, b = _augmented(params)
     t = log.time_s
     x0 = np.zeros(6)
     x0[:4] = initial_state(params, log)
-    x = simulate_zoh(a, b, t, log.voltage_v, x0)
+    x = simulate_states(params, log, x0)
     out: dict[str, np.ndarray] = {}
     for k, (name, ratio) in enumerate((("wheel_speed_right_rad_s", params.right.gear_ratio),
                                        ("wheel_speed_left_rad_s", params.left.gear_ratio))):

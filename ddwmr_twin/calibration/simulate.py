@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-__all__ = ["discrete_zoh", "simulate_zoh", "BLOCK", "is_uniform"]
+__all__ = ["discrete_zoh", "simulate_zoh", "BLOCK", "is_uniform", "lifted"]
 
 BLOCK = 64
 """Samples per lifted block."""
@@ -50,7 +50,7 @@ def simulate_zoh(a: np.ndarray, b: np.ndarray, time_s: np.ndarray, u: np.ndarray
     if is_uniform(time_s):
         h = float(np.median(np.diff(time_s)))
         phi, gam = discrete_zoh(a, b, h)
-        x[1:] = _lifted(phi, gam, u[:-1], x0)
+        x[1:] = lifted(phi, gam, u[:-1], x0)
         return x
     dts = np.diff(time_s)
     phis, gams = _per_interval(a, b, dts)
@@ -97,7 +97,7 @@ def _per_interval(a: np.ndarray, b: np.ndarray,
     return out[:, :n, :n], out[:, :n, n:]
 
 
-def _lifted(phi: np.ndarray, gam: np.ndarray, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
+def lifted(phi: np.ndarray, gam: np.ndarray, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
     """x_1 … x_S for inputs u_0 … u_{S−1} (S = len(u)), blocks of :data:`BLOCK`."""
     n, m = gam.shape
     steps = u.shape[0]

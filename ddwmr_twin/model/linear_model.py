@@ -22,7 +22,8 @@ import numpy as np
 
 from ddwmr_twin.model.params import RobotParams
 
-__all__ = ["DerivedConstants", "derived_constants", "state_matrices", "motor_chassis_ss",
+__all__ = ["DerivedConstants", "derived_constants", "state_matrices", "shaft_torque_gain",
+           "motor_chassis_ss",
            "STATE_NAMES", "INPUT_NAMES", "OUTPUT_NAMES"]
 
 STATE_NAMES = ("i_R", "omega_R", "i_L", "omega_L")
@@ -64,9 +65,10 @@ def _side_terms(params: RobotParams) -> dict[str, np.ndarray]:
     return dict(r=r, ig=ig, eta=eta, jw=jw, bm=bm, kt=kt, ke=ke, la=la, ra=ra)
 
 
-def state_matrices(params: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A (4×4), B (4×2), C (2×4) of eq. (4) for ``params``."""
-    p = _side_terms(params)
+def _coupling(params: RobotParams,
+              p: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(a_kin, c, M⁻¹G): wheel-centre speed per motor speed [m/rad], ground force per
+    motor-shaft torque [1/m], and the motor accelerations per unit ground force."""
     m = params.total_mass_kg
     j = params.total_yaw_inertia_kgm2
     w = params.half_track_m
@@ -77,7 +79,22 @@ def state_matrices(params: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndar
     c = p["eta"] * p["ig"] / p["r"]      # ground force per motor-shaft torque [1/m]
     d = p["jw"] / (p["ig"] * p["r"])     # ground force per motor acceleration [kg·m/rad]
     mass = np.diag(a_kin) + g @ np.diag(d)
-    minv_g = np.linalg.solve(mass, g)
+    return a_kin, c, np.linalg.solve(mass, g)
+
+
+def shaft_torque_gain(params: RobotParams) -> np.ndarray:
+    """Motor accelerations [ω̇_mR, ω̇_mL] [rad/s²] per N·m of torque on each motor shaft
+    (ahead of the gearbox, as the motor's own torque K_t·i or a friction torque), shape
+    (2, 2): column k is the response to side k's shaft torque."""
+    _, c, minv_g = _coupling(params, _side_terms(params))
+    return minv_g @ np.diag(c)
+
+
+def state_matrices(params: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A (4×4), B (4×2), C (2×4) of eq. (4) for ``params``."""
+    p = _side_terms(params)
+    w = params.half_track_m
+    a_kin, c, minv_g = _coupling(params, p)
     torque_gain = minv_g @ np.diag(c * p["kt"])   # ω̇_m per ampere
     friction = minv_g @ np.diag(c * p["bm"])      # ω̇_m per motor rad/s
 

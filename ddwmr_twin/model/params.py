@@ -38,6 +38,10 @@ class DriveParams:
         wheel_mass_kg: wheel mass m_W [kg].
         wheel_inertia_kgm2: wheel moment of inertia about its axle J_W [kg·m²].
         viscous_friction_nms: motor-side viscous coefficient B_m [N·m·s/rad].
+        coulomb_friction_nm: motor-side dry (Coulomb) friction τ_c [N·m]: a torque of
+            magnitude τ_c against the motor's rotation, and up to τ_c holding it still
+            (stiction equal to the sliding level); like B_m it reaches the wheel through the
+            gearbox as η_G·i_G·τ_c. 0: none (docs/model.md).
         torque_constant_nm_per_a: motor torque constant K_t [N·m/A].
         back_emf_constant_vs: back-EMF constant K_e [V·s/rad]; ``None`` means equal to K_t
             (the SI identity of an ideal DC machine).
@@ -51,6 +55,7 @@ class DriveParams:
     wheel_mass_kg: float = 0.5
     wheel_inertia_kgm2: float = 0.0002
     viscous_friction_nms: float = 0.0132
+    coulomb_friction_nm: float = 0.0
     torque_constant_nm_per_a: float = 0.6303
     back_emf_constant_vs: float | None = None
     inductance_h: float = 0.0172
@@ -64,6 +69,8 @@ class DriveParams:
         _check(own, "wheel_mass_kg", self.wheel_mass_kg, low=0.0, high=1e4)
         _check(own, "wheel_inertia_kgm2", self.wheel_inertia_kgm2, low=0.0, high=1e3)
         _check(own, "viscous_friction_nms", self.viscous_friction_nms, low=0.0, high=1e3,
+               low_open=False)
+        _check(own, "coulomb_friction_nm", self.coulomb_friction_nm, low=0.0, high=1e3,
                low_open=False)
         _check(own, "torque_constant_nm_per_a", self.torque_constant_nm_per_a, low=0.0,
                high=1e3)
@@ -127,6 +134,8 @@ class RobotParams:
         caster_radius_m: ball-caster radius [m].
         supply_voltage_v: supply voltage; terminal voltages are clipped to ± this [V].
         current_limit_a: optional armature current limit of the drive [A]; ``None``: none.
+        input_delay_s: delay from a commanded (logged) terminal voltage to the motors [s]
+            (a driver's or bus's latency): a voltage set at t acts from t + delay; 0: none.
         contact: wheel–floor contact of the MuJoCo plant.
     """
 
@@ -140,6 +149,7 @@ class RobotParams:
     caster_radius_m: float = 0.025
     supply_voltage_v: float = 24.0
     current_limit_a: float | None = None
+    input_delay_s: float = 0.0
     contact: ContactParams = field(default_factory=ContactParams)
 
     def __post_init__(self) -> None:
@@ -160,6 +170,7 @@ class RobotParams:
         _check(own, "supply_voltage_v", self.supply_voltage_v, low=0.0, high=1e4)
         if self.current_limit_a is not None:
             _check(own, "current_limit_a", self.current_limit_a, low=0.0, high=1e5)
+        _check(own, "input_delay_s", self.input_delay_s, low=0.0, high=10.0, low_open=False)
         if not isinstance(self.contact, ContactParams):
             raise ParameterError(
                 f"{own}.contact must be a ContactParams, got {type(self.contact).__name__}")

@@ -12,6 +12,13 @@ chassis centre of mass and a yaw torque. Under rolling without slip only the for
 along the heading and the yaw moment about the axle midpoint act; the lateral component is
 carried by the wheels' no-slip constraint. The push is held over each half substep at the
 heading of its start.
+
+With dry friction on the motor shafts (``coulomb_friction_nm`` > 0 on a side) the model is
+piecewise linear: each substep is integrated exactly through its stick-slip events by
+:class:`~ddwmr_twin.plants.dry_friction.DryFriction` (a stuck wheel stays still until the
+torque on it exceeds the friction level), and X, Y by Simpson's rule over each smooth piece
+(the push, if any, held over the substep at the heading of its start). Without dry friction
+the plant is the linear one above, operation for operation.
 """
 
 from __future__ import annotations
@@ -23,9 +30,10 @@ import numpy as np
 import scipy.linalg
 
 from ddwmr_twin.errors import ParameterError
-from ddwmr_twin.model.linear_model import state_matrices
+from ddwmr_twin.model.linear_model import shaft_torque_gain, state_matrices
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.base import Motion, Pose, Reading
+from ddwmr_twin.plants.dry_friction import DryFriction, one_blas_thread
 
 __all__ = ["AnalyticPlant"]
 
@@ -93,6 +101,14 @@ class AnalyticPlant:
         self._ratio = (params.right.gear_ratio, params.left.gear_ratio)
         self._com = float(params.com_offset_m)
         self._cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        tau = (params.right.coulomb_friction_nm, params.left.coulomb_friction_nm)
+        self._dry: DryFriction | None = None
+        if tau[0] > 0.0 or tau[1] > 0.0:
+            f = np.zeros((_NZ, 2))
+            gain = shaft_torque_gain(params)
+            f[1], f[3] = gain[0], gain[1]
+            self._dry = DryFriction(self._a, self._b, f, (1, 3), (float(tau[0]), float(tau[1])))
+        self._mode: tuple[int, int] | None = None
 
     def _discrete(self, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Φ, Γ_u, Γ_d) over h/2: z⁺ = Φ z + Γ_u u + Γ_d [F_along, T_z]; cached per h."""
@@ -116,6 +132,7 @@ class AnalyticPlant:
         self._y = float(pose.y_m)
         self._u = np.zeros(2)
         self._wrench = (0.0, 0.0, 0.0)
+        self._mode = None
         self.time_s = 0.0
 
     def set_motion(self, motion: Motion) -> None:
@@ -126,6 +143,7 @@ class AnalyticPlant:
         z[1] = float(motion.wheel_speed_right_rad_s) * self._ratio[0]
         z[2] = float(motion.current_left_a)
         z[3] = float(motion.wheel_speed_left_rad_s) * self._ratio[1]
+        self._mode = None
 
     def set_voltage(self, u_right_v: float, u_left_v: float) -> tuple[float, float]:
         lim = self.supply_v
@@ -137,6 +155,11 @@ class AnalyticPlant:
             raise ParameterError(f"duration must be > 0 s, got {duration_s!r}")
         n = max(1, math.ceil(duration_s / self.max_substep_s - 1e-9))
         h = duration_s / n
+        if self._dry is not None:
+            with one_blas_thread():
+                self._advance_dry(n, h)
+            self.time_s += duration_s
+            return
         phi, gam, gam_d = self._discrete(h)
         gu = gam @ self._u
         pushed = self._wrench != (0.0, 0.0, 0.0)
@@ -160,6 +183,31 @@ class AnalyticPlant:
             z, v0, th0 = z1, v1, th1
         self._z, self._x, self._y = z, x, y
         self.time_s += duration_s
+
+    def _advance_dry(self, n: int, h: float) -> None:
+        """``n`` substeps of ``h`` [s] through their stick-slip events (module docstring)."""
+        dry = self._dry
+        assert dry is not None
+        c_nu = self._c_nu
+        z = self._z
+        x, y = self._x, self._y
+        pushed = self._wrench != (0.0, 0.0, 0.0)
+        zero = np.zeros(2)
+        for _ in range(n):
+            v = np.concatenate([self._u, self._generalised_force(z[4]) if pushed else zero])
+            z_next, self._mode, pieces = dry.advance(z, v, h, self._mode)
+            for z0, dt, mode in pieces:
+                whole = dt == h
+                zm = dry.propagate(mode, z0, v, 0.5 * dt, cache=whole)
+                z1 = dry.propagate(mode, z0, v, dt, cache=whole)
+                v0, vm, v1 = float(c_nu @ z0[:4]), float(c_nu @ zm[:4]), float(c_nu @ z1[:4])
+                th0, thm, th1 = z0[4], zm[4], z1[4]
+                x += dt / 6.0 * (v0 * math.cos(th0) + 4.0 * vm * math.cos(thm)
+                                 + v1 * math.cos(th1))
+                y += dt / 6.0 * (v0 * math.sin(th0) + 4.0 * vm * math.sin(thm)
+                                 + v1 * math.sin(th1))
+            z = z_next
+        self._z, self._x, self._y = z, x, y
 
     def _generalised_force(self, theta: float) -> np.ndarray:
         """[F_along [N], T_z about the axle midpoint [N·m]] of the held push at heading θ."""

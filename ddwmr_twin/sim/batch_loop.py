@@ -73,6 +73,8 @@ def unsupported_reason(scenario: Scenario, *, plant: str | None = None) -> str |
         return "a sensor chain runs one run at a time"
     if faults_of(scenario):
         return "faults run one run at a time"
+    if scenario.params.input_delay_s > 0.0:
+        return "an input delay runs one run at a time"
     if scenario.mode == "tracking":
         if scenario.controller.type != "paper":
             return f"controller {scenario.controller.type!r} runs one run at a time"

@@ -159,6 +159,11 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
         schedule = FaultSchedule(fault_list, period_s=ts, plant_kind=kind, params=p)
     plant_obj = make_plant(scenario, plant=plant, params=params,
                            spec_edits=schedule.spec_edits() if schedule else ())
+    if p.input_delay_s > 0.0:            # the drive's latency (sim/input_delay.py)
+        from ddwmr_twin.sim.input_delay import DelayedInput
+
+        plant_obj = DelayedInput(plant_obj, delay_s=p.input_delay_s, period_s=ts,
+                                 supply_v=p.supply_voltage_v)
     controller = None
     info: dict[str, Any] = {}
     if scenario.mode == "tracking":

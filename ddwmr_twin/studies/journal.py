@@ -81,11 +81,20 @@ def journal_path(output: str | os.PathLike[str]) -> Path:
     return p.with_name(p.name + JOURNAL_SUFFIX)
 
 
+_LATER_FIELDS = {("DriveParams", "coulomb_friction_nm"): 0.0,
+                 ("RobotParams", "input_delay_s"): 0.0}
+"""Fields added after journals existed: at these values they are left out of the hash, so a
+scenario without dry friction or input delay hashes as before and older journals resume."""
+
+
 def _canonical(obj: Any) -> Any:
     """A plain, order-independent, exact description of ``obj`` for hashing."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {"$type": type(obj).__qualname__,
-                **{f.name: _canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj)}}
+        kind = type(obj).__qualname__
+        return {"$type": kind,
+                **{f.name: _canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                   if not ((kind, f.name) in _LATER_FIELDS
+                           and getattr(obj, f.name) == _LATER_FIELDS[(kind, f.name)])}}
     if isinstance(obj, dict):
         return {"$items": [[str(k), _canonical(v)] for k, v in
                            sorted(obj.items(), key=lambda kv: str(kv[0]))]}

@@ -10,6 +10,10 @@ The XML's wheel actuators are instances of the DC-motor actuator plugin ``ddwmr.
 library is built and loaded first) and writes the motor constants into their config;
 ``"torque"`` reads the XML with both replaced by plain torque motors (gear 1, unlimited), the
 actuators the Python and native motor layers drive; that needs no plugin library.
+
+A motor's dry friction (``coulomb_friction_nm``) is the wheel hinge's ``frictionloss``
+(η_G·i_G·τ_c at the wheel), a constraint MuJoCo's solver holds exactly up to that torque: the
+same for every motor layer (plugin, Python, native), none of which models it itself.
 """
 
 from __future__ import annotations
@@ -29,12 +33,18 @@ from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.mujoco.plugin.config import PLUGIN_NAME, motor_config
 from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin
 
-__all__ = ["SIDES", "CHASSIS_INERTIA_RATIO", "INTEGRATORS", "WHEEL_ACTUATORS", "build_spec",
+__all__ = ["SIDES", "CHASSIS_INERTIA_RATIO", "DRY_FRICTION_SOLIMP", "INTEGRATORS", "WHEEL_ACTUATORS", "build_spec",
            "compile_spec", "build_model", "torque_motor_xml", "RobotHandles", "yaw_of"]
 
 WHEEL_ACTUATORS = ("plugin", "torque")
 """What drives the wheel hinges in :func:`build_spec`: the XML's ``ddwmr.dcmotor`` plugin
 instances, or plain torque motors in their place."""
+
+DRY_FRICTION_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+"""Impedance of the wheel hinges' dry friction (MuJoCo ``frictionloss``, with ``solref``
+(2·timestep, 1)): nearly hard, so a stuck wheel stays still (measured on Table 2's robot
+with 0.05 N·m at the motor: 7e-6 rad/s of creep under 70 % of the break-away torque, against
+0.03 rad/s, nearly the free speed, with MuJoCo's default impedance)."""
 
 CHASSIS_INERTIA_RATIO = 0.6
 """Roll and pitch inertia of the chassis as a fraction of its yaw inertia about its centre of
@@ -161,6 +171,12 @@ def build_spec(params: RobotParams, *, timestep_s: float = 2.5e-4,
         tyre.size = [drive.wheel_radius_m, tyre.size[1], 0.0]
         spoke = _need(spec.geom(f"{side}_wheel_spoke"), "geom", f"{side}_wheel_spoke")
         spoke.size = [0.8 * drive.wheel_radius_m, spoke.size[1], spoke.size[2]]
+        if drive.coulomb_friction_nm > 0.0:   # the motor's dry friction, through the gearbox
+            hinge = spec.joint(f"{side}_wheel")
+            hinge.frictionloss = (drive.gear_efficiency * drive.gear_ratio
+                                  * drive.coulomb_friction_nm)
+            hinge.solref_friction = [2.0 * float(timestep_s), 1.0]
+            hinge.solimp_friction = list(DRY_FRICTION_SOLIMP)
         if wheel_actuators == "plugin":
             _configure_motor(spec, params, side)
     return spec
