@@ -76,3 +76,8 @@ class ControllerError(TwinError, RuntimeError):
 
 def _controller_error(message: str, controller: str, time_s: float | None) -> ControllerError:
     return ControllerError(message, controller=controller, time_s=time_s)
+
+
+class CalibrationError(TwinError, RuntimeError):
+    """A fit that cannot be trusted and is refused (e.g. its replay of a training run runs
+    away); nothing is written (exit code 1)."""

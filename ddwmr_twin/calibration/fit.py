@@ -1,4 +1,5 @@
-"""Fit the twin's parameters to a log: ``scipy.optimize.least_squares`` on the analytic model.
+"""Fit the twin's parameters to one or more logs (runs of one robot): ``scipy.optimize.
+least_squares`` on the analytic model.
 
 The residuals are, per logged signal, (model − log)/σ_signal over the log
 (:mod:`ddwmr_twin.calibration.model`): wheel speeds and currents simulated from the logged
@@ -8,8 +9,16 @@ held to break a structural degeneracy (:mod:`ddwmr_twin.calibration.identifiabil
 nuisance parameters: the averaging window of the logged wheel speeds and the initial pose.
 Each σ is the signal's residual RMS, found in a second pass (the first weighs each signal by
 its own RMS).
-With currents logged, the electrical parameters start from an equation-error estimate
-(u = R i + L di/dt + K_e ω_m by linear least squares) instead of the starting values.
+The fit starts from linear estimates (:mod:`ddwmr_twin.calibration.start`: the equation
+error of the currents, the kS/kV/kA baseline of the runs), not from Table 2, so a robot far
+from it starts near its own values. Runs are fitted together, each from its own first row
+(:mod:`ddwmr_twin.calibration.problem`).
+
+What the log cannot determine is not fitted: a parameter whose fitted value ran to an
+artificial bound (a radius of 2 m, a value of 1e-6 of its start), or whose 95 % interval is
+wider than ±:data:`UNDETERMINED_REL` of it (or infinite), is held at its start (and said so)
+and the fit is repeated without it. A friction or delay at 0 (its natural bound) is reported
+*at its bound*: the log shows none.
 
 The model's matrices are tiny (4 states), so the fit runs with one BLAS thread
 (``threadpoolctl``): a multi-threaded BLAS on 4×4 products is slower, and much slower on a
@@ -23,6 +32,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,27 +41,31 @@ from scipy.optimize import least_squares
 from threadpoolctl import threadpool_limits
 
 from ddwmr_twin.calibration import identifiability as ident
+from ddwmr_twin.calibration.baseline import Baseline, fit_baseline
 from ddwmr_twin.calibration.intervals import Z95, sandwich_covariance
-from ddwmr_twin.calibration.logs import check_for_fit
-from ddwmr_twin.calibration.model import (
-    SIGNAL_UNITS,
-    measured_signals,
-    pose_fresh_rows,
-    predict,
-)
+from ddwmr_twin.calibration.logs import check_for_fit, check_runs, idle_sides
+from ddwmr_twin.calibration.model import predict
 from ddwmr_twin.calibration.parameters import (
     FIT_NAMES,
+    NATURAL_ZERO,
+    SIDE_FIT,
     fit_internal,
     parse_fix,
     value_of,
     with_values,
 )
+from ddwmr_twin.calibration.problem import UPPER, Problem
+from ddwmr_twin.calibration.start import electrical_start, mechanical_start
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.io.robot_log import RobotLog
-from ddwmr_twin.model.names import SIDES
 from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
 
-__all__ = ["FitResult", "fit_log", "POORLY_DETERMINED_REL", "poorly_determined"]
+__all__ = ["FitResult", "fit_log", "POORLY_DETERMINED_REL", "poorly_determined",
+           "UNDETERMINED_REL"]
+
+UNDETERMINED_REL = 1.0
+"""A parameter whose 95 % half-width exceeds this fraction of its value is not determined by
+the log: it is held at its start and the fit repeated."""
 
 POORLY_DETERMINED_REL = 0.25
 """A fitted parameter whose 95 % half-width exceeds this fraction of its value is reported
@@ -59,22 +73,21 @@ as poorly determined by the log."""
 
 
 def poorly_determined(free: tuple[str, ...], std_error: dict[str, float],
-                      values: dict[str, float]) -> tuple[str, ...]:
+                      values: dict[str, float],
+                      at_bound: dict[str, str] | None = None) -> tuple[str, ...]:
     """The names of ``free`` whose 95 % half-width exceeds :data:`POORLY_DETERMINED_REL` of
-    their value (or is not finite)."""
-    return tuple(n for n in free
-                 if not (Z95 * std_error[n] <= POORLY_DETERMINED_REL * abs(values[n])))
+    their value (or is not finite); a parameter at its bound is reported as such instead."""
+    skip = at_bound or {}
+    return tuple(n for n in free if n not in skip
+                 and not (Z95 * std_error[n] <= POORLY_DETERMINED_REL * abs(values[n])))
 
 
-_UPPER = {"wheel_radius_m": 2.0, "half_track_m": 10.0}
-
-_DEFAULT_SCALE = 1e-3
-_SCALE_FLOOR = {"rad/s": 1e-3, "A": 1e-3, "m": 1e-4, "rad": 1e-4}
-"""Scale of a signal that barely moves (a straight run's heading), to judge what the log
-sees: about a sensor's resolution."""
 _SIGMA_FLOOR = 1e-6
 """A signal's weight σ is at least this fraction of its RMS (a noiseless log would
 otherwise have the second pass chase rounding errors)."""
+_AT_ZERO = 1e-9
+"""A natural-zero parameter (friction, delay) within this fraction of its scale of 0 is at
+its bound."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,16 +97,18 @@ class FitResult:
     Attributes:
         params: the fitted robot (every parameter: fitted, held or fixed).
         start: the starting parameters (after ``--fix`` values).
-        log: the log fitted.
+        log: the first log fitted; ``logs``: every one (the runs).
         free: names of the fitted parameters.
         fixed: names the user fixed.
-        held: names held to break a degeneracy → why.
+        held: names held to break a degeneracy, or that the log does not determine → why.
+        at_bound: fitted names whose estimate is at a bound → which (``"lower"`` for a
+            friction or delay of 0: the log shows none).
         estimate, std_error: fitted value and standard error per free name (SI).
         interval_95: (low, high) per free name.
         correlation: correlation matrix of the free parameters (in ``free`` order).
         window_s, window_std_s: the averaging window of the logged wheel speeds and its
             standard error [s] (0: instantaneous readings; one sample: encoder counts).
-        initial_pose: fitted initial pose of the odometry (x, y, θ), or ``None``.
+        initial_pose: fitted initial pose of the first run's odometry (x, y, θ), or ``None``.
         combinations: what the data determine where single parameters are not (dicts).
         residual_rms: per signal, RMS of model − log at the fit and at the start (SI).
         sigma: the weights' σ per signal (the fit's residual RMS).
@@ -102,7 +117,10 @@ class FitResult:
         bandwidth: lags of the covariance's long-run estimate.
         optimizer: facts of the optimisation (evaluations, status, cost).
         wall_time_s: time the fit took [s].
-        prediction, prediction_start: model signals at the fit and at the start.
+        prediction, prediction_start: model signals at the fit and at the start (first run);
+            ``predictions``: at the fit, per run.
+        baseline: the kS/kV/kA baseline fitted to the same runs.
+        warnings: misfit warnings (dicts, :mod:`ddwmr_twin.calibration.misfit`).
         refinement: how :func:`~ddwmr_twin.calibration.refine.refine_on_twin` moved the
             estimate (``None``: the analytic fit alone); ``prediction`` and
             ``residual_rms`` stay the analytic model's at its own optimum.
@@ -131,6 +149,11 @@ class FitResult:
     wall_time_s: float
     prediction: dict[str, np.ndarray] = field(repr=False)
     prediction_start: dict[str, np.ndarray] = field(repr=False)
+    logs: tuple[RobotLog, ...] = ()
+    predictions: tuple[dict[str, np.ndarray], ...] = field(default=(), repr=False)
+    at_bound: dict[str, str] = field(default_factory=dict)
+    baseline: Baseline | None = None
+    warnings: tuple[dict[str, Any], ...] = ()
     refinement: dict[str, Any] | None = None
 
     def start_value(self, name: str) -> float:
@@ -138,165 +161,187 @@ class FitResult:
         return value_of(self.start, name)
 
 
-def _electrical_start(log: RobotLog, params: RobotParams, free: set[str]) -> dict[str, float]:
-    """Equation-error estimates of R_a, L_a, K_e per side from the logged currents (empty
-    without currents); an estimate that is not positive, or off the start by more than a
-    factor of 20, is dropped."""
-    if log.current_a is None:
-        return {}
-    t = log.time_s
-    h = np.diff(t)
-    out: dict[str, float] = {}
-    for k, side in enumerate(SIDES):
-        names = [f"{side}.resistance_ohm", f"{side}.inductance_h",
-                 f"{side}.back_emf_constant_vs"]
-        if not all(n in free for n in names):
-            continue
-        i = log.current_a[:, k]
-        wm = log.wheel_speed_rad_s[:, k] * params.side(side).gear_ratio
-        # ∫ over [t_k, t_k+1] of u = R i + L di/dt + K_e ω_m, u held, trapezoids
-        a = np.column_stack([0.5 * (i[1:] + i[:-1]) * h, np.diff(i),
-                             0.5 * (wm[1:] + wm[:-1]) * h])
-        rhs = log.voltage_v[:-1, k] * h
-        try:
-            est, *_ = np.linalg.lstsq(a, rhs, rcond=None)
-        except np.linalg.LinAlgError:
-            continue
-        for n, v in zip(names, est, strict=True):
-            v0 = value_of(params, n)
-            if math.isfinite(v) and v > 0.0 and v0 / 20.0 < v < v0 * 20.0:
-                out[n] = float(v)
-    return out
-
-
-class _Problem:
-    """The residual function of one fit pass and its bookkeeping."""
-
-    def __init__(self, log: RobotLog, base: RobotParams, free: list[str],
-                 start: dict[str, float]) -> None:
-        self.log = log
-        self.base = base
-        self.free = free
-        self.scale = np.array([start[n] if start[n] > 0.0 else _DEFAULT_SCALE for n in free])
-        self.ts = log.sample_interval_s
-        self.meas = measured_signals(log)
-        fresh = pose_fresh_rows(log)
-        rows = np.arange(log.n_samples)
-        self.masks = {s: (fresh if s in ("x_m", "y_m", "theta_rad") else slice(None))
-                      for s in self.meas}
-        self.rows = np.concatenate([rows[self.masks[s]] for s in self.meas])
-        self.sigma = {s: max(float(np.sqrt(np.mean(v**2))), 1e-12) for s, v in
-                      self.meas.items()}
-        self.rms = {s: max(float(np.sqrt(np.mean(v**2))), _SCALE_FLOOR[SIGNAL_UNITS[s]])
-                    for s, v in self.meas.items()}
-        self.n_pose = 3 if log.pose is not None else 0
-
-    def theta0(self, start: dict[str, float]) -> np.ndarray:
-        pose = []
-        if self.log.pose is not None:
-            th0 = float(self.meas["theta_rad"][0])
-            pose = [float(self.log.pose[0, 0]), float(self.log.pose[0, 1]), th0]
-        return np.array([start[n] / s for n, s in zip(self.free, self.scale, strict=True)]
-                        + [0.5] + pose)
-
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        lo, hi = [], []
-        for n, s in zip(self.free, self.scale, strict=True):
-            key = n.rpartition(".")[2]
-            lo.append(0.0 if key == "viscous_friction_nms" else 1e-6)
-            hi.append(_UPPER.get(key, 1e6) / s)
-        lo += [-2.0] + [-np.inf] * self.n_pose
-        hi += [4.0] + [np.inf] * self.n_pose
-        return np.array(lo), np.array(hi)
-
-    def unpack(self, theta: np.ndarray) -> tuple[RobotParams, float, tuple | None]:
-        nf = len(self.free)
-        values = {n: float(v) for n, v in zip(self.free, theta[:nf] * self.scale,
-                                              strict=True)}
-        params = with_values(self.base, values)
-        window = float(theta[nf]) * self.ts
-        pose = tuple(float(v) for v in theta[nf + 1:]) if self.n_pose else None
-        return params, window, pose
-
-    def signals(self, theta: np.ndarray) -> dict[str, np.ndarray]:
-        params, window, pose = self.unpack(theta)
-        return predict(params, self.log, window_s=window, pose0=pose)
-
-    def __call__(self, theta: np.ndarray) -> np.ndarray:
-        try:
-            pred = self.signals(theta)
-        except ParameterError:               # a trial point outside the physical ranges
-            return np.full(self.rows.size, 1e6)
-        return np.concatenate([(pred[s][self.masks[s]] - m[self.masks[s]]) / self.sigma[s]
-                               for s, m in self.meas.items()])
-
-
-def fit_log(log: RobotLog, *, start: RobotParams = PAPER_PARAMS, fix: tuple[str, ...] = (),
-            passes: int = 2, sigma: dict[str, float] | None = None) -> FitResult:
-    """Fit the twin to ``log``.
+def fit_log(log: RobotLog | Sequence[RobotLog], *, start: RobotParams = PAPER_PARAMS,
+            fix: tuple[str, ...] = (), passes: int = 2, sigma: dict[str, float] | None = None,
+            start_from_log: bool = True) -> FitResult:
+    """Fit the twin to ``log`` (one log, or several runs of the robot fitted together).
 
     Args:
-        log: the log (checked with :func:`~ddwmr_twin.calibration.logs.check_for_fit`).
+        log: the log or logs (checked with :func:`~ddwmr_twin.calibration.logs.check_for_fit`
+            and :func:`~ddwmr_twin.calibration.logs.check_runs`).
         start: starting values, and the values of every held parameter.
         fix: ``NAME`` or ``NAME=VALUE`` items (:func:`~ddwmr_twin.calibration.parameters.
             parse_fix`).
         passes: optimisation passes (the second re-weighs each signal by its residual).
         sigma: the signals' weights σ (SI, per signal the log has): one pass with these
             (the refinement on the twin fits its twin logs with the log's weights).
+        start_from_log: start from the linear estimates of the log (module docstring);
+            ``False``: from ``start`` (the refinement's warm starts).
 
     Raises:
         LogError: the log cannot be fitted. ParameterError: a bad ``--fix``, or fitted values
             the twin refuses (a yaw inertia below its centre-of-mass offset allows).
     """
+    logs = (log,) if isinstance(log, RobotLog) else tuple(log)
     with threadpool_limits(limits=1, user_api="blas"):
-        return _fit(log, start=start, fix=fix, passes=passes, sigma=sigma)
+        return _fit(logs, start=start, fix=fix, passes=passes, sigma=sigma,
+                    start_from_log=start_from_log)
 
 
-def _fit(log: RobotLog, *, start: RobotParams, fix: tuple[str, ...], passes: int,
-         sigma: dict[str, float] | None) -> FitResult:
+def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...], passes: int,
+         sigma: dict[str, float] | None, start_from_log: bool) -> FitResult:
     t_start = time.perf_counter()
     params0, fixed = parse_fix(list(fix), start)
-    check_for_fit(log, supply_v=params0.supply_voltage_v)
-    degs = ident.structural_degeneracies(has_currents=log.has_currents, has_pose=log.has_pose)
+    for log in logs:
+        check_for_fit(log, supply_v=params0.supply_voltage_v)
+    check_runs(logs)
+    degs = ident.structural_degeneracies(has_currents=logs[0].has_currents,
+                                         has_pose=logs[0].has_pose)
     held = ident.choose_held(degs, fixed)
-    free = [n for n in FIT_NAMES if n not in fixed and n not in held]
-    base = fit_internal(params0)
-    start_values = {n: value_of(base, n) for n in free}
-    start_values.update(_electrical_start(log, base, set(free)))
-    prob = _Problem(log, base, free, start_values)
+    for side, why in idle_sides(logs).items():
+        for key in SIDE_FIT:
+            n = f"{side}.{key}"
+            if n not in fixed and n not in held and not (key == "wheel_radius_m"
+                                                         and "turns" in why):
+                held[n] = why
+    base0 = fit_internal(params0)
+    baseline = fit_baseline(logs)
+    held_values: dict[str, float] = {}
+    first_start: dict[str, float] | None = None
+    for _ in range(3):               # at most two refits after holding what is undetermined
+        base = with_values(base0, held_values) if held_values else base0
+        free = [n for n in FIT_NAMES if n not in fixed and n not in held]
+        start_values = {n: value_of(base, n) for n in free}
+        if start_from_log:
+            elec = electrical_start(logs, base, set(free))
+            start_values.update(elec)
+            start_values.update(mechanical_start(baseline, base, set(free), elec))
+        if "input_delay_s" in free and start_values["input_delay_s"] == 0.0:
+            start_values["input_delay_s"] = 0.5 * logs[0].sample_interval_s
+        if first_start is None:
+            first_start = dict(start_values)
+        prob = Problem(logs, base, free, start_values)
+        # first the weighting pass alone: what it cannot determine is held before the rest
+        theta, res, nfev = _optimise(prob, start_values, 1, sigma, coarse=passes > 1)
+        factor = prob.design_factor()
+        more = _undetermined(prob, theta, res, factor, first_start)
+        if not more and passes > 1 and sigma is None:
+            theta, res, nfev2 = _optimise(prob, start_values, passes, sigma, theta=theta,
+                                          skip=1)
+            nfev += nfev2
+            more = _undetermined(prob, theta, res, factor, first_start)
+        cov, lag, sv = sandwich_covariance(res.jac, res.fun, prob.rows, prob.n_rows,
+                                           design=res.jac * factor[:, None])
+        if not more:
+            break
+        for n, (why, value) in more.items():
+            held[n] = why
+            held_values[n] = value
+    params0 = with_values(params0, held_values) if held_values else params0
+    return _result(prob, theta, cov, lag, sv, res, nfev, params0, fixed, held, degs,
+                   t_start, baseline)
+
+
+def _optimise(prob: Problem, start_values: dict[str, float], passes: int,
+              sigma: dict[str, float] | None, *, coarse: bool = False,
+              theta: np.ndarray | None = None, skip: int = 0) -> tuple[np.ndarray, Any, int]:
+    """``passes`` least-squares passes (the second and later re-weigh each signal by its
+    residual RMS), from ``theta`` (default the start) and skipping the first ``skip``;
+    ``coarse``: a tolerance of 1e-6 (a pass that only sets the weights) instead of 1e-10."""
     if sigma is not None:                          # the weights given: one pass
-        prob.sigma = {s: float(sigma[s]) for s in prob.meas}
+        prob.sigma = {s: float(sigma[s]) for s in prob.names}
         passes = 1
-    theta = prob.theta0(start_values)
     lo, hi = prob.bounds()
-    theta = np.clip(theta, lo, hi)
+    theta = np.clip(prob.theta0(start_values) if theta is None else theta, lo, hi)
     nfev = 0
     res = None
-    for k in range(max(1, passes)):
+    for k in range(skip, max(1, passes)):
         if k:                                      # weigh each signal by its residual RMS
-            pred = prob.signals(theta)
-            prob.sigma = {s: max(float(np.sqrt(np.mean((pred[s][prob.masks[s]]
-                                                         - m[prob.masks[s]]) ** 2))),
-                                 _SIGMA_FLOOR * prob.sigma[s]) for s, m in prob.meas.items()}
+            rms = prob.rms_of(prob.signals(theta))
+            prob.sigma = {s: max(rms[s], _SIGMA_FLOOR * prob.sigma[s]) for s in prob.names}
+        tol = 1e-6 if coarse and k == 0 else 1e-10
         res = least_squares(prob, theta, bounds=(lo, hi), method="trf", x_scale="jac",
-                            ftol=1e-10, xtol=1e-10, gtol=1e-10, max_nfev=100 * theta.size)
+                            ftol=tol, xtol=tol, gtol=tol, max_nfev=100 * theta.size)
         nfev += int(res.nfev)
         theta = res.x
     assert res is not None
-    # the design on a fixed scale: each signal over its own RMS (not over its residual)
-    factor = np.concatenate([np.full(np.arange(log.n_samples)[prob.masks[s]].size,
-                                     prob.sigma[s] / prob.rms[s]) for s in prob.meas])
-    cov, lag, sv = sandwich_covariance(res.jac, res.fun, prob.rows, log.n_samples,
-                                       design=res.jac * factor[:, None])
-    return _result(prob, theta, cov, lag, sv, res, nfev, params0, fixed, held, degs,
-                   t_start)
+    return theta, res, nfev
 
 
-def _result(prob: _Problem, theta: np.ndarray, cov: np.ndarray, lag: int, sv: np.ndarray,
-            res: Any, nfev: int, params0: RobotParams, fixed: set[str], held: dict[str, str],
-            degs: list[ident.Degeneracy], t_start: float) -> FitResult:
+def _bound_state(prob: Problem, theta: np.ndarray) -> dict[str, str]:
+    """Free names at a bound: ``"lower"`` (natural 0 or the artificial 1e-6 of the start) or
+    ``"upper"``."""
+    lo, hi = prob.bounds()
+    out = {}
+    for k, n in enumerate(prob.free):
+        span = max(abs(hi[k]), 1.0) if np.isfinite(hi[k]) else 1.0
+        if theta[k] <= lo[k] + _AT_ZERO * max(1.0, abs(lo[k])):
+            out[n] = "lower"
+        elif np.isfinite(hi[k]) and theta[k] >= hi[k] - 1e-9 * span:
+            out[n] = "upper"
+    return out
+
+
+def _undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
+                  start_values: dict[str, float]) -> dict[str, tuple[str, float]]:
+    """Free names the log does not determine → (why, the value to hold them at): those at an
+    artificial bound, then, one at a time, the one with the widest relative 95 % interval
+    while it is wider than ±:data:`UNDETERMINED_REL` (its covariance recomputed without the
+    ones already taken: of a degenerate pair, one is held and the other then determined).
+    Held at their start, but an inductance the log cannot resolve at L = R·h/10 (an electrical
+    time constant of a tenth of a sample: any such gives the same signals)."""
+    out: dict[str, tuple[str, float]] = {}
+    bounds = _bound_state(prob, theta)
     nf = len(prob.free)
-    fitted, window, pose = prob.unpack(theta)
+    h = prob.ts
+
+    def hold(n: str, why: str) -> None:
+        if n.endswith(".inductance_h"):
+            r = value_of(prob.unpack(theta)[0], n.replace("inductance_h", "resistance_ohm"))
+            out[n] = (f"{why}: the electrical time constant is below what the log resolves "
+                      f"(a sample is {1e3 * h:.3g} ms); held at L = R·h/10 = {r * h / 10:.4g} H",
+                      r * h / 10.0)
+        else:
+            out[n] = (f"{why}; held at its start", start_values[n])
+
+    for k, n in enumerate(prob.free):
+        key = n.rpartition(".")[2]
+        where = bounds.get(n)
+        if where is not None and not (where == "lower" and key in NATURAL_ZERO):
+            hold(n, f"the log does not determine it (the fit ran to its {where} bound)")
+    keep = [k for k, n in enumerate(prob.free) if n not in out]
+    nuisance = list(range(nf, res.jac.shape[1]))
+    while keep:
+        cols = keep + nuisance
+        jac = res.jac[:, cols]
+        cov, _, _ = sandwich_covariance(jac, res.fun, prob.rows, prob.n_rows,
+                                        design=jac * factor[:, None])
+        worst, worst_rel = None, UNDETERMINED_REL
+        for j, k in enumerate(keep):
+            n = prob.free[k]
+            if n.rpartition(".")[2] in NATURAL_ZERO:
+                continue
+            var = cov[j, j]
+            se = math.sqrt(var) * prob.scale[k] if np.isfinite(var) and var >= 0 else math.inf
+            rel = Z95 * se / max(abs(theta[k] * prob.scale[k]), 1e-300)
+            if rel > worst_rel:
+                worst, worst_rel = k, rel
+        if worst is None:
+            break
+        n = prob.free[worst]
+        width = "infinite" if not math.isfinite(worst_rel) else f"±{100 * worst_rel:.0f} %"
+        hold(n, f"the log does not determine it (95 % interval {width} of its value)")
+        keep.remove(worst)
+    return out
+
+
+def _result(prob: Problem, theta: np.ndarray, cov: np.ndarray, lag: int, sv: np.ndarray,
+            res: Any, nfev: int, params0: RobotParams, fixed: set[str], held: dict[str, str],
+            degs: list[ident.Degeneracy], t_start: float, baseline: Baseline) -> FitResult:
+    from ddwmr_twin.calibration.misfit import misfit_warnings  # the residuals' checks
+
+    nf = len(prob.free)
+    fitted, window, poses = prob.unpack(theta)
     values = {n: value_of(fitted, n) for n in prob.free}
     try:
         params = with_values(params0, values)
@@ -309,31 +354,39 @@ def _result(prob: _Problem, theta: np.ndarray, cov: np.ndarray, lag: int, sv: np
     se_all = np.sqrt(np.clip(np.nan_to_num(np.diag(cov_p), nan=np.inf, posinf=np.inf), 0.0,
                              None))
     se = {n: float(se_all[k]) for k, n in enumerate(prob.free)}
-    iv = {n: (values[n] - Z95 * se[n], values[n] + Z95 * se[n]) for n in prob.free}
+    bounds = {n: w for n, w in _bound_state(prob, theta).items()}
+    iv = {}
+    for n in prob.free:
+        lo, hi = values[n] - Z95 * se[n], values[n] + Z95 * se[n]
+        if n.rpartition(".")[2] in NATURAL_ZERO:
+            lo = max(lo, 0.0)
+        iv[n] = (lo, hi)
     d = se_all[:nf].copy()
     d[(d == 0.0) | ~np.isfinite(d)] = 1.0
     with np.errstate(invalid="ignore"):
         corr = cov_p[:nf, :nf] / np.outer(d, d)
     corr[~np.isfinite(corr)] = np.nan
-    poor = poorly_determined(prob.free, se, values)
+    poor = poorly_determined(prob.free, se, values, bounds)
 
-    pred = prob.signals(theta)
-    pred0 = predict(fit_internal(params0), prob.log)
-    rms = {s: {"fit": float(np.sqrt(np.mean((pred[s][prob.masks[s]] - m[prob.masks[s]])**2))),
-               "start": float(np.sqrt(np.mean((pred0[s][prob.masks[s]]
-                                               - m[prob.masks[s]])**2)))}
-           for s, m in prob.meas.items()}
+    preds = prob.signals(theta)
+    start_params = fit_internal(params0)
+    preds0 = [predict(start_params, log) for log in prob.logs]
+    fit_rms, start_rms = prob.rms_of(preds), prob.rms_of(preds0)
+    rms = {s: {"fit": fit_rms[s], "start": start_rms[s]} for s in prob.names}
     combos = ident.combinations(params, values, se, held=held, fixed=fixed,
                                 degeneracies=degs)
+    warnings = misfit_warnings(prob.logs, preds, prob.names)
     return FitResult(
-        params=params, start=params0, log=prob.log, free=tuple(prob.free),
+        params=params, start=params0, log=prob.logs[0], free=tuple(prob.free),
         fixed=tuple(n for n in FIT_NAMES if n in fixed), held=held, estimate=values,
         std_error=se, interval_95=iv, correlation=corr, window_s=window,
-        window_std_s=float(se_all[nf]), initial_pose=pose, combinations=combos,
+        window_std_s=float(se_all[nf]), initial_pose=poses[0], combinations=combos,
         residual_rms=rms, sigma=dict(prob.sigma), poorly_determined=poor,
-        condition_number=float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf,
+        condition_number=float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0 else math.inf,
         bandwidth=lag,
         optimizer={"evaluations": nfev, "status": int(res.status), "message": str(res.message),
                    "cost": float(res.cost), "free_parameters": nf,
-                   "nuisance_parameters": 1 + prob.n_pose},
-        wall_time_s=time.perf_counter() - t_start, prediction=pred, prediction_start=pred0)
+                   "nuisance_parameters": 1 + prob.n_pose, "runs": len(prob.logs)},
+        wall_time_s=time.perf_counter() - t_start, prediction=preds[0],
+        prediction_start=preds0[0], logs=prob.logs, predictions=tuple(preds),
+        at_bound=bounds, baseline=baseline, warnings=tuple(warnings))

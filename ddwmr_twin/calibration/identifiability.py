@@ -62,9 +62,10 @@ def structural_degeneracies(*, has_currents: bool, has_pose: bool) -> list[Degen
         "force_scale",
         {"chassis_mass_kg": 1.0, "chassis_yaw_inertia_kgm2": 1.0,
          **{f"{s}.torque_constant_nm_per_a": 1.0 for s in SIDES},
-         **{f"{s}.viscous_friction_nms": 1.0 for s in SIDES}},
+         **{f"{s}.viscous_friction_nms": 1.0 for s in SIDES},
+         **{f"{s}.coulomb_friction_nm": 1.0 for s in SIDES}},
         "only torque-to-inertia ratios enter the motion: scaling the chassis mass and yaw "
-        "inertia, K_t·η and η·B_m together leaves every logged signal unchanged (but for the "
+        "inertia, K_t·η, η·B_m and η·τ_c together leaves every logged signal unchanged (but for the "
         "wheels' own mass and inertia); weigh the robot and give --fix "
         "chassis_mass_kg=VALUE")]
     if not has_currents:
@@ -194,7 +195,8 @@ def combinations(params: RobotParams, values: dict[str, float], std_error: dict[
     for s in SIDES:
         eta = f"{s}.gear_efficiency"
         for key, what in (("torque_constant_nm_per_a", "the torque K_t·η_G·i"),
-                          ("viscous_friction_nms", "the friction torque η_G·B_m·ω_m")):
+                          ("viscous_friction_nms", "the friction torque η_G·B_m·ω_m"),
+                          ("coulomb_friction_nm", "the dry friction torque η_G·τ_c")):
             n = f"{s}.{key}"
             if n in values:
                 add({n: 1.0, eta: 1.0}, n,

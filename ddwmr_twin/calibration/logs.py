@@ -71,22 +71,58 @@ def check_supply(log: RobotLog, supply_v: float) -> None:
                        "supply_voltage_v=VOLTS (or in --params)")
 
 
+def _constant(u: np.ndarray) -> bool:
+    return bool(np.ptp(u) <= 1e-9 * max(1.0, float(np.abs(u).max())))
+
+
+def idle_sides(logs: tuple[RobotLog, ...] | list[RobotLog]) -> dict[str, str]:
+    """The sides whose voltage never changes in any run → why their motor cannot be fitted
+    (its parameters are held at their start)."""
+    out = {}
+    for k, side in enumerate(("right", "left")):
+        if all(_constant(log.voltage_v[:, k]) for log in logs):
+            u = logs[0].voltage_v[0, k]
+            turns = any(np.ptp(log.wheel_speed_rad_s[:, k]) > 0.0 for log in logs)
+            out[side] = (f"the {side} side is not driven (constant {u:g} V): its motor cannot be "
+                         "fitted; held at its start" + ("; its wheel turns" if turns else ""))
+    return out
+
+
+def check_runs(logs: tuple[RobotLog, ...] | list[RobotLog]) -> None:
+    """LogError unless the runs can be fitted together: the same signals and sample rate
+    (the runs named)."""
+    first = logs[0]
+    cols = list(first.columns())
+    for log in logs[1:]:
+        other = list(log.columns())
+        if other != cols:
+            extra = sorted(set(other) ^ set(cols))
+            raise LogError(f"runs {first.source or 'run 1'!r} and {log.source or 'a run'!r} have "
+                           f"different columns ({', '.join(extra)}): the runs of one fit "
+                           "must log the same signals")
+        h0, h1 = first.sample_interval_s, log.sample_interval_s
+        if abs(h1 - h0) > 1e-3 * h0:
+            raise LogError(f"runs {first.source or 'run 1'!r} and {log.source or 'a run'!r} have "
+                           f"different sample rates ({1 / h0:.4g} Hz and {1 / h1:.4g} Hz): the "
+                           "runs of one fit must be sampled alike")
+
+
 def check_for_fit(log: RobotLog, *, supply_v: float) -> None:
-    """LogError unless ``log`` can be fitted: long enough, voltages within the supply, each
-    side's voltage varying and its wheel turning."""
+    """LogError unless ``log`` can be fitted: long enough, voltages within the supply, at
+    least one side driven with a varying voltage, and a wheel turning. (A side that is not
+    driven has its motor held: :func:`idle_sides`.)"""
     where = _where(log)
     if log.n_samples < MIN_SAMPLES or log.duration_s < MIN_DURATION_S:
         raise LogError(f"{where}too short: {log.n_samples} samples over {log.duration_s:g} s; "
                        f"a fit needs at least {MIN_SAMPLES} samples and {MIN_DURATION_S:g} s "
                        "(the excitation scenario logs 20 s)")
     check_supply(log, supply_v)
-    for k, side in enumerate(("right", "left")):
-        u = log.voltage_v[:, k]
-        if np.ptp(u) <= 1e-9 * max(1.0, float(np.abs(u).max())):
-            raise LogError(f"{where}constant voltage on the {side} side ({u[0]:g} V throughout): "
-                           "resistance and back-EMF cannot be told apart; drive the robot "
-                           "with a varying voltage (the excitation scenario)")
-        w = log.wheel_speed_rad_s[:, k]
-        if np.ptp(w) == 0.0:
-            raise LogError(f"{where}the {side} wheel speed never changes ({w[0]:g} rad/s "
-                           "throughout): no encoder reading, or a blocked wheel")
+    if all(_constant(log.voltage_v[:, k]) for k in range(2)):
+        u = log.voltage_v[0]
+        raise LogError(f"{where}constant voltage on both sides ({u[0]:g} V, {u[1]:g} V "
+                       "throughout): resistance and back-EMF cannot be told apart; drive the "
+                       "robot with a varying voltage (the excitation scenario)")
+    w = log.wheel_speed_rad_s
+    if np.ptp(w[:, 0]) == 0.0 and np.ptp(w[:, 1]) == 0.0:
+        raise LogError(f"{where}the wheel speeds never change ({w[0, 0]:g}, {w[0, 1]:g} rad/s "
+                       "throughout): no encoder reading, or blocked wheels")

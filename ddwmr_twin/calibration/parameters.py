@@ -5,9 +5,10 @@ a side key prefixed by its side (``right.resistance_ohm``). On the command line 
 without a side (``resistance_ohm``, or ``drive.resistance_ohm``) means both sides.
 
 Fitted per side (:data:`SIDE_FIT`): R_a, L_a, K_e, K_t (standing for K_t·η_G: η_G is held and
-only the product enters), B_m (standing for η_G·B_m), r_W; and the chassis
-(:data:`CHASSIS_FIT`): the half-track W, the chassis mass m_B and yaw inertia J_Z. Everything
-else (gear ratio, efficiency, wheel masses and inertias, supply, caster, contact) is held.
+only the product enters), B_m (standing for η_G·B_m), the dry friction τ_c (standing for
+η_G·τ_c), r_W; and for the robot (:data:`CHASSIS_FIT`): the half-track W, the chassis mass m_B
+and yaw inertia J_Z, and the drive's input delay. Everything else (gear ratio, efficiency,
+wheel masses and inertias, supply, caster, contact) is held.
 """
 
 from __future__ import annotations
@@ -20,18 +21,23 @@ from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.model.names import SIDES
 from ddwmr_twin.model.params import ContactParams, DriveParams, RobotParams
 
-__all__ = ["SIDE_FIT", "CHASSIS_FIT", "FIT_NAMES", "UNITS", "value_of", "with_values",
+__all__ = ["SIDE_FIT", "CHASSIS_FIT", "FIT_NAMES", "UNITS", "NATURAL_ZERO", "value_of", "with_values",
            "parameters_table", "parse_fix", "side_keys", "top_keys", "fit_internal"]
 
 SIDE_FIT = ("resistance_ohm", "inductance_h", "back_emf_constant_vs",
-            "torque_constant_nm_per_a", "viscous_friction_nms", "wheel_radius_m")
-CHASSIS_FIT = ("half_track_m", "chassis_mass_kg", "chassis_yaw_inertia_kgm2")
+            "torque_constant_nm_per_a", "viscous_friction_nms", "coulomb_friction_nm",
+            "wheel_radius_m")
+CHASSIS_FIT = ("half_track_m", "chassis_mass_kg", "chassis_yaw_inertia_kgm2", "input_delay_s")
 FIT_NAMES = tuple(f"{s}.{k}" for s in SIDES for k in SIDE_FIT) + CHASSIS_FIT
 """Every parameter a fit may change, in the order of the fit vector."""
 UNITS = {"resistance_ohm": "Ω", "inductance_h": "H", "back_emf_constant_vs": "V·s/rad",
          "torque_constant_nm_per_a": "N·m/A", "viscous_friction_nms": "N·m·s/rad",
          "wheel_radius_m": "m", "half_track_m": "m", "chassis_mass_kg": "kg",
-         "chassis_yaw_inertia_kgm2": "kg·m²", "gear_efficiency": "-"}
+         "chassis_yaw_inertia_kgm2": "kg·m²", "gear_efficiency": "-",
+         "coulomb_friction_nm": "N·m", "input_delay_s": "s"}
+NATURAL_ZERO = ("viscous_friction_nms", "coulomb_friction_nm", "input_delay_s")
+"""Parameters whose value may be 0 (no friction, no delay): 0 is their lower bound and an
+estimate there is reported *at its bound*, not as a relative interval."""
 
 
 def side_keys() -> tuple[str, ...]:

@@ -28,11 +28,14 @@ than :data:`STEP_TOL_SE` of its standard error, after :data:`TWIN_STEPS` at most
 
 Poorly determined parameters (95 % interval wider than ±25 %) stay at the analytic
 estimate: their bias is far inside their interval. The refinement is taken only if the fixed
-point is reached within :data:`TWIN_STEPS` and the twin with the refined parameters replays
-the log no worse than with the analytic fit's (the fit's weighted criterion, 1 % slack);
-otherwise the analytic fit is kept and ``refinement["reason"]`` says why (on a log that
-barely excites the robot the map can diverge: one such measured log moved K_e by +147 %
-and made the twin's wheel-speed residual 40 times worse).
+point is reached within :data:`TWIN_STEPS` and the twin with the refined parameters predicts
+the held-out runs (the training runs when there are none) no worse than with the analytic
+fit's (the fit's weighted criterion, 1 % slack); otherwise, or if the twin fails on the way
+(a chassis that tips, an instability), the analytic fit is kept and ``refinement["reason"]``
+says why (on a log that barely excites the robot the map can diverge: one such measured log
+moved K_e by +147 % and made the twin's wheel-speed residual 40 times worse). Several runs are
+refined together (a twin log of each). Parameters at a bound (no friction, no delay) move by
+the additive form of the step, θ + (θ̂_log − θ̂_n), kept ≥ 0.
 
 The intervals stay those of the analytic fit (the sandwich covariance of its residuals,
 :mod:`ddwmr_twin.calibration.intervals`), moved with the estimate: the correction is a
@@ -51,12 +54,14 @@ from typing import Any
 
 import numpy as np
 
+from collections.abc import Sequence
+
 from ddwmr_twin.calibration import identifiability as ident
 from ddwmr_twin.calibration.fit import FitResult, fit_log, poorly_determined
 from ddwmr_twin.calibration.model import measured_signals
-from ddwmr_twin.calibration.parameters import with_values
+from ddwmr_twin.calibration.parameters import NATURAL_ZERO, with_values
 from ddwmr_twin.calibration.replay import replay_scenario
-from ddwmr_twin.errors import ParameterError
+from ddwmr_twin.errors import CalibrationError, ParameterError, SimulationError
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
 
@@ -103,89 +108,127 @@ def _rms_against(log: RobotLog, twin: RobotLog) -> dict[str, float]:
             for k, v in m.items()}
 
 
-def refine_on_twin(fit: FitResult, *, plant: str = "mujoco",
-                   steps: int = TWIN_STEPS) -> FitResult:
-    """``fit`` (an analytic fit of a log) refined on the twin (module docstring): the
-    estimate, parameters, intervals and combinations moved; ``refinement`` says how.
+def _replays(logs: Sequence[RobotLog], params: RobotParams,
+             plant: str) -> tuple[list[RobotLog], list[dict[str, float]]]:
+    twins = [twin_log(log, params, plant=plant) for log in logs]
+    return twins, [_rms_against(log, tw) for log, tw in zip(logs, twins, strict=True)]
+
+
+def _weighted(rms: list[dict[str, float]], sigma: dict[str, float]) -> float:
+    """Σ over runs and signals of (RMS/σ)²: the fit's criterion per sample, on twin replays."""
+    return float(sum((v / sigma[k]) ** 2 for r in rms for k, v in r.items() if k in sigma))
+
+
+def _mean_rms(rms: list[dict[str, float]]) -> dict[str, float]:
+    keys = rms[0].keys()
+    return {k: float(np.sqrt(np.mean([r[k] ** 2 for r in rms]))) for k in keys}
+
+
+def refine_on_twin(fit: FitResult, *, plant: str = "mujoco", steps: int = TWIN_STEPS,
+                   validate: Sequence[RobotLog] = ()) -> FitResult:
+    """``fit`` (an analytic fit of one or more runs) refined on the twin (module docstring):
+    the estimate, parameters, intervals and combinations moved; ``refinement`` says how.
+    ``validate``: held-out runs the acceptance judges by (default the training runs).
 
     Raises:
-        ParameterError: a step gives parameters the twin refuses. SimulationError: the twin
-            diverged on the log's voltages.
+        CalibrationError: the twin with the analytic fit runs away on a training run (the
+            fitted set is refused).
     """
     t0 = time.perf_counter()
-    log = fit.log
+    logs = fit.logs or (fit.log,)
+    judged = tuple(validate) or logs
     target = fit.estimate
-    # a poorly determined parameter stays at the analytic estimate: its bias is far inside
-    # its interval, and the ratio update of a parameter the log barely sees only adds noise
     moved = tuple(n for n in fit.free if n not in fit.poorly_determined)
     theta = dict(target)
     history: list[dict[str, float]] = []
-    analytic_rms: dict[str, float] = {}
     converged = False
-    for k in range(max(1, steps)):
+    hold = tuple(fit.fixed) + tuple(n for n in fit.held if n not in fit.fixed)
+    try:
+        _, analytic_rms = _replays(judged, _params(fit, theta), plant)
+        for k in range(max(1, steps)):
+            params = _params(fit, theta)
+            twins = [twin_log(log, params, plant=plant) for log in logs]
+            # started at the log's estimate (the same held values as the log's fit): the same
+            # criterion's minimum, found in fewer evaluations
+            seen = fit_log(twins, start=fit.params, fix=hold, sigma=fit.sigma,
+                           start_from_log=False)
+            new = dict(theta)
+            for n in moved:
+                if n not in seen.estimate:
+                    continue
+                if n.rpartition(".")[2] in NATURAL_ZERO:
+                    new[n] = max(0.0, theta[n] + (target[n] - seen.estimate[n]))
+                else:
+                    ratio = target[n] / seen.estimate[n] if seen.estimate[n] > 0.0 else 1.0
+                    new[n] = theta[n] * ratio
+            history.append({n: (abs(new[n] - theta[n]) / fit.std_error[n]
+                                if np.isfinite(fit.std_error[n]) and fit.std_error[n] > 0.0
+                                else float("nan")) for n in moved})
+            theta = new
+            if k >= 1 and _largest(history[-1]) <= STEP_TOL_SE:
+                converged = True
+                break
         params = _params(fit, theta)
-        twin = twin_log(log, params, plant=plant)
-        if k == 0:
-            analytic_rms = _rms_against(log, twin)
-        # started at the log's estimate (the same held values as the log's fit): the same
-        # criterion's minimum, found in fewer evaluations
-        seen = fit_log(twin, start=fit.params, fix=fit.fixed, sigma=fit.sigma)
-        new = dict(theta)
-        for n in moved:
-            ratio = target[n] / seen.estimate[n] if seen.estimate[n] > 0.0 else 1.0
-            new[n] = theta[n] * ratio
-        # the step in standard errors (inf/nan: an unseen parameter; 0 when it does not move)
-        history.append({n: (abs(new[n] - theta[n]) / fit.std_error[n]
-                            if np.isfinite(fit.std_error[n]) and fit.std_error[n] > 0.0
-                            else float("nan")) for n in moved})
-        theta = new
-        if k >= 1 and _largest(history[-1]) <= STEP_TOL_SE:
-            converged = True
-            break
-    params = _params(fit, theta)
-    twin_rms = _rms_against(log, twin_log(log, params, plant=plant))
+        _, twin_rms = _replays(judged, params, plant)
+    except (SimulationError, ParameterError) as exc:
+        if not history and isinstance(exc, SimulationError) and "runaway" in str(exc):
+            raise CalibrationError(f"refused: the twin with the fitted parameters runs away on "
+                                   f"the logged voltages ({exc}); nothing written") from None
+        return _refused(fit, plant, t0, history, target, theta,
+                        f"the twin failed on the way ({exc}); the analytic fit is kept")
     refused = _refusal(converged=converged, steps=len(history), sigma=fit.sigma,
-                       analytic=analytic_rms, refined=twin_rms)
-    refinement: dict[str, Any] = {
-        "plant": plant, "method": "indirect inference (fixed point on the twin's logs)",
-        "accepted": refused is None, "reason": refused, "steps": len(history),
-        "analytic_estimate": dict(target),
-        "last_step_std_errors": _largest(history[-1])}
+                       analytic=analytic_rms, refined=twin_rms, held_out=bool(validate))
     if refused is not None:     # keep the analytic fit, and say why
-        refinement.update(refined_estimate=dict(theta), twin_residual_rms=analytic_rms,
-                          refined_twin_residual_rms=twin_rms,
-                          wall_time_s=time.perf_counter() - t0)
-        return dataclasses.replace(fit, refinement=refinement,
-                                   wall_time_s=fit.wall_time_s + refinement["wall_time_s"])
+        return _refused(fit, plant, t0, history, target, theta, refused,
+                        twin_residual_rms=_mean_rms(analytic_rms),
+                        refined_twin_residual_rms=_mean_rms(twin_rms))
     shift = {n: theta[n] - target[n] for n in fit.free}
     interval = {n: (lo + shift[n], hi + shift[n]) for n, (lo, hi) in fit.interval_95.items()}
-    degs = ident.structural_degeneracies(has_currents=log.has_currents, has_pose=log.has_pose)
+    degs = ident.structural_degeneracies(has_currents=fit.log.has_currents,
+                                         has_pose=fit.log.has_pose)
     combos = ident.combinations(params, theta, fit.std_error, held=fit.held,
                                 fixed=set(fit.fixed), degeneracies=degs)
-    refinement.update(
-        correction_relative={n: theta[n] / target[n] - 1.0 if target[n] else 0.0
-                             for n in fit.free},
-        twin_residual_rms=twin_rms, analytic_twin_residual_rms=analytic_rms,
-        wall_time_s=time.perf_counter() - t0)
+    refinement: dict[str, Any] = {
+        "plant": plant, "method": "indirect inference (fixed point on the twin's logs)",
+        "accepted": True, "reason": None, "steps": len(history),
+        "analytic_estimate": dict(target),
+        "last_step_std_errors": _largest(history[-1]),
+        "judged_on": "held-out runs" if validate else "training runs",
+        "correction_relative": {n: theta[n] / target[n] - 1.0 if target[n] else 0.0
+                                for n in fit.free},
+        "twin_residual_rms": _mean_rms(twin_rms),
+        "analytic_twin_residual_rms": _mean_rms(analytic_rms),
+        "wall_time_s": time.perf_counter() - t0}
     return dataclasses.replace(
         fit, params=params, estimate=theta, interval_95=interval, combinations=combos,
-        poorly_determined=poorly_determined(fit.free, fit.std_error, theta),
+        poorly_determined=poorly_determined(fit.free, fit.std_error, theta, fit.at_bound),
         refinement=refinement, wall_time_s=fit.wall_time_s + refinement["wall_time_s"])
 
 
-def _weighted(rms: dict[str, float], sigma: dict[str, float]) -> float:
-    """Σ (RMS/σ)² over the signals: the fit's criterion per sample, on a twin replay."""
-    return float(sum((v / sigma[k]) ** 2 for k, v in rms.items()))
+def _refused(fit: FitResult, plant: str, t0: float, history: list[dict[str, float]],
+             target: dict[str, float], theta: dict[str, float], reason: str,
+             **extra: Any) -> FitResult:
+    refinement: dict[str, Any] = {
+        "plant": plant, "method": "indirect inference (fixed point on the twin's logs)",
+        "accepted": False, "reason": reason, "steps": len(history),
+        "analytic_estimate": dict(target),
+        "last_step_std_errors": _largest(history[-1]) if history else None,
+        "refined_estimate": dict(theta), **extra,
+        "wall_time_s": time.perf_counter() - t0}
+    return dataclasses.replace(fit, refinement=refinement,
+                               wall_time_s=fit.wall_time_s + refinement["wall_time_s"])
 
 
 def _refusal(*, converged: bool, steps: int, sigma: dict[str, float],
-             analytic: dict[str, float], refined: dict[str, float]) -> str | None:
+             analytic: list[dict[str, float]], refined: list[dict[str, float]],
+             held_out: bool) -> str | None:
     """Why the refinement is not taken (``None``: it is): the fixed point was not reached,
-    or the twin with the refined parameters replays the log worse than with the analytic
-    fit's (weighed as the fit weighs the signals, :data:`WORSE_TOLERANCE` of slack)."""
+    or the twin with the refined parameters predicts the judged runs worse than with the
+    analytic fit's (weighed as the fit weighs the signals, :data:`WORSE_TOLERANCE` slack)."""
     a, r = _weighted(analytic, sigma), _weighted(refined, sigma)
+    runs = "held-out runs" if held_out else "log"
     if not (np.isfinite(r) and r <= a * (1.0 + WORSE_TOLERANCE)):
-        return (f"the twin replays the log worse with the refined parameters (weighted "
+        return (f"the twin replays the {runs} worse with the refined parameters (weighted "
                 f"residual {r:.3g} vs {a:.3g} with the analytic fit's)")
     if not converged:
         return (f"the fixed point was not reached in {steps} steps (the log determines the "
@@ -205,9 +248,29 @@ def _params(fit: FitResult, values: dict[str, float]) -> RobotParams:
             from None
 
 
-def fit_twin(log: RobotLog, *, start: RobotParams = PAPER_PARAMS, fix: tuple[str, ...] = (),
-             plant: str | None = "mujoco", steps: int = TWIN_STEPS) -> FitResult:
-    """The fit of ``log`` (:func:`~ddwmr_twin.calibration.fit.fit_log`), refined on the
-    ``plant`` twin (:func:`refine_on_twin`); ``plant=None``: the analytic fit alone."""
+def fit_twin(log: RobotLog | Sequence[RobotLog], *, start: RobotParams = PAPER_PARAMS,
+             fix: tuple[str, ...] = (), plant: str | None = "mujoco", steps: int = TWIN_STEPS,
+             validate: Sequence[RobotLog] = ()) -> FitResult:
+    """The fit of ``log`` (one or more runs, :func:`~ddwmr_twin.calibration.fit.fit_log`),
+    refined on the ``plant`` twin (:func:`refine_on_twin`); ``plant=None``: the analytic fit
+    alone (refused if its own prediction of a run runs away)."""
     fit = fit_log(log, start=start, fix=fix)
-    return fit if plant is None else refine_on_twin(fit, plant=plant, steps=steps)
+    if plant is None:
+        check_no_runaway(fit)
+        return fit
+    return refine_on_twin(fit, plant=plant, steps=steps, validate=validate)
+
+
+def check_no_runaway(fit: FitResult) -> None:
+    """CalibrationError if the fitted model's prediction of a training run runs away (a
+    wheel faster than the loop's runaway limit, or not finite)."""
+    from ddwmr_twin.sim.loop import RUNAWAY_WHEEL_SPEED_RAD_S
+
+    for log, pred in zip(fit.logs or (fit.log,), fit.predictions or (fit.prediction,),
+                         strict=True):
+        for s in ("wheel_speed_right_rad_s", "wheel_speed_left_rad_s"):
+            w = pred[s]
+            if not np.all(np.isfinite(w)) or float(np.max(np.abs(w))) > RUNAWAY_WHEEL_SPEED_RAD_S:
+                raise CalibrationError(f"refused: the fitted model runs away on run "
+                                       f"{log.source or 'the log'!r} ({s} beyond "
+                                       f"{RUNAWAY_WHEEL_SPEED_RAD_S:g} rad/s); nothing written")

@@ -6,8 +6,10 @@ at the log's sample rate: the control period is the median sample interval and t
 timestep the largest one ≤ 0.25 ms that divides it. The twin starts from the log's first
 row (:func:`initial_motion`): at the logged pose (the origin without a pose), the wheels at
 the logged speeds with the chassis rolling without slip, the armature currents at the logged
-ones (without currents, at the steady current (u − K_e i_G ω)/R_a of the first voltage and
-speed with that run's parameters). The comparison interpolates the twin's true signals to
+ones (without currents, at the quasi-steady current (u⁻ − K_e i_G ω)/R_a with that run's
+parameters, u⁻ the voltage before the log: 0 V for a log that starts at rest, the first
+voltage for one that starts moving; a drive with an input delay acts on u⁻ until the first
+logged voltage arrives, :mod:`ddwmr_twin.sim.input_delay`). The comparison interpolates the twin's true signals to
 the log's times; for each signal the RMS and the largest |twin − log|, and for the wheel
 speeds also the RMS as a percentage of the log's peak |speed|.
 """
@@ -20,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ddwmr_twin.calibration.logs import check_supply
+from ddwmr_twin.calibration.logs import REST_SPEED_RAD_S, check_supply, voltage_before
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.base import Motion, Pose
@@ -32,8 +34,6 @@ from ddwmr_twin.sim.voltage import VoltageSeries
 __all__ = ["ReplayResult", "replay_scenario", "replay_log", "replay_json", "differences",
            "initial_motion", "REST_SPEED_RAD_S"]
 
-REST_SPEED_RAD_S = 0.05
-"""A log starts at rest when both first wheel speeds are below this [rad/s]."""
 _MAX_TIMESTEP_S = 2.5e-4
 
 
@@ -75,8 +75,8 @@ def initial_motion(log: RobotLog, params: RobotParams) -> Motion | None:
     w = log.wheel_speed_rad_s[0]
     if log.current_a is not None:
         i = (float(log.current_a[0, 0]), float(log.current_a[0, 1]))
-    else:
-        u = log.voltage_v[0]
+    else:                       # quasi-steady under the voltage before the log (0 at rest)
+        u = voltage_before(log)
         i = tuple((float(u[k]) - d.ke_vs * d.gear_ratio * float(w[k])) / d.resistance_ohm
                   for k, d in enumerate((params.right, params.left)))
     motion = Motion(float(w[0]), float(w[1]), i[0], i[1])

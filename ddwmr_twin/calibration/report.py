@@ -16,6 +16,11 @@
   without): accepted (or refused, and why), steps, the analytic estimate, the relative
   corrections, the last step in standard errors, the twin's residual RMS against the log per
   signal;
+- ``runs`` (every training run), ``read`` (what was read of each file), ``at_bound`` (fitted
+  names at a bound: a friction or delay of 0), ``baseline`` (the kS/kV/kA model of each side
+  fitted to the same runs), ``validation`` (per held-out run, the twin's differences as
+  ``replay``'s and the baseline's), ``warnings`` (one line each: misfit, refused refinement)
+  and ``misfit`` (their figures);
 - ``log``, ``optimizer``, ``wall_time_s``.
 """
 
@@ -30,12 +35,13 @@ from ddwmr_twin.calibration.parameters import (
     FIT_NAMES,
     UNITS,
     parameters_table,
+    NATURAL_ZERO,
     side_keys,
     top_keys,
 )
 from ddwmr_twin.model.names import SIDES
 
-__all__ = ["fit_json", "fit_status", "nested", "fitted_toml_table"]
+__all__ = ["fit_json", "fit_status", "nested", "fitted_toml_table", "warning_lines"]
 
 
 def nested(values: dict[str, Any]) -> dict[str, Any]:
@@ -55,7 +61,11 @@ def fit_status(result: FitResult) -> dict[str, str]:
     out: dict[str, str] = {}
     names = list(top_keys()) + [f"{s}.{k}" for s in SIDES for k in side_keys()]
     for n in names:
-        if n in result.free:
+        if n in result.at_bound:
+            bound = result.at_bound[n]
+            out[n] = f"at its {bound} bound" + (" (0: the log shows none)" if bound == "lower"
+                                                and n.endswith(NATURAL_ZERO) else "")
+        elif n in result.free:
             out[n] = "fitted"
         elif n in result.fixed:
             out[n] = "fixed (--fix)"
@@ -69,8 +79,20 @@ def fit_status(result: FitResult) -> dict[str, str]:
     return out
 
 
-def fit_json(result: FitResult) -> dict[str, Any]:
-    """The whole fit, JSON-ready (layout in the module docstring)."""
+def warning_lines(result: FitResult) -> list[str]:
+    """Every warning of the fit, one line each: misfits, a refused refinement."""
+    lines = [w["message"] for w in result.warnings]
+    ref = result.refinement
+    if ref is not None and not ref["accepted"]:
+        lines.append(f"not refined on the {ref['plant']} twin: {ref['reason']}; the values are "
+                     "the analytic model's fit")
+    return lines
+
+
+def fit_json(result: FitResult, *, validation: list[dict[str, Any]] | None = None,
+             notes: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The whole fit, JSON-ready (layout in the module docstring); ``validation``: the
+    held-out runs (:func:`~ddwmr_twin.calibration.validate.validate_runs`)."""
     log = result.log
     table = parameters_table(result.params)
     status = fit_status(result)
@@ -105,6 +127,14 @@ def fit_json(result: FitResult) -> dict[str, Any]:
                             "matrix": result.correlation.tolist()}},
         "units": {n: UNITS[n.rpartition(".")[2]] for n in result.free},
         "refinement": result.refinement,
+        "runs": [{"path": lg.source, "samples": lg.n_samples, "duration_s": lg.duration_s}
+                 for lg in (result.logs or (log,))],
+        "read": list(notes),
+        "at_bound": dict(result.at_bound),
+        "baseline": result.baseline.as_json() if result.baseline is not None else None,
+        "validation": validation or [],
+        "warnings": warning_lines(result),
+        "misfit": list(result.warnings),
         "optimizer": result.optimizer,
         "wall_time_s": result.wall_time_s,
     }

@@ -41,9 +41,10 @@ def drawn_robot(seed: int, *, spread: float = 0.2,
 
 def fit_target(truth: RobotParams, name: str, *, start: RobotParams = PAPER_PARAMS) -> float:
     """The value a fit starting from ``start`` should find for ``name``: the true one, but
-    K_t and B_m stand for their products with η_G, which the fit holds at ``start``'s."""
+    K_t, B_m and τ_c stand for their products with η_G, which the fit holds at ``start``'s."""
     v = value_of(truth, name)
-    if name.endswith(("torque_constant_nm_per_a", "viscous_friction_nms")):
+    if name.endswith(("torque_constant_nm_per_a", "viscous_friction_nms",
+                      "coulomb_friction_nm")):
         side = name.split(".")[0]
         v *= truth.side(side).gear_efficiency / start.side(side).gear_efficiency
     return v

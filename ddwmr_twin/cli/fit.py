@@ -1,4 +1,6 @@
-"""``python -m ddwmr_twin fit LOG``: fit the twin's parameters to a robot's log.
+"""``python -m ddwmr_twin fit LOG [LOG …] [--validate LOG …]``: fit the twin's parameters to
+one or more runs of a robot (each from its own first row), and predict held-out runs beside
+the kS/kV/kA baseline fitted to the same training runs.
 
 Prints each parameter with its 95 % interval (or why it is held), the combinations the log
 determines, the residual RMS per signal; writes ``--json`` (the fit), ``--toml`` (a
@@ -28,7 +30,10 @@ def build_fit_parser() -> argparse.ArgumentParser:
         "K_t·η_G, B_m, r_W; the half-track and the chassis yaw inertia where the log "
         "determines them; with 95 %% intervals, the combinations the log determines, and "
         "the residual RMS per signal."))
-    add_log_options(p)
+    add_log_options(p, many=True)
+    p.add_argument("--validate", nargs="+", default=[], metavar="LOG",
+                   help="held-out runs: replayed with the fitted parameters and compared as "
+                   "replay does, beside the kS/kV/kA baseline fitted to the same training runs")
     p.add_argument("--fix", action="append", default=[], metavar="NAME[=VALUE]",
                    help="hold a parameter (at VALUE, SI); NAME as in [parameters]: "
                    "chassis_mass_kg, right.resistance_ohm, resistance_ohm (both sides)...; "
@@ -49,12 +54,20 @@ def _f(v: float, digits: int = 5) -> str:
     return format_number(v, digits)
 
 
-def print_fit(result: Any) -> None:
+def print_fit(result: Any, notes: tuple[str, ...] = (),
+              validation: list[dict[str, Any]] | None = None) -> None:
     """The fit for people."""
     from ddwmr_twin.calibration.parameters import UNITS  # lazy: start-up
+    from ddwmr_twin.calibration.report import warning_lines
 
+    for line in notes:
+        print(line)
     log = result.log
-    print(f"fit of {log.source or 'log'}: {log.describe()}; {result.wall_time_s:.1f} s")
+    runs = result.logs or (log,)
+    what = (f"{log.source or 'log'}: {log.describe()}" if len(runs) == 1
+            else f"{len(runs)} runs ({sum(lg.n_samples for lg in runs)} samples, "
+                 f"{1.0 / log.sample_interval_s:.4g} Hz)")
+    print(f"fit of {what}; {result.wall_time_s:.1f} s")
     print(f"  {'parameter':<34}{'value':>12} {'unit':<10}{'95 % interval':<26}{'start':>10}"
           "  status")
     reasons: dict[str, int] = {}
@@ -65,7 +78,11 @@ def print_fit(result: Any) -> None:
         if n in result.free:
             lo, hi = result.interval_95[n]
             iv = f"[{_f(lo)}, {_f(hi)}]"
-            status = "fitted" + (" (poorly determined)" if n in result.poorly_determined else "")
+            if n in result.at_bound:
+                status = f"at its {result.at_bound[n]} bound"
+            else:
+                status = "fitted" + (" (poorly determined)" if n in result.poorly_determined
+                                     else "")
         else:
             iv = ""
             if n in result.fixed:
@@ -91,16 +108,32 @@ def print_fit(result: Any) -> None:
     print(f"  wheel speeds averaged over {result.window_s * 1e3:.3f} ms before their time "
           f"(0: instantaneous; {log.sample_interval_s * 1e3:g} ms: encoder counts over one "
           "sample)")
+    b = result.baseline
+    if b is not None:
+        print("  kS/kV/kA baseline on the same runs (per wheel rad/s): "
+              + "; ".join(f"{side} kS {b.ks_v[k]:.4g} V, kV {b.kv_vs_per_rad[k]:.4g} V·s/rad, "
+                          f"kA {b.ka_vs2_per_rad[k]:.4g} V·s²/rad"
+                          for k, side in enumerate(("right", "left"))))
     ref = result.refinement
-    if ref is not None and not ref["accepted"]:
-        print(f"  warning: not refined on the {ref['plant']} twin: {ref['reason']}; the "
-              "values are the analytic model's fit")
-    elif ref is not None:
+    if ref is not None and ref["accepted"]:
         big = max(ref["correction_relative"].items(), key=lambda kv: abs(kv[1]))
         print(f"  refined on the {ref['plant']} twin ({ref['steps']} steps, "
               f"{ref['wall_time_s']:.1f} s): largest correction of the analytic model's "
               f"fit {100 * big[1]:+.2f} % ({big[0]}); the twin's residual RMS: "
               + ", ".join(f"{s} {_f(v, 3)}" for s, v in ref["twin_residual_rms"].items()))
+    for row in validation or []:
+        t = row["twin"]
+        line = (f"  held-out {row['run']}: wheel-speed RMS twin "
+                f"{t['wheel_speed_right_rad_s']['rms']:.4g} / "
+                f"{t['wheel_speed_left_rad_s']['rms']:.4g} rad/s (right / left)")
+        if "baseline" in row:
+            bl = row["baseline"]
+            line += (f", kS/kV/kA baseline {bl['wheel_speed_right_rad_s']['rms']:.4g} / "
+                     f"{bl['wheel_speed_left_rad_s']['rms']:.4g}: twin/baseline "
+                     f"{row['wheel_speed_rms_ratio']:.3f}")
+        print(line)
+    for line in warning_lines(result):
+        print(f"  warning: {line}")
     if result.poorly_determined:
         print(f"  warning: poorly determined by this log (95 % interval wider than ±25 %): "
               f"{', '.join(result.poorly_determined)}; excite the robot more (the excitation "
@@ -113,11 +146,23 @@ def _value(result: Any, name: str) -> float:
     return value_of(result.params, name)
 
 
+def _read(specs: list[str], args: argparse.Namespace) -> tuple[list[Any], list[str], Any]:
+    from ddwmr_twin.io.log_files import read_logs
+
+    logs, notes, radius = [], [], None
+    for spec in specs:
+        got = read_logs(spec, topics=bag_topics(args))
+        logs.extend(got.logs)
+        notes.extend(got.notes)
+        radius = radius if radius is not None else got.wheel_radius_m
+    return logs, notes, radius
+
+
 def _body(args: argparse.Namespace) -> int:
     from ddwmr_twin.calibration.refine import fit_twin  # lazy: scipy only when fitting
     from ddwmr_twin.calibration.report import fit_json, fitted_toml_table
+    from ddwmr_twin.calibration.validate import check_validation_runs, validate_runs
     from ddwmr_twin.io.json_out import write_json
-    from ddwmr_twin.io.log_files import read_log
     from ddwmr_twin.io.params_toml import write_parameters_toml
 
     if args.json:
@@ -127,21 +172,37 @@ def _body(args: argparse.Namespace) -> int:
     if args.record:
         check_output_file(args.record, "--record", suffix=".rrd")
     start = load_params(args.params)
-    log = read_log(args.log, topics=bag_topics(args))
-    result = fit_twin(log, start=start, fix=tuple(args.fix),
-                      plant=None if args.twin == "none" else args.twin)
+    logs, notes, radius = _read(args.log, args)
+    held_out, more, _ = _read(args.validate, args) if args.validate else ([], [], None)
+    notes += more
+    if held_out:
+        check_validation_runs(logs, held_out)
+    if radius is not None and args.params is None and not any(
+            f.partition("=")[0].endswith("wheel_radius_m") for f in args.fix):
+        import dataclasses
+
+        start = dataclasses.replace(
+            start, right=dataclasses.replace(start.right, wheel_radius_m=radius),
+            left=dataclasses.replace(start.left, wheel_radius_m=radius))
+        notes.append(f"wheel radii start at the SysId file's {radius:.4g} m")
+    plant = None if args.twin == "none" else args.twin
+    result = fit_twin(logs, start=start, fix=tuple(args.fix), plant=plant,
+                      validate=held_out)
+    validation = validate_runs(result, held_out, plant=args.twin if plant else "analytic") \
+        if held_out else []
     if args.json:
-        write_json(args.json, fit_json(result))
+        write_json(args.json, fit_json(result, validation=validation, notes=tuple(notes)))
     if args.toml:
+        names = ", ".join(Path(a).name for a in args.log)
         write_parameters_toml(args.toml, fitted_toml_table(result), comments=(
-            f"Fitted by ddwmr-twin fit from {Path(args.log).name}: {log.describe()}.",
+            f"Fitted by ddwmr-twin fit from {names}: {len(logs)} run(s).",
             "Load it with --params FILE or paste it into a scenario; intervals in the JSON."))
     if args.record:
         from ddwmr_twin.sinks.rerun.calibration import record_fit  # lazy: rerun when asked
 
         record_fit(result, path=Path(args.record))
     if not args.quiet:
-        print_fit(result)
+        print_fit(result, tuple(notes), validation)
     return 0
 
 

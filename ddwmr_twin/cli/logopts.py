@@ -56,10 +56,15 @@ class SubParser(argparse.ArgumentParser):
         raise _UsageError(message)
 
 
-def add_log_options(p: argparse.ArgumentParser) -> None:
-    """``LOG``, ``--topic KEY=TOPIC`` and ``--joints RIGHT,LEFT``."""
-    p.add_argument("log", help="the log: a .csv file or a ROS 2 bag (.mcap, .db3, or a rosbag2 "
-                   "folder)")
+def add_log_options(p: argparse.ArgumentParser, *, many: bool = False) -> None:
+    """``LOG`` (``LOG [LOG …]`` with ``many``), ``--topic KEY=TOPIC`` and ``--joints
+    RIGHT,LEFT``."""
+    kinds = ("a .csv file, a ROS 2 bag (.mcap, .db3, or a rosbag2 folder) or a WPILib SysId "
+             ".json (every test, or PATH.json:TEST,TEST)")
+    if many:
+        p.add_argument("log", nargs="+", help=f"the runs to fit together: each {kinds}")
+    else:
+        p.add_argument("log", help=f"the log: {kinds} (a SysId file: PATH.json:TEST)")
     g = p.add_argument_group("ROS 2 bags (defaults in docs/calibration.md)")
     g.add_argument("--topic", action="append", default=[], metavar="KEY=TOPIC",
                    help="topic of joint_states (wheel speeds), voltages, currents or pose "

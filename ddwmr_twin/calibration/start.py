@@ -1,0 +1,111 @@
+"""Where a fit starts: linear estimates from the log, so that a robot far from Table 2 starts
+near its own values (a least-squares fit from a start 3× off can run to a bound).
+
+- **Electrical** (with currents): R_a, L_a, K_e per side by linear least squares on
+  u = R i + L di/dt + K_e ω_m (integrated over each sample interval).
+- **Mechanical** (always): the kS/kV/kA baseline of the runs
+  (:mod:`ddwmr_twin.calibration.baseline`) read through the model. For a side driven with
+  speed ω of its wheel, steady sliding and the chassis's common-mode inertia
+  J_c = r²·m/2 + J_W per wheel (m the whole robot's mass),
+
+      kA = R J_c / (η i_G K_t),   kV = i_G (K_e + R B_m / K_t),   kS = R τ_c / K_t,
+
+  so K_t = R J_c /(kA η i_G), τ_c = kS K_t / R, and kV splits between back-EMF and viscous
+  friction in the start's proportion (K_e from the currents, if logged, takes precedence).
+
+An estimate that is not positive and finite, or off the start by more than a factor of
+:data:`MAX_RATIO`, is dropped (the start value stays).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ddwmr_twin.calibration.baseline import Baseline
+from ddwmr_twin.calibration.parameters import value_of
+from ddwmr_twin.io.robot_log import RobotLog
+from ddwmr_twin.model.names import SIDES
+from ddwmr_twin.model.params import RobotParams
+
+__all__ = ["electrical_start", "mechanical_start", "MAX_RATIO"]
+
+MAX_RATIO = 50.0
+"""A linear estimate further than this factor from the start value is not used."""
+
+
+def _keep(out: dict[str, float], name: str, v: float, params: RobotParams,
+          free: set[str]) -> None:
+    if name not in free or not math.isfinite(v) or v <= 0.0:
+        return
+    v0 = value_of(params, name)
+    if v0 > 0.0 and not (v0 / MAX_RATIO < v < v0 * MAX_RATIO):
+        return
+    out[name] = float(v)
+
+
+def electrical_start(logs: Sequence[RobotLog], params: RobotParams,
+                     free: set[str]) -> dict[str, float]:
+    """R_a, L_a, K_e per side from the logged currents (empty without currents)."""
+    if logs[0].current_a is None:
+        return {}
+    out: dict[str, float] = {}
+    for k, side in enumerate(SIDES):
+        names = [f"{side}.resistance_ohm", f"{side}.inductance_h",
+                 f"{side}.back_emf_constant_vs"]
+        if not all(n in free for n in names):
+            continue
+        rows, rhs = [], []
+        for log in logs:
+            t = log.time_s
+            h = np.diff(t)
+            i = log.current_a[:, k]
+            wm = log.wheel_speed_rad_s[:, k] * params.side(side).gear_ratio
+            rows.append(np.column_stack([0.5 * (i[1:] + i[:-1]) * h, np.diff(i),
+                                         0.5 * (wm[1:] + wm[:-1]) * h]))
+            rhs.append(log.voltage_v[:-1, k] * h)
+        try:
+            est, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
+        except np.linalg.LinAlgError:
+            continue
+        for n, v in zip(names, est, strict=True):
+            _keep(out, n, float(v), params, free)
+    return out
+
+
+def mechanical_start(baseline: Baseline, params: RobotParams, free: set[str],
+                     electrical: dict[str, float]) -> dict[str, float]:
+    """K_t, K_e, B_m, τ_c per side from the baseline (module docstring), given R_a (the
+    electrical estimate or the start value) and the held gear ratio, efficiency, radii and
+    masses."""
+    out: dict[str, float] = {}
+    m = params.total_mass_kg
+    for k, side in enumerate(SIDES):
+        d = params.side(side)
+        ks, kv, ka = baseline.ks_v[k], baseline.kv_vs_per_rad[k], baseline.ka_vs2_per_rad[k]
+        if not (kv > 0.0 and ka > 0.0 and math.isfinite(kv + ka + ks)):
+            continue
+        r = electrical.get(f"{side}.resistance_ohm", d.resistance_ohm)
+        ig, eta = d.gear_ratio, d.gear_efficiency
+        j_c = d.wheel_radius_m**2 * m / 2.0 + d.wheel_inertia_kgm2
+        kt = r * j_c / (ka * eta * ig)
+        _keep(out, f"{side}.torque_constant_nm_per_a", kt, params, free)
+        kt = out.get(f"{side}.torque_constant_nm_per_a", d.torque_constant_nm_per_a)
+        ke_name = f"{side}.back_emf_constant_vs"
+        if ke_name in electrical:
+            ke = electrical[ke_name]
+        else:
+            # the start's split of kV between back-EMF and viscous friction
+            friction_share = (r * d.viscous_friction_nms / kt) / (
+                d.ke_vs + r * d.viscous_friction_nms / kt)
+            ke = (1.0 - friction_share) * kv / ig
+            _keep(out, ke_name, ke, params, free)
+            ke = out.get(ke_name, d.ke_vs)
+        bm = (kv / ig - ke) * kt / r
+        if bm > 0.0:
+            _keep(out, f"{side}.viscous_friction_nms", bm, params, free)
+        if ks > 0.0 and f"{side}.coulomb_friction_nm" in free:
+            out[f"{side}.coulomb_friction_nm"] = float(ks * kt / r)
+    return out
