@@ -43,6 +43,20 @@ def expected(truth, name: str) -> float:
     return fit_target(truth, name)
 
 
+ZERO_ABS = {"coulomb_friction_nm": 2e-3, "input_delay_s": 2e-4}
+"""A robot without dry friction or delay: the fit finds them at 0 (at their bound) or below
+these (2e-3 N·m is 0.3 % of the motor torque of 1 A; 0.2 ms a tenth of a sample at 500 Hz)."""
+
+
+def close(f, truth, n: str, *, rel: float) -> bool:
+    """``n``'s estimate matches the truth within ``rel``, or, for a truth of 0 (no dry
+    friction, no delay), is at its bound or below :data:`ZERO_ABS`."""
+    v = expected(truth, n)
+    if v == 0.0:
+        return n in f.at_bound or f.estimate[n] <= ZERO_ABS[n.rpartition(".")[2]]
+    return f.estimate[n] == pytest.approx(v, rel=rel)
+
+
 def excitation(duration_s: float):
     data = tomllib.loads((scenario_dir() / "excitation.toml").read_text())
     data["duration_s"] = duration_s
@@ -73,7 +87,7 @@ def test_noiseless_log_each_identifiable_parameter_within_2_percent(seed):
     assert set(f.free) == set(FIT_NAMES) - {"chassis_mass_kg"}
     assert "chassis_mass_kg" in f.held and "torque-to-inertia" in f.held["chassis_mass_kg"]
     for n in f.free:
-        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02), n
+        assert close(f, truth, n, rel=0.02), n
     combos = {c["name"]: c["value"] for c in f.combinations}
     for side in ("right", "left"):
         d = truth.side(side)
@@ -93,7 +107,7 @@ def test_realistic_sensors_within_5_percent_and_intervals_cover_90_percent_of_20
         f = fit_log(make_log(truth, duration_s=6.0, sensors="realistic", seed=k))
         for n in f.free:
             v = expected(truth, n)
-            assert f.estimate[n] == pytest.approx(v, rel=0.05), (k, n)
+            assert close(f, truth, n, rel=0.05), (k, n, f.estimate[n], v)
             lo, hi = f.interval_95[n]
             covered.setdefault(n, []).append(lo <= v <= hi)
         # speeds from encoder counts over one sample: the fit finds that window
@@ -119,7 +133,7 @@ def test_mujoco_twin_noiseless_log_refined_fit_within_2_percent():
     assert f.refinement is not None and f.refinement["steps"] >= 2
     assert f.refinement["accepted"] and f.refinement["reason"] is None
     for n in f.free:
-        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02), n
+        assert close(f, truth, n, rel=0.02), n
     # the twin with the refined parameters reproduces the log's currents and speeds better
     # than the analytic model can at its own optimum
     for s in ("current_right_a", "wheel_speed_left_rad_s"):
@@ -140,7 +154,7 @@ def test_mujoco_twin_log_with_jittered_time_stamps_refined_within_2_percent():
                                                               log.n_samples - 1)])
     f = fit_twin(dataclasses.replace(log, time_s=t))
     for n in f.free:
-        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02), n
+        assert close(f, truth, n, rel=0.02), n
 
 
 def test_mujoco_twin_realistic_logs_within_5_percent_and_intervals_cover():
@@ -158,7 +172,7 @@ def test_mujoco_twin_realistic_logs_within_5_percent_and_intervals_cover():
         f = fit_twin(log)
         for n in f.free:
             v = expected(truth, n)
-            assert f.estimate[n] == pytest.approx(v, rel=0.05), (k, n)
+            assert close(f, truth, n, rel=0.05), (k, n, f.estimate[n], v)
             lo, hi = f.interval_95[n]
             covered.setdefault(n, []).append(lo <= v <= hi)
     pooled = np.mean([c for cs in covered.values() for c in cs])
@@ -203,7 +217,7 @@ def test_without_pose_geometry_is_held_and_the_combinations_are_right():
     assert combos["right.wheel_radius_m / left.wheel_radius_m"] == pytest.approx(
         truth.right.wheel_radius_m / rl, rel=0.02)
     for n in ("right.resistance_ohm", "left.inductance_h", "right.back_emf_constant_vs"):
-        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02)
+        assert close(f, truth, n, rel=0.02), n
 
 
 def test_fix_sets_a_value_and_makes_the_mass_scale_identifiable():
@@ -212,7 +226,7 @@ def test_fix_sets_a_value_and_makes_the_mass_scale_identifiable():
     f = fit_log(log, fix=("chassis_mass_kg=18",))
     assert f.fixed == ("chassis_mass_kg",) and "chassis_mass_kg" not in f.held
     for n in ("right.torque_constant_nm_per_a", "chassis_yaw_inertia_kgm2"):
-        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02)
+        assert close(f, truth, n, rel=0.02), n
     # a wrong mass carries into the whole force scale, as the combinations say
     g = fit_log(log)
     assert g.estimate["chassis_yaw_inertia_kgm2"] == pytest.approx(

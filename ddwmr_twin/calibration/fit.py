@@ -85,9 +85,9 @@ def poorly_determined(free: tuple[str, ...], std_error: dict[str, float],
 _SIGMA_FLOOR = 1e-6
 """A signal's weight σ is at least this fraction of its RMS (a noiseless log would
 otherwise have the second pass chase rounding errors)."""
-_AT_ZERO = 1e-9
-"""A natural-zero parameter (friction, delay) within this fraction of its scale of 0 is at
-its bound."""
+_AT_ZERO = 1e-5
+"""A parameter within this fraction of its scale of its lower bound is at it (a friction or
+delay that small is 0: it is reported as 0, at its bound)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -309,8 +309,22 @@ def _undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray
         where = bounds.get(n)
         if where is not None and not (where == "lower" and key in NATURAL_ZERO):
             hold(n, f"the log does not determine it (the fit ran to its {where} bound)")
-    keep = [k for k, n in enumerate(prob.free) if n not in out]
     nuisance = list(range(nf, res.jac.shape[1]))
+    cov, _, _ = sandwich_covariance(res.jac, res.fun, prob.rows, prob.n_rows,
+                                    design=res.jac * factor[:, None])
+    for k, n in enumerate(prob.free):
+        key = n.rpartition(".")[2]
+        value = float(theta[k] * prob.scale[k])
+        if key in NATURAL_ZERO and n not in out and value > 0.0 and bounds.get(n) is None:
+            var = cov[k, k]
+            se = math.sqrt(var) * prob.scale[k] if np.isfinite(var) and var >= 0 else math.inf
+            if not Z95 * se < value:         # its 95 % interval reaches 0: none shown
+                what = {"viscous_friction_nms": "viscous friction",
+                        "coulomb_friction_nm": "dry friction",
+                        "input_delay_s": "input delay"}[key]
+                out[n] = (f"the log shows no {what} (its 95 % interval reaches 0); held at 0",
+                          0.0)
+    keep = [k for k, n in enumerate(prob.free) if n not in out]
     while keep:
         cols = keep + nuisance
         jac = res.jac[:, cols]
@@ -341,6 +355,11 @@ def _result(prob: Problem, theta: np.ndarray, cov: np.ndarray, lag: int, sv: np.
     from ddwmr_twin.calibration.misfit import misfit_warnings  # the residuals' checks
 
     nf = len(prob.free)
+    bounds = _bound_state(prob, theta)
+    theta = theta.copy()
+    for k, n in enumerate(prob.free):      # none: exactly 0
+        if bounds.get(n) == "lower" and n.rpartition(".")[2] in NATURAL_ZERO:
+            theta[k] = 0.0
     fitted, window, poses = prob.unpack(theta)
     values = {n: value_of(fitted, n) for n in prob.free}
     try:
@@ -354,7 +373,6 @@ def _result(prob: Problem, theta: np.ndarray, cov: np.ndarray, lag: int, sv: np.
     se_all = np.sqrt(np.clip(np.nan_to_num(np.diag(cov_p), nan=np.inf, posinf=np.inf), 0.0,
                              None))
     se = {n: float(se_all[k]) for k, n in enumerate(prob.free)}
-    bounds = {n: w for n, w in _bound_state(prob, theta).items()}
     iv = {}
     for n in prob.free:
         lo, hi = values[n] - Z95 * se[n], values[n] + Z95 * se[n]

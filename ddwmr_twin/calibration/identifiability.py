@@ -202,7 +202,8 @@ def combinations(params: RobotParams, values: dict[str, float], std_error: dict[
                 add({n: 1.0, eta: 1.0}, n,
                     f"only the product enters {what}: gear_efficiency is held at its value "
                     f"({value_of(params, eta):g}) and {key} carries the product")
-    held_names = [n for n in FIT_NAMES if n in held or n in fixed]
+    held_names = [n for n in FIT_NAMES if (n in held or n in fixed)
+                  and value_of(params, n) != 0.0]      # a friction held at 0 is no base
     for n in values:
         exps = combination_exponents(n, degeneracies, held_names)
         if exps is None:
