@@ -55,7 +55,7 @@ from ddwmr_twin.calibration.parameters import (
     with_values,
 )
 from ddwmr_twin.calibration.problem import UPPER, Problem
-from ddwmr_twin.calibration.start import electrical_start, mechanical_start
+from ddwmr_twin.calibration.start import electrical_start, mechanical_start, torque_start
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
@@ -216,20 +216,32 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
             elec = electrical_start(logs, base, set(free))
             start_values.update(elec)
             start_values.update(mechanical_start(baseline, base, set(free), elec))
+            start_values.update(torque_start(logs, base, set(free)))
         if "input_delay_s" in free and start_values["input_delay_s"] == 0.0:
             start_values["input_delay_s"] = 0.5 * logs[0].sample_interval_s
+        for k, side in enumerate(("right", "left")):   # off its bound: 2 % of peak torque
+            n = f"{side}.coulomb_friction_nm"
+            if n in free and start_values[n] == 0.0:
+                d = base.side(side)
+                peak = max(float(np.max(np.abs(log.voltage_v[:, k]))) for log in logs)
+                start_values[n] = 0.02 * start_values.get(
+                    f"{side}.torque_constant_nm_per_a", d.torque_constant_nm_per_a) * peak / \
+                    start_values.get(f"{side}.resistance_ohm", d.resistance_ohm)
         if first_start is None:
             first_start = dict(start_values)
         prob = Problem(logs, base, free, start_values)
         # first the weighting pass alone: what it cannot determine is held before the rest
         theta, res, nfev = _optimise(prob, start_values, 1, sigma, coarse=passes > 1)
+        if start_from_log:
+            theta, res, nfev = _retry_friction(prob, start_values, sigma, passes, theta, res,
+                                               nfev)
         factor = prob.design_factor()
-        more = _undetermined(prob, theta, res, factor, first_start)
+        more = _undetermined(prob, theta, res, factor, first_start, zeros=passes <= 1)
         if not more and passes > 1 and sigma is None:
             theta, res, nfev2 = _optimise(prob, start_values, passes, sigma, theta=theta,
                                           skip=1)
             nfev += nfev2
-            more = _undetermined(prob, theta, res, factor, first_start)
+            more = _undetermined(prob, theta, res, factor, first_start, zeros=True)
         cov, lag, sv = sandwich_covariance(res.jac, res.fun, prob.rows, prob.n_rows,
                                            design=res.jac * factor[:, None])
         if not more:
@@ -268,6 +280,30 @@ def _optimise(prob: Problem, start_values: dict[str, float], passes: int,
     return theta, res, nfev
 
 
+def _retry_friction(prob: Problem, start_values: dict[str, float],
+                    sigma: dict[str, float] | None, passes: int, theta: np.ndarray, res: Any,
+                    nfev: int) -> tuple[np.ndarray, Any, int]:
+    """Stick-slip makes the criterion non-convex in the dry friction: a fit can end with a
+    friction of 0 and the viscous friction holding its share. If a friction ended at 0, try
+    once more from five times its start (and the viscous friction halved); keep the better."""
+    zero = [n for n, w in _bound_state(prob, theta).items()
+            if w == "lower" and n.endswith("coulomb_friction_nm")]
+    if not zero:
+        return theta, res, nfev
+    other = dict(start_values)
+    for n in zero:
+        other[n] = 5.0 * start_values[n]
+        vis = n.replace("coulomb_friction_nm", "viscous_friction_nms")
+        if vis in other:
+            other[vis] = 0.5 * other[vis]
+    saved = dict(prob.sigma)
+    theta2, res2, nfev2 = _optimise(prob, other, 1, sigma, coarse=passes > 1)
+    if res2.cost < res.cost:
+        return theta2, res2, nfev + nfev2
+    prob.sigma = saved
+    return theta, res, nfev + nfev2
+
+
 def _bound_state(prob: Problem, theta: np.ndarray) -> dict[str, str]:
     """Free names at a bound: ``"lower"`` (natural 0 or the artificial 1e-6 of the start) or
     ``"upper"``."""
@@ -283,13 +319,15 @@ def _bound_state(prob: Problem, theta: np.ndarray) -> dict[str, str]:
 
 
 def _undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
-                  start_values: dict[str, float]) -> dict[str, tuple[str, float]]:
+                  start_values: dict[str, float], *,
+                  zeros: bool) -> dict[str, tuple[str, float]]:
     """Free names the log does not determine → (why, the value to hold them at): those at an
     artificial bound, then, one at a time, the one with the widest relative 95 % interval
     while it is wider than ±:data:`UNDETERMINED_REL` (its covariance recomputed without the
     ones already taken: of a degenerate pair, one is held and the other then determined).
     Held at their start, but an inductance the log cannot resolve at L = R·h/10 (an electrical
-    time constant of a tenth of a sample: any such gives the same signals)."""
+    time constant of a tenth of a sample: any such gives the same signals). With ``zeros`` (the
+    converged fit), also a friction or delay whose 95 % interval reaches 0, at 0."""
     out: dict[str, tuple[str, float]] = {}
     bounds = _bound_state(prob, theta)
     nf = len(prob.free)
@@ -315,7 +353,8 @@ def _undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray
     for k, n in enumerate(prob.free):
         key = n.rpartition(".")[2]
         value = float(theta[k] * prob.scale[k])
-        if key in NATURAL_ZERO and n not in out and value > 0.0 and bounds.get(n) is None:
+        if zeros and key in NATURAL_ZERO and n not in out and value > 0.0 \
+                and bounds.get(n) is None:
             var = cov[k, k]
             se = math.sqrt(var) * prob.scale[k] if np.isfinite(var) and var >= 0 else math.inf
             if not Z95 * se < value:         # its 95 % interval reaches 0: none shown

@@ -13,6 +13,12 @@ near its own values (a least-squares fit from a start 3× off can run to a bound
   so K_t = R J_c /(kA η i_G), τ_c = kS K_t / R, and kV splits between back-EMF and viscous
   friction in the start's proportion (K_e from the currents, if logged, takes precedence).
 
+- **Torque** (with currents): K_t, B_m, τ_c per side by linear least squares on the motor
+  torque balance M ω̇ = η i_G (K_t i − B_m i_G ω − τ_c sgn ω), the wheel accelerations ω̇ by
+  differences over five samples and M the rolling robot's mass matrix with the start's
+  masses and geometry (this one sees dry friction where the first-order baseline, fitted
+  to the speeds alone, may trade it for viscous friction).
+
 An estimate that is not positive and finite, or off the start by more than a factor of
 :data:`MAX_RATIO`, is dropped (the start value stays).
 """
@@ -30,7 +36,7 @@ from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.names import SIDES
 from ddwmr_twin.model.params import RobotParams
 
-__all__ = ["electrical_start", "mechanical_start", "MAX_RATIO"]
+__all__ = ["electrical_start", "mechanical_start", "torque_start", "MAX_RATIO"]
 
 MAX_RATIO = 50.0
 """A linear estimate further than this factor from the start value is not used."""
@@ -108,4 +114,46 @@ def mechanical_start(baseline: Baseline, params: RobotParams, free: set[str],
             _keep(out, f"{side}.viscous_friction_nms", bm, params, free)
         if ks > 0.0 and f"{side}.coulomb_friction_nm" in free:
             out[f"{side}.coulomb_friction_nm"] = float(ks * kt / r)
+    return out
+
+
+def torque_start(logs: Sequence[RobotLog], params: RobotParams,
+                 free: set[str]) -> dict[str, float]:
+    """K_t, B_m, τ_c per side from the logged currents (module docstring; empty without)."""
+    if logs[0].current_a is None:
+        return {}
+    sides = (params.right, params.left)
+    r = np.array([d.wheel_radius_m for d in sides])
+    w = params.half_track_m
+    m, j = params.total_mass_kg, params.total_yaw_inertia_kgm2
+    rr = np.outer(r, r)
+    mass = m / 4.0 * rr + j / (4.0 * w * w) * rr * np.array([[1.0, -1.0], [-1.0, 1.0]]) \
+        + np.diag([d.wheel_inertia_kgm2 for d in sides])
+    rows: list[list[np.ndarray]] = [[], []]
+    rhs: list[list[np.ndarray]] = [[], []]
+    for log in logs:
+        t, om, i = log.time_s, log.wheel_speed_rad_s, log.current_a
+        if t.size < 12:
+            continue
+        acc = (om[5:] - om[:-5]) / (t[5:] - t[:-5])[:, None]
+        mid = slice(2, t.size - 3)
+        torque = acc @ mass.T                          # wheel torques, (N-5, 2)
+        for k, d in enumerate(sides):
+            g = d.gear_efficiency * d.gear_ratio
+            wm = om[mid, k]
+            rows[k].append(np.column_stack([i[mid, k], -d.gear_ratio * wm, -np.sign(wm)]))
+            rhs[k].append(torque[:, k] / g)
+    out: dict[str, float] = {}
+    for k, side in enumerate(("right", "left")):
+        if not rows[k]:
+            continue
+        est, *_ = np.linalg.lstsq(np.vstack(rows[k]), np.concatenate(rhs[k]), rcond=None)
+        for n, v in zip(("torque_constant_nm_per_a", "viscous_friction_nms",
+                         "coulomb_friction_nm"), est, strict=True):
+            name = f"{side}.{n}"
+            if n == "coulomb_friction_nm":
+                if name in free and math.isfinite(v) and v > 0.0:
+                    out[name] = float(v)
+            else:
+                _keep(out, name, float(v), params, free)
     return out
