@@ -54,7 +54,7 @@ from ddwmr_twin.calibration.parameters import (
     value_of,
     with_values,
 )
-from ddwmr_twin.calibration.problem import UPPER, Problem
+from ddwmr_twin.calibration.problem import Problem
 from ddwmr_twin.calibration.start import electrical_start, mechanical_start, torque_start
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.io.robot_log import RobotLog
@@ -342,7 +342,7 @@ def _undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray
         else:
             out[n] = (f"{why}; held at its start", start_values[n])
 
-    for k, n in enumerate(prob.free):
+    for n in prob.free:
         key = n.rpartition(".")[2]
         where = bounds.get(n)
         if where is not None and not (where == "lower" and key in NATURAL_ZERO):

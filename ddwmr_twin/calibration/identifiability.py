@@ -65,8 +65,8 @@ def structural_degeneracies(*, has_currents: bool, has_pose: bool) -> list[Degen
          **{f"{s}.viscous_friction_nms": 1.0 for s in SIDES},
          **{f"{s}.coulomb_friction_nm": 1.0 for s in SIDES}},
         "only torque-to-inertia ratios enter the motion: scaling the chassis mass and yaw "
-        "inertia, K_t·η, η·B_m and η·τ_c together leaves every logged signal unchanged (but for the "
-        "wheels' own mass and inertia); weigh the robot and give --fix "
+        "inertia, K_t·η, η·B_m and η·τ_c together leaves every logged signal unchanged (but "
+        "for the wheels' own mass and inertia); weigh the robot and give --fix "
         "chassis_mass_kg=VALUE")]
     if not has_currents:
         for s in SIDES:

@@ -21,8 +21,8 @@ from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.model.names import SIDES
 from ddwmr_twin.model.params import ContactParams, DriveParams, RobotParams
 
-__all__ = ["SIDE_FIT", "CHASSIS_FIT", "FIT_NAMES", "UNITS", "NATURAL_ZERO", "value_of", "with_values",
-           "parameters_table", "parse_fix", "side_keys", "top_keys", "fit_internal"]
+__all__ = ["SIDE_FIT", "CHASSIS_FIT", "FIT_NAMES", "UNITS", "NATURAL_ZERO", "value_of",
+           "with_values", "parameters_table", "parse_fix", "side_keys", "top_keys", "fit_internal"]
 
 SIDE_FIT = ("resistance_ohm", "inductance_h", "back_emf_constant_vs",
             "torque_constant_nm_per_a", "viscous_friction_nms", "coulomb_friction_nm",

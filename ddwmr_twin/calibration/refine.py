@@ -50,11 +50,10 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-
-from collections.abc import Sequence
 
 from ddwmr_twin.calibration import identifiability as ident
 from ddwmr_twin.calibration.fit import FitResult, fit_log, poorly_determined

@@ -9,9 +9,9 @@ the logged speeds with the chassis rolling without slip, the armature currents a
 ones (without currents, at the quasi-steady current (u⁻ − K_e i_G ω)/R_a with that run's
 parameters, u⁻ the voltage before the log: 0 V for a log that starts at rest, the first
 voltage for one that starts moving; a drive with an input delay acts on u⁻ until the first
-logged voltage arrives, :mod:`ddwmr_twin.sim.input_delay`). The comparison interpolates the twin's true signals to
-the log's times; for each signal the RMS and the largest |twin − log|, and for the wheel
-speeds also the RMS as a percentage of the log's peak |speed|.
+logged voltage arrives, :mod:`ddwmr_twin.sim.input_delay`). The comparison interpolates the
+twin's true signals to the log's times; for each signal the RMS and the largest
+|twin − log|, and for the wheel speeds also the RMS as a percentage of the log's peak |speed|.
 """
 
 from __future__ import annotations

@@ -33,9 +33,9 @@ from ddwmr_twin.calibration.intervals import Z95
 from ddwmr_twin.calibration.model import SIGNAL_UNITS
 from ddwmr_twin.calibration.parameters import (
     FIT_NAMES,
+    NATURAL_ZERO,
     UNITS,
     parameters_table,
-    NATURAL_ZERO,
     side_keys,
     top_keys,
 )

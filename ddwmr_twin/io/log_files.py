@@ -63,7 +63,7 @@ def read_log(path: str | os.PathLike[str], *, topics: BagTopics | None = None) -
         logs = read_logs(str(path)).logs
         if len(logs) != 1:
             raise LogError(f"log {str(p)!r} holds {len(logs)} SysId tests; name one: "
-                           f"{str(p)}:TEST (e.g. :fast-backward)")
+                           f"{p!s}:TEST (e.g. :fast-backward)")
         return logs[0]
     if not p.exists():
         raise LogError(f"log {str(p)!r} does not exist")

@@ -127,8 +127,8 @@ def _run(where: str, test: str, rows: object, per_rot: float, source: str) -> Ro
     if bad.size:
         k, c = bad[0]
         name = ("timestamp", "l voltage", "r voltage", "l velocity", "r velocity")[c]
-        raise LogError(f"{where}: test {test!r} row {k + 1}: {name} is {used[k, c]!r}; every "
-                       "value must be a finite number")
+        raise LogError(f"{where}: test {test!r} row {k + 1}: {name} is "
+                       f"{float(used[k, c])!r}; every value must be a finite number")
     w = 2.0 * math.pi / per_rot
     return RobotLog(time_s=a[:, 0], voltage_v=a[:, [2, 1]],
                     wheel_speed_rad_s=w * a[:, [6, 5]], source=f"{source}:{test}")

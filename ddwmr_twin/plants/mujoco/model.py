@@ -33,7 +33,8 @@ from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.mujoco.plugin.config import PLUGIN_NAME, motor_config
 from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin
 
-__all__ = ["SIDES", "CHASSIS_INERTIA_RATIO", "DRY_FRICTION_SOLIMP", "INTEGRATORS", "WHEEL_ACTUATORS", "build_spec",
+__all__ = ["SIDES", "CHASSIS_INERTIA_RATIO", "DRY_FRICTION_SOLIMP", "INTEGRATORS",
+           "WHEEL_ACTUATORS", "build_spec",
            "compile_spec", "build_model", "torque_motor_xml", "RobotHandles", "yaw_of"]
 
 WHEEL_ACTUATORS = ("plugin", "torque")

@@ -1,0 +1,182 @@
+"""Calibration that survives a real robot's log: logs of an independent model with dry
+friction, delay, PWM and encoder quantisation; honest misfit warnings; several runs and
+held-out runs beside the kS/kV/kA baseline, on two public real drivetrain logs (WPILib SysId
+JSON, tests/data/real/README.md); every valid log fitted, bad input refused."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from independent_robot import Extras, multisine, simulate
+
+from ddwmr_twin.calibration.fit import fit_log
+from ddwmr_twin.calibration.refine import fit_twin
+from ddwmr_twin.calibration.trials import drawn_robot, fit_target
+from ddwmr_twin.calibration.validate import validate_runs
+from ddwmr_twin.errors import LogError
+from ddwmr_twin.io.log_files import read_logs
+from ddwmr_twin.io.log_sysid import read_sysid
+from ddwmr_twin.io.robot_log import RobotLog
+from ddwmr_twin.model.params import PAPER_PARAMS
+
+REAL = Path(__file__).parent / "data" / "real"
+LOGS = {"frc5409": REAL / "frc5409_2022_drivetrain.json",
+        "miamibeachbots": REAL / "miamibeachbots_2023_drivetrain.json"}
+
+
+def robot(seed: int):
+    """A robot ±20 % off Table 2 with dry friction 0.03–0.05 N·m per motor and a delay of
+    2–20 ms."""
+    rng = np.random.default_rng(seed)
+    p = drawn_robot(seed)
+    return dataclasses.replace(
+        p, right=dataclasses.replace(p.right, coulomb_friction_nm=rng.uniform(0.03, 0.05)),
+        left=dataclasses.replace(p.left, coulomb_friction_nm=rng.uniform(0.03, 0.05)),
+        input_delay_s=rng.uniform(0.002, 0.02))
+
+
+def independent_log(truth, seed: int, **extras) -> RobotLog:
+    t, u = multisine(6.0, 250.0, amplitude_v=6.0, seed=seed)
+    return simulate(truth, t, u, extras=Extras(current_noise_a=0.01, pose_noise_m=0.001,
+                                               seed=seed, **extras))
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_independent_model_logs_recover_motor_friction_and_delay(seed):
+    """6 s at 250 Hz of the independent model (exact stick-slip, delay, 1000-step PWM, 4096
+    counts per wheel turn, 10 mA current noise): R, L, K_e, K_t·η within 3 %, τ_c·η within
+    10 %, the delay within 1 ms (measured on these two: ≤ 0.2 %, ≤ 1.5 %, 0.01 ms)."""
+    truth = robot(seed)
+    f = fit_log(independent_log(truth, seed))
+    for side in ("right", "left"):
+        for key in ("resistance_ohm", "inductance_h", "back_emf_constant_vs",
+                    "torque_constant_nm_per_a"):
+            n = f"{side}.{key}"
+            assert f.estimate[n] == pytest.approx(fit_target(truth, n), rel=0.03), n
+        n = f"{side}.coulomb_friction_nm"
+        assert f.estimate[n] == pytest.approx(fit_target(truth, n), rel=0.10), n
+    assert abs(f.estimate["input_delay_s"] - truth.input_delay_s) < 1e-3
+    assert not f.warnings                       # a clean log: no misfit
+
+
+def test_torque_ripple_is_a_misfit_with_its_worst_time():
+    """The same robot with torque ripple of 0.15 N·m (6 periods per motor turn): the model
+    has none, its wheel-speed residual is far above the noise floor, and the fit says so."""
+    truth = robot(12)
+    f = fit_log(independent_log(truth, 12, ripple_nm=0.15))
+    kinds = {w["signal"] for w in f.warnings}
+    assert kinds & {"wheel_speed_right_rad_s", "wheel_speed_left_rad_s"}, f.warnings
+    w = f.warnings[0]
+    assert w["ratio"] > 4.0 and 0.0 <= w["worst_time_s"] <= 6.0
+    assert "misfit" in w["message"] and "worst at t =" in w["message"]
+
+
+def test_sysid_json_runs_units_and_one_line():
+    data = read_sysid(LOGS["frc5409"])
+    assert list(data.runs) == ["slow-forward", "slow-backward", "fast-forward",
+                               "fast-backward"]
+    assert data.wheel_radius_m == pytest.approx(0.3192 / (2 * np.pi))
+    raw = json.loads(LOGS["frc5409"].read_text())["fast-forward"]
+    log = data.runs["fast-forward"]
+    # right first; velocity in metres per second → wheel rad/s through the file's 0.3192 m
+    assert log.wheel_speed_rad_s[100, 0] == pytest.approx(raw[100][6] * 2 * np.pi / 0.3192)
+    assert log.voltage_v[100, 1] == raw[100][1]
+    assert "runs slow-forward (3394 rows" in data.description
+    assert "not used: l/r position, angle, angular rate" in data.description
+    assert len(read_logs(f"{LOGS['frc5409']}:fast-backward").logs) == 1
+
+
+def test_sysid_json_bad_input(tmp_path):
+    bad = tmp_path / "x.json"
+    bad.write_text(json.dumps({"sysid": True, "test": "Drivetrain", "units": "Meters",
+                               "unitsPerRotation": 0.3, "slow-forward": [[0.0] * 9] * 5}))
+    with pytest.raises(LogError, match=r"has no test 'fast-forward'.*it has: slow-forward"):
+        read_sysid(bad, ("fast-forward",))
+    bad.write_text(json.dumps({"sysid": True, "test": "Simple", "units": "Meters",
+                               "unitsPerRotation": 0.3}))
+    with pytest.raises(LogError, match="not a drivetrain"):
+        read_sysid(bad)
+    rows = [[k * 0.005, 1, 1, 0, 0, 1, 1, 0, 0] for k in range(5)]
+    rows[3][5] = float("nan")
+    bad.write_text(json.dumps({"sysid": True, "test": "Drivetrain", "units": "Feet",
+                               "unitsPerRotation": 1.0, "fast-forward": rows}))
+    with pytest.raises(LogError, match="row 4: l velocity is nan"):
+        read_sysid(bad)
+
+
+@pytest.mark.parametrize("name", sorted(LOGS))
+def test_real_log_forward_training_backward_held_out_not_worse_than_baseline(name):
+    """Train on the forward runs of a real drivetrain, predict its backward runs: the twin's
+    held-out wheel-speed RMS (both runs pooled) is not above the kS/kV/kA baseline's fitted
+    to the same forward runs (measured: frc5409 0.71 of the baseline, miamibeachbots 1.00;
+    the figures per run in docs/calibration.md)."""
+    path = LOGS[name]
+    train = read_logs(f"{path}:slow-forward,fast-forward")
+    held = read_logs(f"{path}:slow-backward,fast-backward").logs
+    r = train.wheel_radius_m
+    start = dataclasses.replace(PAPER_PARAMS,
+                                right=dataclasses.replace(PAPER_PARAMS.right, wheel_radius_m=r),
+                                left=dataclasses.replace(PAPER_PARAMS.left, wheel_radius_m=r))
+    f = fit_twin(train.logs, start=start, plant=None)
+    assert all(w not in ("upper",) for w in f.at_bound.values())     # nothing ran to a bound
+    rows = validate_runs(f, held, plant="analytic")
+    twin = np.sqrt(np.mean([row["twin"][s]["rms"] ** 2 * row["samples"] for row in rows
+                            for s in ("wheel_speed_right_rad_s", "wheel_speed_left_rad_s")])
+                   / np.mean([row["samples"] for row in rows]))
+    base = np.sqrt(np.mean([row["baseline"][s]["rms"] ** 2 * row["samples"] for row in rows
+                            for s in ("wheel_speed_right_rad_s", "wheel_speed_left_rad_s")])
+                   / np.mean([row["samples"] for row in rows]))
+    # 0.5 % of slack: the two models coincide where the log shows no delay (miamibeachbots)
+    assert twin <= 1.005 * base, (twin, base)
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "ddwmr_twin", *args], capture_output=True,
+                          text=True)
+
+
+def test_fit_cli_several_runs_validate_and_json(tmp_path):
+    path = LOGS["miamibeachbots"]
+    out = tmp_path / "fit.json"
+    done = run_cli("fit", f"{path}:slow-forward,fast-forward", "--validate",
+                   f"{path}:fast-backward", "--twin", "none", "--json", str(out), "--quiet")
+    assert done.returncode == 0, done.stderr
+    data = json.loads(out.read_text())
+    assert [r["path"].rsplit(":", 1)[1] for r in data["runs"]] == ["slow-forward",
+                                                                    "fast-forward"]
+    assert data["read"][0].startswith("read miamibeachbots_2023_drivetrain.json (WPILib SysId")
+    row = data["validation"][0]
+    assert row["run"].endswith(":fast-backward") and "baseline" in row
+    assert set(data["baseline"]) == {"right", "left"}
+    assert data["parameters"]["right"]["wheel_radius_m"] == pytest.approx(0.4878 / (2 * np.pi))
+    status = data["status"]["right"]["resistance_ohm"]
+    assert status.startswith("held: the log has no currents")
+
+
+def test_fit_cli_bad_runs_one_line_exit_2_nothing_written(tmp_path):
+    path = LOGS["frc5409"]
+    out = tmp_path / "fit.json"
+    cases = [
+        ([f"{path}:fast-forward", str(tmp_path / "other.csv")], "does not exist"),
+        ([f"{path}:nope"], "unknown test 'nope'"),
+    ]
+    csv = tmp_path / "rate.csv"
+    log = read_logs(f"{path}:fast-forward").logs[0]
+    rows = ["time_s,voltage_right_v,voltage_left_v,wheel_speed_right_rad_s,"
+            "wheel_speed_left_rad_s"]
+    for k in range(log.n_samples):
+        rows.append(f"{0.01 * k},{log.voltage_v[k, 0]},{log.voltage_v[k, 1]},"
+                    f"{log.wheel_speed_rad_s[k, 0]},{log.wheel_speed_rad_s[k, 1]}")
+    csv.write_text("\n".join(rows) + "\n")
+    cases.append(([f"{path}:fast-forward", str(csv)], "different sample rates"))
+    for args, message in cases:
+        done = run_cli("fit", *args, "--twin", "none", "--json", str(out))
+        assert done.returncode == 2, (args, done.stderr)
+        assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1
+        assert not out.exists()
