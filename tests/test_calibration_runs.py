@@ -180,3 +180,85 @@ def test_fit_cli_bad_runs_one_line_exit_2_nothing_written(tmp_path):
         assert done.returncode == 2, (args, done.stderr)
         assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1
         assert not out.exists()
+
+
+def analytic_log(truth, *, seconds: float = 4.0, rate_hz: float = 250.0, seed: int = 3,
+                 amplitude_v: float = 6.0) -> RobotLog:
+    """A noiseless log of the analytic plant driven by a multisine from rest."""
+    from ddwmr_twin.calibration.replay import replay_scenario
+    from ddwmr_twin.sim.loop import run
+
+    t, u = multisine(seconds, rate_hz, amplitude_v=amplitude_v, seed=seed)
+    blank = RobotLog(time_s=t, voltage_v=u, wheel_speed_rad_s=np.zeros_like(u))
+    r = run(replay_scenario(blank, truth, plant="analytic"))
+    return RobotLog(time_s=t, voltage_v=r.voltage_v, wheel_speed_rad_s=r.wheel_speed_rad_s,
+                    current_a=r.current_a,
+                    pose=np.column_stack([r.x_m, r.y_m, r.theta_rad]))
+
+
+def strip(log: RobotLog, *, currents: bool = True, pose: bool = True,
+          start: int = 0, step: int = 1) -> RobotLog:
+    sl = slice(start, None, step)
+    return RobotLog(time_s=log.time_s[sl], voltage_v=log.voltage_v[sl],
+                    wheel_speed_rad_s=log.wheel_speed_rad_s[sl],
+                    current_a=log.current_a[sl] if currents else None,
+                    pose=log.pose[sl] if pose else None)
+
+
+@pytest.mark.parametrize("variant", ["speeds only", "pose without currents",
+                                     "moving start at a non-zero voltage", "one side idle",
+                                     "100 Hz"])
+def test_every_valid_log_is_fitted(variant):
+    """Each fits (the CLI's exit 0) with nothing run to a bound: what the log cannot tell is
+    held and said so."""
+    truth = robot(21)
+    if variant == "one side idle":
+        from ddwmr_twin.calibration.replay import replay_scenario
+        from ddwmr_twin.sim.loop import run
+
+        t, u = multisine(4.0, 250.0, amplitude_v=6.0, seed=3)
+        u[:, 1] = 0.0
+        blank = RobotLog(time_s=t, voltage_v=u, wheel_speed_rad_s=np.zeros_like(u))
+        r = run(replay_scenario(blank, truth, plant="analytic"))
+        log = RobotLog(time_s=t, voltage_v=r.voltage_v, wheel_speed_rad_s=r.wheel_speed_rad_s)
+    else:
+        full = analytic_log(truth, rate_hz=500.0 if variant == "100 Hz" else 250.0)
+        log = {"speeds only": strip(full, currents=False, pose=False),
+               "pose without currents": strip(full, currents=False),
+               "moving start at a non-zero voltage": strip(full, currents=False, start=300),
+               "100 Hz": strip(full, step=5)}[variant]
+    f = fit_log(log)
+    assert not [n for n, w in f.at_bound.items() if w == "upper"], f.at_bound
+    for n in f.free:
+        assert np.isfinite(f.estimate[n]) and f.estimate[n] >= 0.0, n
+    if variant == "one side idle":
+        n = "left.back_emf_constant_vs"
+        assert n in f.held and "not driven" in f.held[n]
+    else:   # the driven motor's back-EMF comes back (noiseless log; measured ≤ 0.5 %, but
+        # 4.0 % for the log cut in motion: what happened before its first row, the currents
+        # and the voltages still on their way through the 12 ms delay, is taken quasi-steady
+        # under its first voltage)
+        n = "right.back_emf_constant_vs"
+        rel = 0.08 if variant.startswith("moving") else 0.02
+        assert f.estimate[n] == pytest.approx(fit_target(truth, n), rel=rel), variant
+
+
+def test_a_robot_three_times_off_table_2_fits_from_table_2():
+    """Every motor and chassis parameter 3× Table 2 (a robot far from it), the fit started
+    from Table 2: no bound, no runaway, the identifiable parameters recovered (noiseless log;
+    measured ≤ 0.1 %)."""
+    p = PAPER_PARAMS
+    big = {k: 3.0 * getattr(p.right, k) for k in ("resistance_ohm", "inductance_h",
+                                                  "torque_constant_nm_per_a",
+                                                  "viscous_friction_nms")}
+    side = dataclasses.replace(p.right, **big, coulomb_friction_nm=0.1)
+    truth = dataclasses.replace(p, right=side, left=side, chassis_mass_kg=15.0,
+                                chassis_yaw_inertia_kgm2=3 * p.chassis_yaw_inertia_kgm2,
+                                supply_voltage_v=48.0)
+    f = fit_twin(analytic_log(truth, amplitude_v=12.0), fix=("supply_voltage_v=48",),
+                 plant=None)
+    # at a bound only what the robot has not: no delay (0, its natural bound)
+    assert set(f.at_bound) <= {"input_delay_s"}, f.at_bound
+    for n in ("right.resistance_ohm", "left.torque_constant_nm_per_a",
+              "right.coulomb_friction_nm", "chassis_yaw_inertia_kgm2"):
+        assert f.estimate[n] == pytest.approx(fit_target(truth, n), rel=0.02), n
