@@ -247,10 +247,11 @@ def test_a_straight_run_does_not_determine_yaw_inertia_and_half_track():
     sc = sc.with_changes(voltage_profile=VoltageSeries(sc.voltage_profile.time_s,
                                                        np.column_stack([u[:, 0], u[:, 0]])))
     f = fit_log(make_log(PAPER_PARAMS, duration_s=8.0, scenario=sc))
-    assert {"half_track_m", "chassis_yaw_inertia_kgm2"} <= set(f.poorly_determined)
+    # not fitted: held at their start, and said why
+    for n in ("half_track_m", "chassis_yaw_inertia_kgm2"):
+        assert n not in f.free and "does not determine" in f.held[n], n
     data = json.loads(json.dumps(fit_json(f), allow_nan=True))
-    assert np.isinf(f.std_error["chassis_yaw_inertia_kgm2"])
-    assert "chassis_yaw_inertia_kgm2" in data["identifiability"]["poorly_determined"]
+    assert data["status"]["chassis_yaw_inertia_kgm2"].startswith("held: the log does not")
 
 
 def test_fit_cli_json_layout_toml_round_trip_and_determinism(tmp_path):
@@ -516,12 +517,14 @@ def test_a_refinement_that_replays_the_log_worse_is_refused_and_the_analytic_fit
     assert taken.refinement["accepted"]
     rms = taken.refinement["twin_residual_rms"]
     better = {k: v * 1e-3 ** 0.5 for k, v in rms.items()}   # weighted criterion / 1000
-    assert refine._refusal(converged=True, steps=2, sigma=analytic.sigma, analytic=better,
-                           refined=rms).startswith("the twin replays the log worse")
+    assert refine._refusal(converged=True, steps=2, sigma=analytic.sigma, analytic=[better],
+                           refined=[rms], held_out=False).startswith(
+                               "the twin replays the log worse")
     assert "not reached in 4 steps" in refine._refusal(
-        converged=False, steps=4, sigma=analytic.sigma, analytic=rms, refined=rms)
-    assert refine._refusal(converged=True, steps=2, sigma=analytic.sigma, analytic=rms,
-                           refined=rms) is None
+        converged=False, steps=4, sigma=analytic.sigma, analytic=[rms], refined=[rms],
+        held_out=False)
+    assert refine._refusal(converged=True, steps=2, sigma=analytic.sigma, analytic=[rms],
+                           refined=[rms], held_out=False) is None
 
 
 def test_refused_refinement_keeps_the_analytic_values(monkeypatch):

@@ -63,8 +63,8 @@ def test_still_below_breakaway_and_sliding_above(plant):
     u = 0.5
     above = step_run(p, u, plant)
     expect = sliding_wheel_speed(p, u)                    # 0.3415 rad/s
-    # analytic: the torque balance to 1e-9; MuJoCo: its contacts' creep, measured 0.01 %
-    tol = 1e-9 if plant == "analytic" else 1e-3
+    # analytic: the torque balance to 1e-9; MuJoCo: measured 3e-8 (its contacts' creep)
+    tol = 1e-9 if plant == "analytic" else 1e-7
     assert above.wheel_speed_rad_s[-1, 0] == pytest.approx(expect, rel=tol)
 
 
@@ -84,14 +84,14 @@ def test_analytic_plant_agrees_with_an_independent_stick_slip_model():
 
 def test_mujoco_twin_with_dry_friction_follows_the_analytic_plant():
     """Conformance: the twin's frictionloss against the oracle's exact stick-slip on a
-    multisine (the twin's contacts make the difference; measured 0.9 % of the peak)."""
+    multisine (the twin's contacts make the difference; measured 0.54 % of the peak)."""
     p = with_friction(0.04, 0.05)
     t, u = multisine(3.0, 500.0, amplitude_v=6.0, seed=2)
     log = RobotLog(time_s=t, voltage_v=u, wheel_speed_rad_s=np.zeros_like(u))
     a = dt.run(replay_scenario(log, p, plant="analytic"))
     m = dt.run(replay_scenario(log, p, plant="mujoco"))
     peak = np.max(np.abs(a.wheel_speed_rad_s))
-    assert np.max(np.abs(m.wheel_speed_rad_s - a.wheel_speed_rad_s)) < 0.03 * peak
+    assert np.max(np.abs(m.wheel_speed_rad_s - a.wheel_speed_rad_s)) < 0.015 * peak
 
 
 @pytest.mark.parametrize("plant", ["analytic", "mujoco"])

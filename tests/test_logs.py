@@ -176,7 +176,7 @@ def _good(n=1000):
     ("nan", "is nan at row"),
     ("supply", "beyond the supply of ±24 V"),
     ("short", "too short"),
-    ("constant", "constant voltage on the left side (2 V throughout): resistance and "
+    ("constant", "constant voltage on both sides (2 V, 2 V throughout): resistance and "
                  "back-EMF cannot be told apart"),
     ("suffix", "unknown kind of file"),
 ])
@@ -202,9 +202,8 @@ def test_fit_refuses_bad_logs_exit_2_nothing_written(tmp_path, case, word):
         path = _write(tmp_path, t, u, w)
     elif case == "short":
         path = _write(tmp_path, t[:50], u[:50], w[:50])
-    elif case == "constant":
-        u = u.copy()
-        u[:, 1] = 2.0
+    elif case == "constant":        # one side idle is a log; both sides are none
+        u = np.full_like(u, 2.0)
         path = _write(tmp_path, t, u, w)
     else:
         path = tmp_path / "log.txt"

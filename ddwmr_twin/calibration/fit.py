@@ -249,9 +249,39 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
         for n, (why, value) in more.items():
             held[n] = why
             held_values[n] = value
+    # a friction or delay at 0 (its bound) is none: held there, out of the covariance (the
+    # optimum is the same; an active bound is no interior optimum for the sandwich)
+    zero = [k for k, n in enumerate(prob.free) if n.rpartition(".")[2] in NATURAL_ZERO
+            and _bound_state(prob, theta).get(n) == "lower"]
+    if zero:
+        keep = [k for k in range(theta.size) if k not in zero]
+        for k in zero:
+            n = prob.free[k]
+            held[n] = "at its lower bound 0: the log shows none; held at 0"
+            held_values[n] = 0.0
+        base = with_values(base0, held_values)
+        free = [n for k, n in enumerate(prob.free) if k not in zero]
+        start_values = {n: v for n, v in start_values.items() if n in free}
+        sigma_w = dict(prob.sigma)
+        prob = Problem(logs, base, free, start_values)   # the same scales: θ, J sliced
+        prob.sigma = sigma_w
+        theta = theta[keep]
+        res = _Columns(res, keep)
+        factor = prob.design_factor()
+        cov, lag, sv = sandwich_covariance(res.jac, res.fun, prob.rows, prob.n_rows,
+                                           design=res.jac * factor[:, None])
     params0 = with_values(params0, held_values) if held_values else params0
     return _result(prob, theta, cov, lag, sv, res, nfev, params0, fixed, held, degs,
                    t_start, baseline)
+
+
+class _Columns:
+    """A least-squares result with some of its parameters (columns) taken out."""
+
+    def __init__(self, res: Any, keep: list[int]) -> None:
+        self.jac = res.jac[:, keep]
+        self.fun, self.status, self.message, self.cost = res.fun, res.status, res.message, \
+            res.cost
 
 
 def _optimise(prob: Problem, start_values: dict[str, float], passes: int,
