@@ -208,7 +208,8 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
     baseline = fit_baseline(logs)
     held_values: dict[str, float] = {}
     first_start: dict[str, float] | None = None
-    for _ in range(3):               # at most two refits after holding what is undetermined
+    pre_done = False
+    for _ in range(4):               # at most two refits after holding what is undetermined
         base = with_values(base0, held_values) if held_values else base0
         free = [n for n in FIT_NAMES if n not in fixed and n not in held]
         start_values = {n: value_of(base, n) for n in free}
@@ -230,6 +231,14 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
         if first_start is None:
             first_start = dict(start_values)
         prob = Problem(logs, base, free, start_values)
+        if not pre_done and start_from_log:
+            pre_done = True              # clearly undetermined at the start: held before
+            pre = _prehold(prob, start_values, sigma)
+            if pre:
+                for n, (why, value) in pre.items():
+                    held[n] = why
+                    held_values[n] = value
+                continue
         # first the weighting pass alone: what it cannot determine is held before the rest
         theta, res, nfev = _optimise(prob, start_values, 1, sigma, coarse=passes > 1)
         if start_from_log:
@@ -273,6 +282,41 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
     params0 = with_values(params0, held_values) if held_values else params0
     return _result(prob, theta, cov, lag, sv, res, nfev, params0, fixed, held, degs,
                    t_start, baseline)
+
+
+PREHOLD_REL = 10.0
+"""Before the fit, a parameter whose 95 % interval at the start (the start's residual as the
+noise) is wider than this many times its value is held: the log clearly does not determine
+it, and a fit along such a direction only crawls."""
+
+
+def _prehold(prob: Problem, start_values: dict[str, float],
+             sigma: dict[str, float] | None) -> dict[str, tuple[str, float]]:
+    """What the log clearly does not determine, judged at the start (:data:`PREHOLD_REL`):
+    a forward-difference Jacobian there, and the hold rule of :func:`_undetermined`."""
+    if sigma is not None:
+        prob.sigma = {s: float(sigma[s]) for s in prob.names}
+    lo, hi = prob.bounds()
+    theta = np.clip(prob.theta0(start_values), lo, hi)
+    f0 = prob(theta)
+    jac = np.empty((f0.size, theta.size))
+    for k in range(theta.size):
+        step = 1e-6 * max(1.0, abs(theta[k]))
+        if theta[k] + step > hi[k]:
+            step = -step
+        t = theta.copy()
+        t[k] += step
+        jac[:, k] = (prob(t) - f0) / step
+
+    class _Start:
+        pass
+
+    res = _Start()
+    res.jac, res.fun = jac, f0
+    out = _undetermined(prob, theta, res, prob.design_factor(), start_values, zeros=False,
+                        threshold=PREHOLD_REL, bounds_too=False)
+    return {n: (why.replace("95 % interval", "95 % interval at the start"), v)
+            for n, (why, v) in out.items()}
 
 
 class _Columns:
@@ -349,8 +393,9 @@ def _bound_state(prob: Problem, theta: np.ndarray) -> dict[str, str]:
 
 
 def _undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
-                  start_values: dict[str, float], *,
-                  zeros: bool) -> dict[str, tuple[str, float]]:
+                  start_values: dict[str, float], *, zeros: bool,
+                  threshold: float = UNDETERMINED_REL,
+                  bounds_too: bool = True) -> dict[str, tuple[str, float]]:
     """Free names the log does not determine → (why, the value to hold them at): those at an
     artificial bound, then, one at a time, the one with the widest relative 95 % interval
     while it is wider than ±:data:`UNDETERMINED_REL` (its covariance recomputed without the
@@ -374,7 +419,7 @@ def _undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray
 
     for n in prob.free:
         key = n.rpartition(".")[2]
-        where = bounds.get(n)
+        where = bounds.get(n) if bounds_too else None
         if where is not None and not (where == "lower" and key in NATURAL_ZERO):
             hold(n, f"the log does not determine it (the fit ran to its {where} bound)")
     nuisance = list(range(nf, res.jac.shape[1]))
@@ -399,7 +444,7 @@ def _undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray
         jac = res.jac[:, cols]
         cov, _, _ = sandwich_covariance(jac, res.fun, prob.rows, prob.n_rows,
                                         design=jac * factor[:, None])
-        worst, worst_rel = None, UNDETERMINED_REL
+        worst, worst_rel = None, threshold
         for j, k in enumerate(keep):
             n = prob.free[k]
             if n.rpartition(".")[2] in NATURAL_ZERO:
