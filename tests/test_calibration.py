@@ -84,7 +84,10 @@ def without(log: RobotLog, *, currents: bool = False, pose: bool = False) -> Rob
 def test_noiseless_log_each_identifiable_parameter_within_2_percent(seed):
     truth = draw(seed)
     f = fit_log(make_log(truth, duration_s=10.0))
-    assert set(f.free) == set(FIT_NAMES) - {"chassis_mass_kg"}
+    none = {"right.coulomb_friction_nm", "left.coulomb_friction_nm", "input_delay_s"}
+    assert set(f.free) == set(FIT_NAMES) - {"chassis_mass_kg"} - none
+    for n in none:        # the robot has neither dry friction nor delay: held at 0, said so
+        assert value_of(f.params, n) == 0.0 and "held at 0" in f.held[n], n
     assert "chassis_mass_kg" in f.held and "torque-to-inertia" in f.held["chassis_mass_kg"]
     for n in f.free:
         assert close(f, truth, n, rel=0.02), n

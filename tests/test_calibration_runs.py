@@ -115,9 +115,8 @@ def test_sysid_json_bad_input(tmp_path):
 def test_real_log_forward_training_backward_held_out_not_worse_than_baseline(name):
     """Train on the forward runs of a real drivetrain, predict its backward runs: the twin's
     held-out wheel-speed RMS (both runs pooled) is not above the kS/kV/kA baseline's fitted
-    to the same forward runs (measured: frc5409 0.71 of the baseline, miamibeachbots 1.00;
-    the figures per run in docs/calibration.md)."""
-    # measured: frc5409 0.71, miamibeachbots 1.013 (where the log shows no delay the two
+    to the same forward runs (the figures per run in docs/calibration.md)."""
+    # measured: frc5409 0.46, miamibeachbots 1.013 (where the log shows no delay the two
     # models nearly coincide, and the twin's weighted fit trades 1 % on the held-out runs:
     # the issue's "never above" is missed there by that much, docs/calibration.md §7)
     path = LOGS[name]
