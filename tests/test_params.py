@@ -24,9 +24,9 @@ from ddwmr_twin.model.params import PAPER_PARAMS, ContactParams, DriveParams, Ro
 DRIVE_FIELDS = [f.name for f in dataclasses.fields(DriveParams)
                 if f.name != "back_emf_constant_vs"]
 ROBOT_FIELDS = ["chassis_mass_kg", "chassis_yaw_inertia_kgm2", "half_track_m", "com_offset_m",
-                "caster_distance_m", "caster_radius_m", "supply_voltage_v"]
+                "caster_distance_m", "caster_radius_m", "supply_voltage_v", "input_delay_s"]
 CONTACT_FIELDS = [f.name for f in dataclasses.fields(ContactParams)]
-ZERO_ALLOWED = {"viscous_friction_nms", "com_offset_m"}
+ZERO_ALLOWED = {"viscous_friction_nms", "coulomb_friction_nm", "com_offset_m", "input_delay_s"}
 
 BAD_VALUES = {
     "negative": -1.0,
