@@ -209,6 +209,7 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
     held_values: dict[str, float] = {}
     first_start: dict[str, float] | None = None
     pre_done = False
+    warm: dict[str, float] = {}
     for _ in range(4):               # at most two refits after holding what is undetermined
         base = with_values(base0, held_values) if held_values else base0
         free = [n for n in FIT_NAMES if n not in fixed and n not in held]
@@ -230,6 +231,7 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
                     start_values.get(f"{side}.resistance_ohm", d.resistance_ohm)
         if first_start is None:
             first_start = dict(start_values)
+        start_values.update({n: v for n, v in warm.items() if n in start_values})
         prob = Problem(logs, base, free, start_values)
         if not pre_done and start_from_log:
             pre_done = True              # clearly undetermined at the start: held before
@@ -255,6 +257,11 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
                                            design=res.jac * factor[:, None])
         if not more:
             break
+        # only frictions or delays found to be none: the rest warm from this fit
+        warm = {n: float(v) for n, v in zip(prob.free, theta[:len(prob.free)] * prob.scale,
+                                            strict=True) if n not in more} \
+            if all(v == 0.0 and n.rpartition(".")[2] in NATURAL_ZERO
+                   for n, (_, v) in more.items()) else {}
         for n, (why, value) in more.items():
             held[n] = why
             held_values[n] = value
