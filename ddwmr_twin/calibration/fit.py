@@ -42,6 +42,13 @@ from threadpoolctl import threadpool_limits
 
 from ddwmr_twin.calibration import identifiability as ident
 from ddwmr_twin.calibration.baseline import Baseline, fit_baseline
+from ddwmr_twin.calibration.holds import (
+    UNDETERMINED_REL,
+    Columns,
+    bound_state,
+    prehold,
+    undetermined,
+)
 from ddwmr_twin.calibration.intervals import Z95, sandwich_covariance
 from ddwmr_twin.calibration.logs import check_for_fit, check_runs, idle_sides
 from ddwmr_twin.calibration.model import predict
@@ -63,10 +70,6 @@ from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
 __all__ = ["FitResult", "fit_log", "POORLY_DETERMINED_REL", "poorly_determined",
            "UNDETERMINED_REL"]
 
-UNDETERMINED_REL = 1.0
-"""A parameter whose 95 % half-width exceeds this fraction of its value is not determined by
-the log: it is held at its start and the fit repeated."""
-
 POORLY_DETERMINED_REL = 0.25
 """A fitted parameter whose 95 % half-width exceeds this fraction of its value is reported
 as poorly determined by the log."""
@@ -85,11 +88,6 @@ def poorly_determined(free: tuple[str, ...], std_error: dict[str, float],
 _SIGMA_FLOOR = 1e-6
 """A signal's weight σ is at least this fraction of its RMS (a noiseless log would
 otherwise have the second pass chase rounding errors)."""
-_AT_ZERO = 1e-5
-"""A parameter within this fraction of its scale of its lower bound is at it (a friction or
-delay that small is 0: it is reported as 0, at its bound)."""
-
-
 @dataclass(frozen=True, eq=False)
 class FitResult:
     """Everything a fit found (the JSON layout is :func:`ddwmr_twin.calibration.report`).
@@ -235,7 +233,7 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
         prob = Problem(logs, base, free, start_values)
         if not pre_done and start_from_log:
             pre_done = True              # clearly undetermined at the start: held before
-            pre = _prehold(prob, start_values, sigma)
+            pre = prehold(prob, start_values, sigma)
             if pre:
                 for n, (why, value) in pre.items():
                     held[n] = why
@@ -247,12 +245,12 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
             theta, res, nfev = _retry_friction(prob, start_values, sigma, passes, theta, res,
                                                nfev)
         factor = prob.design_factor()
-        more = _undetermined(prob, theta, res, factor, first_start, zeros=passes <= 1)
+        more = undetermined(prob, theta, res, factor, first_start, zeros=passes <= 1)
         if not more and passes > 1 and sigma is None:
             theta, res, nfev2 = _optimise(prob, start_values, passes, sigma, theta=theta,
                                           skip=1)
             nfev += nfev2
-            more = _undetermined(prob, theta, res, factor, first_start, zeros=True)
+            more = undetermined(prob, theta, res, factor, first_start, zeros=True)
         cov, lag, sv = sandwich_covariance(res.jac, res.fun, prob.rows, prob.n_rows,
                                            design=res.jac * factor[:, None])
         if not more:
@@ -268,7 +266,7 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
     # a friction or delay at 0 (its bound) is none: held there, out of the covariance (the
     # optimum is the same; an active bound is no interior optimum for the sandwich)
     zero = [k for k, n in enumerate(prob.free) if n.rpartition(".")[2] in NATURAL_ZERO
-            and _bound_state(prob, theta).get(n) == "lower"]
+            and bound_state(prob, theta).get(n) == "lower"]
     if zero:
         keep = [k for k in range(theta.size) if k not in zero]
         for k in zero:
@@ -282,57 +280,13 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
         prob = Problem(logs, base, free, start_values)   # the same scales: θ, J sliced
         prob.sigma = sigma_w
         theta = theta[keep]
-        res = _Columns(res, keep)
+        res = Columns(res, keep)
         factor = prob.design_factor()
         cov, lag, sv = sandwich_covariance(res.jac, res.fun, prob.rows, prob.n_rows,
                                            design=res.jac * factor[:, None])
     params0 = with_values(params0, held_values) if held_values else params0
     return _result(prob, theta, cov, lag, sv, res, nfev, params0, fixed, held, degs,
                    t_start, baseline)
-
-
-PREHOLD_REL = 10.0
-"""Before the fit, a parameter whose 95 % interval at the start (the start's residual as the
-noise) is wider than this many times its value is held: the log clearly does not determine
-it, and a fit along such a direction only crawls."""
-
-
-def _prehold(prob: Problem, start_values: dict[str, float],
-             sigma: dict[str, float] | None) -> dict[str, tuple[str, float]]:
-    """What the log clearly does not determine, judged at the start (:data:`PREHOLD_REL`):
-    a forward-difference Jacobian there, and the hold rule of :func:`_undetermined`."""
-    if sigma is not None:
-        prob.sigma = {s: float(sigma[s]) for s in prob.names}
-    lo, hi = prob.bounds()
-    theta = np.clip(prob.theta0(start_values), lo, hi)
-    f0 = prob(theta)
-    jac = np.empty((f0.size, theta.size))
-    for k in range(theta.size):
-        step = 1e-6 * max(1.0, abs(theta[k]))
-        if theta[k] + step > hi[k]:
-            step = -step
-        t = theta.copy()
-        t[k] += step
-        jac[:, k] = (prob(t) - f0) / step
-
-    class _Start:
-        pass
-
-    res = _Start()
-    res.jac, res.fun = jac, f0
-    out = _undetermined(prob, theta, res, prob.design_factor(), start_values, zeros=False,
-                        threshold=PREHOLD_REL, bounds_too=False)
-    return {n: (why.replace("95 % interval", "95 % interval at the start"), v)
-            for n, (why, v) in out.items()}
-
-
-class _Columns:
-    """A least-squares result with some of its parameters (columns) taken out."""
-
-    def __init__(self, res: Any, keep: list[int]) -> None:
-        self.jac = res.jac[:, keep]
-        self.fun, self.status, self.message, self.cost = res.fun, res.status, res.message, \
-            res.cost
 
 
 def _optimise(prob: Problem, start_values: dict[str, float], passes: int,
@@ -367,7 +321,7 @@ def _retry_friction(prob: Problem, start_values: dict[str, float],
     """Stick-slip makes the criterion non-convex in the dry friction: a fit can end with a
     friction of 0 and the viscous friction holding its share. If a friction ended at 0, try
     once more from five times its start (and the viscous friction halved); keep the better."""
-    zero = [n for n, w in _bound_state(prob, theta).items()
+    zero = [n for n, w in bound_state(prob, theta).items()
             if w == "lower" and n.endswith("coulomb_friction_nm")]
     if not zero:
         return theta, res, nfev
@@ -385,98 +339,13 @@ def _retry_friction(prob: Problem, start_values: dict[str, float],
     return theta, res, nfev + nfev2
 
 
-def _bound_state(prob: Problem, theta: np.ndarray) -> dict[str, str]:
-    """Free names at a bound: ``"lower"`` (natural 0 or the artificial 1e-6 of the start) or
-    ``"upper"``."""
-    lo, hi = prob.bounds()
-    out = {}
-    for k, n in enumerate(prob.free):
-        span = max(abs(hi[k]), 1.0) if np.isfinite(hi[k]) else 1.0
-        if theta[k] <= lo[k] + _AT_ZERO * max(1.0, abs(lo[k])):
-            out[n] = "lower"
-        elif np.isfinite(hi[k]) and theta[k] >= hi[k] - 1e-9 * span:
-            out[n] = "upper"
-    return out
-
-
-def _undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
-                  start_values: dict[str, float], *, zeros: bool,
-                  threshold: float = UNDETERMINED_REL,
-                  bounds_too: bool = True) -> dict[str, tuple[str, float]]:
-    """Free names the log does not determine → (why, the value to hold them at): those at an
-    artificial bound, then, one at a time, the one with the widest relative 95 % interval
-    while it is wider than ±:data:`UNDETERMINED_REL` (its covariance recomputed without the
-    ones already taken: of a degenerate pair, one is held and the other then determined).
-    Held at their start, but an inductance the log cannot resolve at L = R·h/10 (an electrical
-    time constant of a tenth of a sample: any such gives the same signals). With ``zeros`` (the
-    converged fit), also a friction or delay whose 95 % interval reaches 0, at 0."""
-    out: dict[str, tuple[str, float]] = {}
-    bounds = _bound_state(prob, theta)
-    nf = len(prob.free)
-    h = prob.ts
-
-    def hold(n: str, why: str) -> None:
-        if n.endswith(".inductance_h"):
-            r = value_of(prob.unpack(theta)[0], n.replace("inductance_h", "resistance_ohm"))
-            out[n] = (f"{why}: the electrical time constant is below what the log resolves "
-                      f"(a sample is {1e3 * h:.3g} ms); held at L = R·h/10 = {r * h / 10:.4g} H",
-                      r * h / 10.0)
-        else:
-            out[n] = (f"{why}; held at its start", start_values[n])
-
-    for n in prob.free:
-        key = n.rpartition(".")[2]
-        where = bounds.get(n) if bounds_too else None
-        if where is not None and not (where == "lower" and key in NATURAL_ZERO):
-            hold(n, f"the log does not determine it (the fit ran to its {where} bound)")
-    nuisance = list(range(nf, res.jac.shape[1]))
-    cov, _, _ = sandwich_covariance(res.jac, res.fun, prob.rows, prob.n_rows,
-                                    design=res.jac * factor[:, None])
-    for k, n in enumerate(prob.free):
-        key = n.rpartition(".")[2]
-        value = float(theta[k] * prob.scale[k])
-        if zeros and key in NATURAL_ZERO and n not in out and value > 0.0 \
-                and bounds.get(n) is None:
-            var = cov[k, k]
-            se = math.sqrt(var) * prob.scale[k] if np.isfinite(var) and var >= 0 else math.inf
-            if not Z95 * se < value:         # its 95 % interval reaches 0: none shown
-                what = {"viscous_friction_nms": "viscous friction",
-                        "coulomb_friction_nm": "dry friction",
-                        "input_delay_s": "input delay"}[key]
-                out[n] = (f"the log shows no {what} (its 95 % interval reaches 0); held at 0",
-                          0.0)
-    keep = [k for k, n in enumerate(prob.free) if n not in out]
-    while keep:
-        cols = keep + nuisance
-        jac = res.jac[:, cols]
-        cov, _, _ = sandwich_covariance(jac, res.fun, prob.rows, prob.n_rows,
-                                        design=jac * factor[:, None])
-        worst, worst_rel = None, threshold
-        for j, k in enumerate(keep):
-            n = prob.free[k]
-            if n.rpartition(".")[2] in NATURAL_ZERO:
-                continue
-            var = cov[j, j]
-            se = math.sqrt(var) * prob.scale[k] if np.isfinite(var) and var >= 0 else math.inf
-            rel = Z95 * se / max(abs(theta[k] * prob.scale[k]), 1e-300)
-            if rel > worst_rel:
-                worst, worst_rel = k, rel
-        if worst is None:
-            break
-        n = prob.free[worst]
-        width = "infinite" if not math.isfinite(worst_rel) else f"±{100 * worst_rel:.0f} %"
-        hold(n, f"the log does not determine it (95 % interval {width} of its value)")
-        keep.remove(worst)
-    return out
-
-
 def _result(prob: Problem, theta: np.ndarray, cov: np.ndarray, lag: int, sv: np.ndarray,
             res: Any, nfev: int, params0: RobotParams, fixed: set[str], held: dict[str, str],
             degs: list[ident.Degeneracy], t_start: float, baseline: Baseline) -> FitResult:
     from ddwmr_twin.calibration.misfit import misfit_warnings  # the residuals' checks
 
     nf = len(prob.free)
-    bounds = _bound_state(prob, theta)
+    bounds = bound_state(prob, theta)
     theta = theta.copy()
     for k, n in enumerate(prob.free):      # none: exactly 0
         if bounds.get(n) == "lower" and n.rpartition(".")[2] in NATURAL_ZERO:
