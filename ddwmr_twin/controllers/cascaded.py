@@ -38,6 +38,7 @@ import numpy as np
 from ddwmr_twin.controllers.config import ControllerConfig
 from ddwmr_twin.controllers.design import InnerDesign, inner_design, outer_gains
 from ddwmr_twin.controllers.limits import CapLimits, DriveLimits
+from ddwmr_twin.controllers.tunables import Tunable, TuningSpace, pole_tunables
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.model.linear_model import state_matrices
 from ddwmr_twin.model.params import RobotParams
@@ -232,6 +233,12 @@ class InnerLoop:
             self._g_sent = tuple(_floats(g) for g in g_sent)
         self.reset()
 
+    @property
+    def predictor(self) -> tuple[np.ndarray, list[np.ndarray], np.ndarray] | None:
+        """The latency predictor's gains (K2', [G_0 … G_{d−1}], H) of
+        u = −K1 ξ − K2' x − Σ_j G_j u[k−d+j] − H r, or ``None`` without latency."""
+        return self._predict
+
     def reset(self) -> None:
         """Zero the integrator state and the command history."""
         self.xi = [0.0, 0.0]
@@ -337,6 +344,25 @@ class CascadedController:
                                inner_pole_rad_s=self.inner.dominant_pole_rad_s)
         self.nu_ref = 0.0
         self.omega_ref = 0.0
+
+    @classmethod
+    def tunables(cls, config: ControllerConfig) -> TuningSpace:
+        """What a tuner may change (:mod:`~ddwmr_twin.controllers.tunables`): the outer
+        poles (2: one set for both axes; 4: the X pair and the Y pair), and the inner loop's
+        6 poles (``place``) or its non-zero LQR state weights (``lqr``; zero weights stay
+        zero, and ``lqr_r`` stays: a common scale of Q and R leaves the gain unchanged),
+        each searched on a log scale."""
+        outer = config.outer_poles
+        groups = ["outer"] * 2 if len(outer) == 2 else ["outer_x"] * 2 + ["outer_y"] * 2
+        out = list(pole_tunables("outer_poles", outer, rate_hz=config.rate_hz, inner=False,
+                                 groups=groups))
+        if config.inner_design == "place":
+            out += pole_tunables("inner_poles", config.inner_poles, rate_hz=config.rate_hz,
+                                 inner=True)
+        else:
+            out += [Tunable(key="lqr_q", index=i, initial=q, low=q * 1e-3, high=q * 1e3)
+                    for i, q in enumerate(config.lqr_q) if q > 0.0]
+        return TuningSpace(tuple(out))
 
     def reset(self) -> None:
         """Robot at rest: ν = 0, ω = 0, integrators and command history zero."""

@@ -32,6 +32,7 @@ from typing import Any
 from ddwmr_twin.controllers.cascaded import InnerLoop
 from ddwmr_twin.controllers.config import ControllerConfig
 from ddwmr_twin.controllers.options import OptionReader
+from ddwmr_twin.controllers.tunables import Tunable, TuningSpace, pole_tunables
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.model.references import Reference
@@ -125,6 +126,22 @@ class KanayamaController:
     def check_options(options: dict[str, Any]) -> None:
         """Raise ParameterError if ``options`` are not valid Kanayama options."""
         KanayamaSettings.from_options(options)
+
+    @classmethod
+    def tunables(cls, config: ControllerConfig) -> TuningSpace:
+        """What a tuner may change: K_x, K_y, K_θ (each within a decade of its value, log
+        scale) and the inner loop's poles (or non-zero LQR weights), as options."""
+        s = KanayamaSettings.from_options(config.options)
+        out = [Tunable(key=k, initial=v, low=v / 10.0, high=v * 10.0, unit=u, options=True)
+               for k, v, u in (("k_x", s.k_x, "1/s"), ("k_y", s.k_y, "1/m^2"),
+                               ("k_theta", s.k_theta, "1/m"))]
+        if s.inner_design == "place":
+            out += pole_tunables("inner_poles", s.inner_poles, rate_hz=config.rate_hz,
+                                 inner=True, options=True)
+        else:
+            out += [Tunable(key="lqr_q", index=i, initial=q, low=q * 1e-3, high=q * 1e3,
+                            options=True) for i, q in enumerate(s.lqr_q) if q > 0.0]
+        return TuningSpace(tuple(out))
 
     def reset(self) -> None:
         """Robot at rest: ν command 0, inner integrators zero, no reference heading yet."""
