@@ -358,6 +358,7 @@ SUBCOMMANDS: dict[str, str] = {
     "fit": "ddwmr_twin.cli.fit:cli_fit",
     "replay": "ddwmr_twin.cli.replay:cli_replay",
     "compare-controllers": "ddwmr_twin.cli.compare:compare_main",
+    "tune": "ddwmr_twin.cli.tune:tune_main",
 }
 """Commands other than running a scenario: first argument → ``module:function``. The function
 takes the remaining arguments (``list[str]``) and returns the exit code; it is imported only

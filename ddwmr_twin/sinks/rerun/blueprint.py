@@ -28,7 +28,8 @@ def view3d_name(results: Sequence[SimulationResult]) -> str:
 
 
 def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | None = None,
-                    docs_tab: int = 0) -> rrb.Blueprint:
+                    docs_tab: int = 0, extra_tabs: Sequence[rrb.Container] = ()
+                    ) -> rrb.Blueprint:
     """The default layout: 3D robot(s) and top view on the left with the metrics and scenario
     documents; on the right, tabs of time-series groups.
 
@@ -41,6 +42,8 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
         plots_tab: index of the tab of time series shown first (default: the first, which
             is *Twin vs analytic* with both plants, else *Tracking*).
         docs_tab: document tab shown first (0 metrics, 1 scenario, 2 events).
+        extra_tabs: further tabs of the time-series side, after the others (e.g. a
+            tuning's progress).
     """
 
     plants = [r.plant for r in results]
@@ -130,6 +133,7 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
             cmp("Heading difference twin − analytic [rad]", "heading_difference"),
             ts("X: twin and analytic [m]", ["x"], "x"), ts("Y: twin and analytic [m]", ["y"], "y"),
             name="Twin vs analytic"))
+    tabs += list(extra_tabs)
     docs = rrb.Tabs(
         rrb.TextDocumentView(name="Metrics", origin="/info/metrics"),
         rrb.TextDocumentView(name="Scenario", origin="/info/scenario"),
