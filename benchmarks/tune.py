@@ -35,6 +35,7 @@ import argparse
 import json
 import math
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -47,15 +48,18 @@ import numpy as np
 CASES = ("circle", "eight", "heavy", "calibrated")
 
 
-def _cli(args: list[str], cwd: Path) -> tuple[float, tuple[float, float]]:
-    """Run ``python -m ddwmr_twin ARGS`` in ``cwd``; its wall time [s] and the 1-minute load
-    average before and after."""
+def _cli(args: list[str], cwd: Path) -> tuple[float, tuple[float, float], float]:
+    """Run ``python -m ddwmr_twin ARGS`` in ``cwd``; its wall time [s], the 1-minute load
+    average before and after, and the CPU time of it and its worker processes [s]."""
     load0 = os.getloadavg()[0]
+    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
     subprocess.run([sys.executable, "-m", "ddwmr_twin", *args], cwd=cwd, check=True, env=env,
                    stdout=subprocess.PIPE)
-    return time.perf_counter() - t0, (load0, os.getloadavg()[0])
+    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+    return time.perf_counter() - t0, (load0, os.getloadavg()[0]), cpu
 
 
 def _scenario_file(case: str, work: Path) -> tuple[Path, list[str]]:
@@ -186,10 +190,11 @@ def run_case(case: str, args: argparse.Namespace, work: Path) -> dict[str, Any]:
            "--no-progress", *extra]
     if args.popsize:
         cmd += ["--popsize", str(args.popsize)]
-    wall, load = _cli(cmd, folder)
+    wall, load, cpu = _cli(cmd, folder)
     report = json.loads((folder / "report.json").read_text(encoding="utf-8"))
     out = {"case": case, "command": "python -m ddwmr_twin " + " ".join(cmd),
-           "tune_wall_s": wall, "load_before_after": load, "report": report}
+           "tune_wall_s": wall, "tune_cpu_s": cpu, "load_before_after": load,
+           "report": report}
     if not args.skip_mpc and "validation" in report:
         out["mpc"] = _mpc(path, extra, report, args.workers)
     if not args.skip_bound:
@@ -217,7 +222,8 @@ def print_case(res: dict[str, Any]) -> None:
     """The case's table rows (markdown)."""
     rep = res["report"]
     print(f"\n### {res['case']}: {rep['scenario']}, tuned in {res['tune_wall_s'] / 60:.1f} min "
-          f"(load {res['load_before_after'][0]:.1f} -> {res['load_before_after'][1]:.1f}), "
+          f"wall, {res['tune_cpu_s'] / 60:.1f} CPU-min (load {res['load_before_after'][0]:.1f} "
+          f"-> {res['load_before_after'][1]:.1f}), "
           f"{rep['search']['generations']} generations, {rep['search']['evaluations']} "
           f"evaluations, stopped: {rep['search']['stopped']}; verdict: "
           f"{'accepted' if rep['accepted'] else 'refused: ' + '; '.join(rep['reasons'])}")
@@ -260,7 +266,14 @@ def main() -> None:
     ap.add_argument("--skip-bound", action="store_true")
     ap.add_argument("--work", help="scratch folder (default: a temporary one)")
     ap.add_argument("--json", metavar="PATH")
+    ap.add_argument("--show", nargs="+", metavar="JSON", help="print the tables of saved "
+                    "results (--json of earlier runs) and exit")
     args = ap.parse_args()
+    if args.show:
+        for f in args.show:
+            for res in json.loads(Path(f).read_text(encoding="utf-8")):
+                print_case(res)
+        return
     cases = [c.strip() for c in args.cases.split(",")]
     for c in cases:
         if c not in CASES:

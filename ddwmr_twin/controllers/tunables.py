@@ -13,9 +13,12 @@ Each tunable is one number: a ``[controller]`` key, an element of a list-valued 
 cube: ``u = 0`` at the tunable's ``low`` bound, ``u = 1`` at ``high``, linear in ln|value|
 (``scale = "log"``: poles, gains and weights, whose useful range spans decades) or in the
 value (``"linear"``). Values of one ``group`` are a set (the poles of one loop: their order
-does not matter to the design), written sorted by magnitude, slowest first, as the paper
-writes them; and every value is rounded to :data:`SIGNIFICANT_DIGITS` significant digits, so
-the gains written to a file are the gains that were evaluated, in a readable form.
+does not matter to the design), kept ordered by magnitude, slowest first, as the paper
+writes them: the group's first coordinate is its slowest value's ln-magnitude and each next
+one the ln-ratio to the value before (:meth:`TuningSpace.values`), so that making a whole
+loop faster or slower is one coordinate of the search. Every value is rounded to
+:data:`SIGNIFICANT_DIGITS` significant digits, so the gains written to a file are the gains
+that were evaluated, in a readable form.
 """
 
 from __future__ import annotations
@@ -37,6 +40,10 @@ SIGNIFICANT_DIGITS = 5
 changes a run's figures)."""
 
 SCALES = ("log", "linear")
+
+RATIO_RANGE = (1.01, 4.0)
+"""Default range of the ratio of two successive values of a group (the poles of a loop)
+[-], widened to hold the start's ratio (the upper end at least twice it)."""
 
 OUTER_POLE_RANGE_RAD_S = (0.5, 50.0)
 """Default search range of the outer loop's pole magnitudes [rad/s]."""
@@ -107,9 +114,15 @@ class Tunable:
         """The value at unit coordinate ``u`` (clipped to [0, 1]), unrounded."""
         u = min(1.0, max(0.0, float(u)))
         if self.scale == "linear":
-            return self.low + u * (self.high - self.low)
-        a, b = math.log(abs(self.low)), math.log(abs(self.high))
-        return math.copysign(math.exp(a + u * (b - a)), self.low)
+            v = self.low + u * (self.high - self.low)
+        else:
+            a, b = math.log(abs(self.low)), math.log(abs(self.high))
+            v = math.copysign(math.exp(a + u * (b - a)), self.low)
+        return self.clip(v)
+
+    def clip(self, value: float) -> float:
+        """``value`` within [low, high]."""
+        return min(self.high, max(self.low, value))
 
 
 def _round(v: float) -> float:
@@ -148,17 +161,53 @@ class TuningSpace:
         """The starting values."""
         return tuple(float(t.initial) for t in self.tunables)
 
+    def _groups(self) -> dict[str, list[int]]:
+        """Tunable indices of each group of log-scaled tunables, in declaration order."""
+        out: dict[str, list[int]] = {}
+        for i, t in enumerate(self.tunables):
+            if t.group is not None and t.scale == "log":
+                out.setdefault(t.group, []).append(i)
+        return out
+
+    def _ratio_range(self, i: int, prev: int) -> tuple[float, float]:
+        """ln-range of the ratio |v_i| / |v_prev| of two successive members of a group."""
+        r0 = abs(self.tunables[i].initial) / abs(self.tunables[prev].initial)
+        r0 = max(r0, 1.0)
+        return math.log(min(RATIO_RANGE[0], r0)), math.log(max(RATIO_RANGE[1], 2.0 * r0))
+
     def initial_unit(self) -> tuple[float, ...]:
-        """The starting point on the unit cube."""
-        return tuple(t.to_unit(t.initial) for t in self.tunables)
+        """The starting point on the unit cube (:meth:`values` inverted; a group's values
+        sorted first)."""
+        unit = [t.to_unit(t.initial) for t in self.tunables]
+        start = self.canonical(self.initial())
+        for idx in self._groups().values():
+            t0 = self.tunables[idx[0]]
+            unit[idx[0]] = t0.to_unit(t0.clip(start[idx[0]]))
+            for prev, i in zip(idx, idx[1:], strict=False):
+                a, b = self._ratio_range(i, prev)
+                unit[i] = (math.log(abs(start[i]) / abs(start[prev])) - a) / (b - a)
+        return tuple(min(1.0, max(0.0, u)) for u in unit)
 
     def values(self, unit: Sequence[float]) -> tuple[float, ...]:
-        """The settings' values at unit point ``unit`` (shape (d,)): rounded to
-        :data:`SIGNIFICANT_DIGITS` and sorted by magnitude within each group."""
+        """The settings' values at unit point ``unit`` (shape (d,)), rounded to
+        :data:`SIGNIFICANT_DIGITS`. An ungrouped tunable's coordinate is its value on its
+        scale; a group of log-scaled values (the poles of one loop) is charted so that its
+        values stay ordered: the first coordinate is the slowest value's ln-magnitude, each
+        next one the ln of the ratio to the value before (within :data:`RATIO_RANGE`,
+        widened to hold the start), so that scaling a whole loop is one coordinate."""
         if len(unit) != self.dimension:
             raise ParameterError(f"a point of this space has {self.dimension} coordinates, "
                                  f"got {len(unit)}")
-        vals = [_round(t.from_unit(u)) for t, u in zip(self.tunables, unit, strict=True)]
+        raw = [t.from_unit(u) for t, u in zip(self.tunables, unit, strict=True)]
+        for idx in self._groups().values():
+            mag = abs(raw[idx[0]])
+            for prev, i in zip(idx, idx[1:], strict=False):
+                a, b = self._ratio_range(i, prev)
+                u = min(1.0, max(0.0, float(unit[i])))
+                mag = mag * math.exp(a + u * (b - a))
+                raw[i] = self.tunables[i].clip(math.copysign(mag, self.tunables[i].low))
+                mag = abs(raw[i])
+        vals = [t.clip(_round(v)) for t, v in zip(self.tunables, raw, strict=True)]
         return self.canonical(vals)
 
     def canonical(self, values: Sequence[float]) -> tuple[float, ...]:
