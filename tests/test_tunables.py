@@ -89,9 +89,9 @@ def test_bad_declarations_are_refused() -> None:
 # ----------------------------------------------------------------------------- margins
 
 
-def _model(cfg: ControllerConfig = ControllerConfig(), latency: int = 0) -> InnerLoopModel:
-    return InnerLoopModel.of(InnerLoop(cfg, PAPER_PARAMS, latency_periods=latency),
-                             PAPER_PARAMS)
+def _model(cfg: ControllerConfig | None = None, latency: int = 0) -> InnerLoopModel:
+    return InnerLoopModel.of(InnerLoop(cfg or ControllerConfig(), PAPER_PARAMS,
+                                       latency_periods=latency), PAPER_PARAMS)
 
 
 @pytest.mark.parametrize("latency", [0, 1, 2])
@@ -189,7 +189,7 @@ def test_objectives_score_and_aggregate_as_documented() -> None:
     ew = Objective("energy-weighted", 0.25).with_reference(_fig(5.0, 8.0, energy=50.0))
     assert ew.score(_fig(4.0, 7.0, energy=40.0)) == pytest.approx(0.75 * 5.5 / 6.5
                                                                   + 0.25 * 40 / 50)
-    bad = figs + [_fig(1.0, 1.0, stable=False)]
+    bad = [*figs, _fig(1.0, 1.0, stable=False)]
     assert Objective("rrmse").scores(bad)[-1] == UNSTABLE_SCORE
     with pytest.raises(ParameterError, match="energy-weighted"):
         Objective("energy-weighted").with_reference(_fig(5.0, 8.0, stable=False))

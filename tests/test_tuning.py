@@ -170,7 +170,7 @@ def test_tuning_is_deterministic_and_resumes_to_the_same_gains(
 
 
 def test_held_out_samples_are_drawn_with_another_seed(short: Path) -> None:
-    sc, st = _settings(path=short)
+    _, st = _settings(path=short)
     held = st.held_out
     assert held.seed == holdout_seed(5) != 5 and held.samples == 2
     tuning = [st.spec.factors(k) for k in range(2)]

@@ -76,8 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--energy-weight", type=_nonneg_float, default=0.5, metavar="W",
                    help="weight of the energy in energy-weighted, in [0, 1] (default 0.5)")
     o.add_argument("--budget", type=_positive_float, default=30.0, metavar="MIN",
-                   help="wall-clock budget of the whole tuning [min] (default 30): a "
-                   "generation starts only if it and the held-out validation fit")
+                   help="wall-clock budget of the search [min] (default 30): a generation "
+                   "starts only if it is expected to end within it; the held-out validation "
+                   "follows")
     o.add_argument("--generations", type=_nonneg_int, metavar="G", help="at most G "
                    "generations (the report names the count that ran: it reproduces the "
                    "result on any machine)")

@@ -24,6 +24,7 @@ that were evaluated, in a readable form.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -183,7 +184,7 @@ class TuningSpace:
         for idx in self._groups().values():
             t0 = self.tunables[idx[0]]
             unit[idx[0]] = t0.to_unit(t0.clip(start[idx[0]]))
-            for prev, i in zip(idx, idx[1:], strict=False):
+            for prev, i in itertools.pairwise(idx):
                 a, b = self._ratio_range(i, prev)
                 unit[i] = (math.log(abs(start[i]) / abs(start[prev])) - a) / (b - a)
         return tuple(min(1.0, max(0.0, u)) for u in unit)
@@ -201,7 +202,7 @@ class TuningSpace:
         raw = [t.from_unit(u) for t, u in zip(self.tunables, unit, strict=True)]
         for idx in self._groups().values():
             mag = abs(raw[idx[0]])
-            for prev, i in zip(idx, idx[1:], strict=False):
+            for prev, i in itertools.pairwise(idx):
                 a, b = self._ratio_range(i, prev)
                 u = min(1.0, max(0.0, float(unit[i])))
                 mag = mag * math.exp(a + u * (b - a))

@@ -66,9 +66,9 @@ class SearchSettings:
         popsize: candidates per generation (``None``: :func:`default_popsize`).
         sigma0: initial step size on the unit cube [-] (0.1: a tenth of each range).
         generations: most generations after the start (``None``: no cap).
-        budget_s: wall-clock budget of the whole tuning [s] (``None``: none): a generation
-            starts only if it and the work reserved after the search (``reserve_s``) are
-            expected to fit.
+        budget_s: wall-clock budget of the search [s] (``None``: none): a generation
+            starts only if it is expected to end within it (and the time ``reserve_s``
+            keeps for afterwards).
         tolx: the search has converged when its steps on the unit cube are below this.
     """
 

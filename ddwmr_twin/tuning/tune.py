@@ -295,14 +295,13 @@ def tune(scenario: Scenario, settings: TuneSettings, *, out: str | Path | None =
                     f"{settings.objective.name} {g['best_objective']:.4g} {objective.unit} "
                     f"(start {g['start_objective']:.4g}), {_minutes(g['elapsed_s'])} elapsed")
 
-            per_run = (held.samples + 1) / (spec.samples + 1)
             found = search(
                 space, settings=settings.search, start=start,
                 objective=lambda ev: objective.aggregate(ev.samples),
                 evaluate=lambda v: run(v, spec, "candidate", None),
                 infeasible=lambda v: infeasible_reason(scenario, space, v),
                 elapsed_s=elapsed, mean_eval_s=lambda: float(np.mean(walls)),
-                reserve_s=lambda per: 2.0 * per * per_run, on_generation=report)
+                on_generation=report)
             improved = found.best is not found.start and found.best.values != start.values
             validation: dict[str, dict[str, Any]] = {}
             if improved:
