@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rrd_reader import Rrd
 
 from ddwmr_twin.cli.main import main
 from ddwmr_twin.controllers import registry
@@ -81,7 +82,7 @@ def test_tune_writes_a_runnable_tuned_scenario_and_its_exports(
         short: Path, tmp_path: Path, capsys, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path)
     code = main(["tune", str(short), "--out", "tuned.toml", *FAST, "--json", "report.json",
-                 "--export", "gains.json", "--export", "gains.h"])
+                 "--export", "gains.json", "--export", "gains.h", "--record", "tune.rrd"])
     err = capsys.readouterr().err
     assert code == 0, err
     report = json.loads(Path("report.json").read_text(encoding="utf-8"))
@@ -104,9 +105,14 @@ def test_tune_writes_a_runnable_tuned_scenario_and_its_exports(
     gains = json.loads(Path("gains.json").read_text(encoding="utf-8"))
     np.testing.assert_array_equal(gains["inner"]["k1"], ctrl.inner.k1)
     assert "ddwmr_update" in Path("gains.h").read_text(encoding="utf-8")
+    # the recording: both robots, and the search's progress, one row per candidate
+    rrd = Rrd(tmp_path / "tune.rrd")
+    assert {"/plants/start/series/x", "/plants/tuned/series/x", "/tuning/objective"} <= \
+        rrd.paths
+    assert rrd.rows["/tuning/objective"] == report["search"]["evaluations"]
     # the journals are gone, and the outputs were announced
     assert not list(tmp_path.glob("*.jsonl"))
-    for name in ("tuned.toml", "gains.json", "gains.h", "report.json"):
+    for name in ("tuned.toml", "gains.json", "gains.h", "report.json", "tune.rrd"):
         assert f"wrote {name}" in err
 
 
