@@ -146,3 +146,32 @@ def test_tuned_scenario_text_renames_a_controller_file_and_writes_the_parameters
     assert PAPER_PARAMS.with_overrides(data["parameters"]) == drawn
     assert text.startswith("# made here\n")
     assert PAPER_PARAMS.with_overrides(params_table(PAPER_PARAMS)) == PAPER_PARAMS
+
+
+def test_sigterm_keeps_the_journal_and_resume_finishes(short: Path, tmp_path: Path) -> None:
+    """A tuning killed with SIGTERM says how to resume (exit 143, the journal kept); the
+    command it gives finishes the tuning (exit 0) and removes the journal."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    args = [sys.executable, "-m", "ddwmr_twin", "tune", str(short), "--out", "t.toml", *FAST,
+            "--plant", "analytic", "--generations", "3", "--json", "r.json"]
+    proc = subprocess.Popen(args, cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+    journal = tmp_path / "t.toml.tune.jsonl"
+    deadline = time.monotonic() + 600
+    while time.monotonic() < deadline and proc.poll() is None:
+        if journal.exists() and len(journal.read_bytes().splitlines()) >= 3:  # 2 evaluated
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 143, err
+    line = err.strip().splitlines()[-1]
+    assert "interrupted (SIGTERM)" in line and "--resume" in line
+    assert journal.exists() and not (tmp_path / "t.toml").exists()
+    resume = subprocess.run([*args, "--resume"], cwd=tmp_path, capture_output=True,
+                            text=True, timeout=900)
+    assert resume.returncode == 0, resume.stderr
+    assert not journal.exists() and (tmp_path / "r.json").exists()

@@ -51,7 +51,7 @@ def print_report(r: dict[str, Any]) -> None:
     v = r.get("validation")
     if v:
         st, tn = v["start"], v["tuned"]
-        print(f"  held-out samples ({r['held_out']['samples']}):{'start':>24}{'tuned':>24}")
+        print(f"  held-out samples ({r['held_out']['samples']}):{'start':>28}{'tuned':>26}")
         rows = [
             (f"objective [{unit}]", _n(st["summary"]["objective"], 3),
              _n(tn["summary"]["objective"], 3)),
@@ -81,6 +81,6 @@ def print_report(r: dict[str, Any]) -> None:
                      ("  delay margin (min) [ms]", *(_n(il[k]["delay_margin_min_s"], 2, 1e3)
                                                      for k in ("start", "tuned")))]
         for label, a, b in rows:
-            print(f"    {label:<28}{a:>24}{b:>24}")
+            print(f"    {label:<28}{a:>26}{b:>26}")
     verdict = "ACCEPTED" if r["accepted"] else "REFUSED: " + "; ".join(r["reasons"])
     print(f"  verdict: {verdict}")

@@ -26,7 +26,7 @@ from ddwmr_twin.studies.runner import run_study
 from ddwmr_twin.tuning.objective import run_figures
 
 __all__ = ["Evaluation", "candidate_scenario", "infeasible_reason", "evaluate",
-           "build_controller"]
+           "build_controller", "holdout_spec"]
 
 
 @dataclass(frozen=True, kw_only=True)

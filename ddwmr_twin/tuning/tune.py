@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from ddwmr_twin.controllers import registry
+from ddwmr_twin.controllers.cascaded import InnerLoop
 from ddwmr_twin.controllers.margins import InnerLoopModel, inner_loop_margins
 from ddwmr_twin.controllers.tunables import TuningSpace, space_of
 from ddwmr_twin.errors import ParameterError, ScenarioError
@@ -174,8 +175,6 @@ def _margins(scenario: Scenario, space: TuningSpace, values: tuple[float, ...],
     each if the controller has no inner loop of the paper's kind)."""
     ctrl = build_controller(candidate_scenario(scenario, space, values))
     inner = getattr(ctrl, "inner", None)
-    from ddwmr_twin.controllers.cascaded import InnerLoop  # lazy: python-control
-
     if not isinstance(inner, InnerLoop):
         return [None] * (spec.samples + 1)
     model = InnerLoopModel.of(inner, scenario.controller_params)
