@@ -51,7 +51,8 @@ def print_report(r: dict[str, Any]) -> None:
     v = r.get("validation")
     if v:
         st, tn = v["start"], v["tuned"]
-        print(f"  held-out samples ({r['held_out']['samples']}):{'start':>28}{'tuned':>26}")
+        head = f"held-out samples ({r['held_out']['samples']})"
+        print(f"  {head:<30}{'start':>26}{'tuned':>26}")
         rows = [
             (f"objective [{unit}]", _n(st["summary"]["objective"], 3),
              _n(tn["summary"]["objective"], 3)),
