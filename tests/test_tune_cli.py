@@ -81,8 +81,12 @@ def test_out_must_be_a_toml_file_and_an_open_loop_scenario_is_refused(
 def test_tune_writes_a_runnable_tuned_scenario_and_its_exports(
         short: Path, tmp_path: Path, capsys, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path)
+    # a calibrated robot: a fit's [parameters] table over the scenario's
+    (tmp_path / "fit.toml").write_text("[parameters]\nchassis_mass_kg = 18.5\n"
+                                       "[parameters.right]\nresistance_ohm = 0.8\n")
     code = main(["tune", str(short), "--out", "tuned.toml", *FAST, "--json", "report.json",
-                 "--export", "gains.json", "--export", "gains.h", "--record", "tune.rrd"])
+                 "--export", "gains.json", "--export", "gains.h", "--record", "tune.rrd",
+                 "--params", "fit.toml"])
     err = capsys.readouterr().err
     assert code == 0, err
     report = json.loads(Path("report.json").read_text(encoding="utf-8"))
@@ -96,6 +100,8 @@ def test_tune_writes_a_runnable_tuned_scenario_and_its_exports(
     assert "Gains tuned by ddwmr-twin" in text and "held out (2 samples" in text
     sc = load_scenario(tmp_path / "tuned.toml")
     assert list(sc.controller.inner_poles) == tuned
+    assert sc.params == PAPER_PARAMS.with_overrides({"chassis_mass_kg": 18.5,
+                                                     "right": {"resistance_ohm": 0.8}})
     # it runs, and does what the report says the tuned gains did on the nominal plant
     assert main([str(tmp_path / "tuned.toml"), "--json", "run.json", "--quiet"]) == 0
     run = json.loads(Path("run.json").read_text(encoding="utf-8"))
