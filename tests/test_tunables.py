@@ -43,10 +43,16 @@ def test_four_outer_poles_are_two_sets_and_lqr_weights_skip_the_zero_ones() -> N
     lqr = [t for t in sp.tunables if t.key == "lqr_q"]
     assert [t.index for t in lqr] == [0, 1, 3, 5]     # q = (4e4, 1e4, 0, 1e-3, 0, 1e-3)
     assert all(t.low == pytest.approx(t.initial * 1e-3) for t in lqr)
-    # within a set the poles are sorted slowest first; the sets stay apart
-    u = [t.to_unit(v) for t, v in zip(sp.tunables, (-9.0, -3.0, -8.0, -2.0), strict=False)]
-    vals = sp.values(u + list(sp.initial_unit())[4:])
-    assert vals[:4] == (-3.0, -9.0, -2.0, -8.0)
+    # within a set the poles are kept sorted slowest first; the sets stay apart
+    unsorted = ControllerConfig(outer_poles=(-9.0, -3.0, -8.0, -2.0), inner_design="lqr")
+    sp2 = CascadedController.tunables(unsorted)
+    assert sp2.values(sp2.initial_unit())[:4] == (-3.0, -9.0, -2.0, -8.0)
+    # the second coordinate of a set is the ratio to the first: moving the first moves both
+    u = list(sp2.initial_unit())
+    u[0] = min(1.0, u[0] + 0.1)
+    moved = sp2.values(u)
+    assert moved[1] / moved[0] == pytest.approx(3.0, rel=1e-4) and moved[0] != -3.0
+    assert moved[2:4] == (-2.0, -8.0)
 
 
 def test_kanayama_declares_its_gains_as_options() -> None:
