@@ -115,7 +115,8 @@ def test_tune_writes_a_runnable_tuned_scenario_and_its_exports(
     rrd = Rrd(tmp_path / "tune.rrd")
     assert {"/plants/start/series/x", "/plants/tuned/series/x", "/tuning/objective"} <= \
         rrd.paths
-    assert rrd.rows["/tuning/objective"] == report["search"]["evaluations"]
+    # (and one static row: the series' names and colours)
+    assert rrd.rows["/tuning/objective"] == report["search"]["evaluations"] + 1
     # the journals are gone, and the outputs were announced
     assert not list(tmp_path.glob("*.jsonl"))
     for name in ("tuned.toml", "gains.json", "gains.h", "report.json", "tune.rrd"):
