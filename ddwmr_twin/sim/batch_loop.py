@@ -76,6 +76,8 @@ def unsupported_reason(scenario: Scenario, *, plant: str | None = None) -> str |
         return "a sensor chain runs one run at a time"
     if faults_of(scenario):
         return "faults run one run at a time"
+    if scenario.params.input_delay_s > 0.0:
+        return "an input delay runs one run at a time"
     if scenario.mode == "tracking":
         if scenario.controller.type != "paper":
             return f"controller {scenario.controller.type!r} runs one run at a time"
@@ -117,7 +119,7 @@ def run_batch(scenario: Scenario, params: Sequence[RobotParams | None], *, threa
     cfg = scenario.plant
     plist = [scenario.params if p is None else p for p in params]
     plants = [MujocoPlant(p, timestep_s=cfg.timestep_s, integrator=cfg.integrator,
-                          actuator="plugin") for p in plist]
+                          actuator="plugin", robot=scenario.robot) for p in plist]
     for p in plants:
         p.reset(scenario.initial_pose)
     first = plants[0]

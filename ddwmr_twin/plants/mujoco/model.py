@@ -10,6 +10,10 @@ The XML's wheel actuators are instances of the DC-motor actuator plugin ``ddwmr.
 library is built and loaded first) and writes the motor constants into their config;
 ``"torque"`` reads the XML with both replaced by plain torque motors (gear 1, unlimited), the
 actuators the Python and native motor layers drive; that needs no plugin library.
+
+A motor's dry friction (``coulomb_friction_nm``) is the wheel hinge's ``frictionloss``
+(η_G·i_G·τ_c at the wheel), a constraint MuJoCo's solver holds exactly up to that torque: the
+same for every motor layer (plugin, Python, native), none of which models it itself.
 """
 
 from __future__ import annotations
@@ -29,12 +33,19 @@ from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.mujoco.plugin.config import PLUGIN_NAME, motor_config
 from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin
 
-__all__ = ["SIDES", "CHASSIS_INERTIA_RATIO", "INTEGRATORS", "WHEEL_ACTUATORS", "build_spec",
-           "compile_spec", "build_model", "torque_motor_xml", "RobotHandles", "yaw_of"]
+__all__ = ["SIDES", "CHASSIS_INERTIA_RATIO", "DRY_FRICTION_SOLIMP", "INTEGRATORS",
+           "WHEEL_ACTUATORS", "build_spec", "compile_spec", "build_model", "torque_motor_xml",
+           "RobotHandles", "RobotNames", "PAPER_NAMES", "SENSOR_KEYS", "yaw_of"]
 
 WHEEL_ACTUATORS = ("plugin", "torque")
 """What drives the wheel hinges in :func:`build_spec`: the XML's ``ddwmr.dcmotor`` plugin
 instances, or plain torque motors in their place."""
+
+DRY_FRICTION_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+"""Impedance of the wheel hinges' dry friction (MuJoCo ``frictionloss``, with ``solref``
+(2·timestep, 1)): nearly hard, so a stuck wheel stays still (measured on Table 2's robot
+with 0.05 N·m at the motor: 7e-6 rad/s of creep under 70 % of the break-away torque, against
+0.03 rad/s, nearly the free speed, with MuJoCo's default impedance)."""
 
 CHASSIS_INERTIA_RATIO = 0.6
 """Roll and pitch inertia of the chassis as a fraction of its yaw inertia about its centre of
@@ -49,9 +60,51 @@ _JOINTS = ("chassis_free", "right_wheel", "left_wheel")
 _GEOMS = ("floor", "caster", "right_wheel_contact", "left_wheel_contact", "right_wheel_tyre",
           "left_wheel_tyre", "right_wheel_spoke", "left_wheel_spoke")
 _ACTUATORS = ("right_wheel_torque", "left_wheel_torque")
-_SENSORS = ("chassis_pos", "chassis_quat", "chassis_linvel", "chassis_angvel",
-            "right_wheel_speed", "left_wheel_speed", "right_wheel_angvel", "right_wheel_linvel",
-            "left_wheel_angvel", "left_wheel_linvel")
+SENSOR_KEYS = ("chassis_pos", "chassis_quat", "chassis_linvel", "chassis_angvel",
+               "right_wheel_speed", "left_wheel_speed", "right_wheel_angvel",
+               "right_wheel_linvel", "left_wheel_angvel", "left_wheel_linvel")
+"""The sensors the plant reads (``sensor_prefix`` + key): the robot frame's position,
+orientation, linear and angular velocity (world frame), the wheel hinges' speeds, each wheel
+centre's angular and linear velocity (world frame)."""
+_SENSORS = SENSOR_KEYS
+
+
+@dataclass(frozen=True)
+class RobotNames:
+    """The names of what the plant relies on in a compiled robot model.
+
+    The defaults are ``models/ddwmr.xml``'s; a user's robot built from its own MJCF
+    (:mod:`ddwmr_twin.plants.mujoco.robot.build`) has its own chassis, wheels and contact
+    geoms and the twin's actuators and sensors under a prefix.
+
+    Attributes:
+        chassis: the chassis body (its frame is the robot frame: axle midpoint, x forward,
+            z up; its free joint is the plant's pose).
+        wheel_joints, wheel_bodies: the (right, left) wheel hinges and their bodies.
+        actuators: the (right, left) wheel actuators.
+        sensor_prefix: prefix of the :data:`SENSOR_KEYS` sensors.
+        contacts: the contact geoms the trace watches: (name in the trace, geom names), the
+            wheels first (right, left), then the casters.
+        floor: the floor plane geom.
+    """
+
+    chassis: str = "chassis"
+    wheel_joints: tuple[str, str] = ("right_wheel", "left_wheel")
+    wheel_bodies: tuple[str, str] = ("right_wheel", "left_wheel")
+    actuators: tuple[str, str] = _ACTUATORS
+    sensor_prefix: str = ""
+    contacts: tuple[tuple[str, tuple[str, ...]], ...] = (
+        ("right_wheel", ("right_wheel_contact",)), ("left_wheel", ("left_wheel_contact",)),
+        ("caster", ("caster",)))
+    floor: str = "floor"
+
+    def sensor(self, key: str) -> str:
+        """The name of sensor ``key`` (one of :data:`SENSOR_KEYS`)."""
+        return self.sensor_prefix + key
+
+
+PAPER_NAMES = RobotNames()
+"""The names of ``models/ddwmr.xml``."""
 
 
 def _need(found, kind: str, name: str):
@@ -153,6 +206,8 @@ def build_spec(params: RobotParams, *, timestep_s: float = DEFAULT_TIMESTEP_S,
         jd = drive.wheel_diametral_inertia_kgm2
         body.inertia = [jd, drive.wheel_inertia_kgm2, jd]
         body.explicitinertial = True
+        hinge = _need(spec.joint(f"{side}_wheel"), "joint", f"{side}_wheel")
+        hinge.damping = [drive.wheel_damping_nms, *hinge.damping[1:]]
         wheel = _need(spec.geom(f"{side}_wheel_contact"), "geom", f"{side}_wheel_contact")
         wheel.size = [drive.wheel_radius_m, 0.0, 0.0]
         wheel.friction = [contact.wheel_friction, wheel.friction[1], wheel.friction[2]]
@@ -161,6 +216,12 @@ def build_spec(params: RobotParams, *, timestep_s: float = DEFAULT_TIMESTEP_S,
         tyre.size = [drive.wheel_radius_m, tyre.size[1], 0.0]
         spoke = _need(spec.geom(f"{side}_wheel_spoke"), "geom", f"{side}_wheel_spoke")
         spoke.size = [0.8 * drive.wheel_radius_m, spoke.size[1], spoke.size[2]]
+        if drive.coulomb_friction_nm > 0.0:   # the motor's dry friction, through the gearbox
+            hinge = spec.joint(f"{side}_wheel")
+            hinge.frictionloss = (drive.gear_efficiency * drive.gear_ratio
+                                  * drive.coulomb_friction_nm)
+            hinge.solref_friction = [2.0 * float(timestep_s), 1.0]
+            hinge.solimp_friction = list(DRY_FRICTION_SOLIMP)
         if wheel_actuators == "plugin":
             _configure_motor(spec, params, side)
     return spec
@@ -229,8 +290,9 @@ class RobotHandles:
     chassis_body: int
 
     @classmethod
-    def resolve(cls, model: mujoco.MjModel) -> RobotHandles:
-        """Look every element up by name in ``model``; ModelError if one is missing."""
+    def resolve(cls, model: mujoco.MjModel, names: RobotNames = PAPER_NAMES) -> RobotHandles:
+        """Look every element of ``names`` up in ``model``; ModelError if one is missing. The
+        chassis' free joint is the chassis body's joint."""
 
         def ident(kind: mujoco.mjtObj, name: str) -> int:
             i = mujoco.mj_name2id(model, kind, name)
@@ -241,18 +303,20 @@ class RobotHandles:
         def joint(name: str) -> int:
             return ident(mujoco.mjtObj.mjOBJ_JOINT, name)
 
-        def sensor(name: str) -> int:
-            return int(model.sensor_adr[ident(mujoco.mjtObj.mjOBJ_SENSOR, name)])
+        def sensor(key: str) -> int:
+            return int(model.sensor_adr[ident(mujoco.mjtObj.mjOBJ_SENSOR, names.sensor(key))])
 
-        free = joint("chassis_free")
-        wheels = tuple(joint(f"{s}_wheel") for s in SIDES)
+        chassis = ident(mujoco.mjtObj.mjOBJ_BODY, names.chassis)
+        free = int(model.body_jntadr[chassis])
+        if free < 0 or int(model.jnt_type[free]) != mujoco.mjtJoint.mjJNT_FREE:
+            raise ModelError(f"compiled model: body {names.chassis!r} has no free joint")
+        wheels = tuple(joint(n) for n in names.wheel_joints)
         return cls(
             free_qpos=int(model.jnt_qposadr[free]),
             free_dof=int(model.jnt_dofadr[free]),
             wheel_dof=tuple(int(model.jnt_dofadr[j]) for j in wheels),
             wheel_qpos=tuple(int(model.jnt_qposadr[j]) for j in wheels),
-            actuator=tuple(ident(mujoco.mjtObj.mjOBJ_ACTUATOR, f"{s}_wheel_torque")
-                           for s in SIDES),
+            actuator=tuple(ident(mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names.actuators),
             pos_adr=sensor("chassis_pos"),
             quat_adr=sensor("chassis_quat"),
             linvel_adr=sensor("chassis_linvel"),
@@ -260,7 +324,7 @@ class RobotHandles:
             wheel_speed_adr=tuple(sensor(f"{s}_wheel_speed") for s in SIDES),
             wheel_angvel_adr=tuple(sensor(f"{s}_wheel_angvel") for s in SIDES),
             wheel_linvel_adr=tuple(sensor(f"{s}_wheel_linvel") for s in SIDES),
-            chassis_body=ident(mujoco.mjtObj.mjOBJ_BODY, "chassis"),
+            chassis_body=chassis,
         )
 
 

@@ -44,6 +44,7 @@ from ddwmr_twin.sinks.rerun.world import (
     log_paths,
     log_robot,
     log_world,
+    view_of,
 )
 
 __all__ = ["log_results", "record_results", "send_to_sinks"]
@@ -190,4 +191,5 @@ def record_results(results: Sequence[SimulationResult], *, scenario: Scenario,
     return send_to_sinks(
         lambda rec: log_results(rec, results, scenario=scenario, metrics=metrics,
                                 log_rate_hz=log_rate_hz),
-        blueprint=build_blueprint(results), path=path, spawn=spawn, connect=connect)
+        blueprint=build_blueprint(results, **view_of(scenario)), path=path,
+        spawn=spawn, connect=connect)
