@@ -31,7 +31,6 @@ import numpy as np
 
 from ddwmr_twin import compare_plants, load_scenario, run, scenario_metrics
 from ddwmr_twin.errors import ParameterError, ScenarioError
-from ddwmr_twin.model.names import DEFAULT_TIMESTEP_S
 from ddwmr_twin.plants.base import Pose
 from ddwmr_twin.sim.scenario import scenario_from_dict
 
@@ -118,11 +117,7 @@ def rates() -> None:
     base = load_scenario("circle")
     for hz in (1000.0, 500.0, 250.0, 200.0, 100.0, 50.0, 40.0, 25.0):
         try:
-            # the largest physics step not above the default that divides the period
-            period = 1.0 / hz
-            dt = period / math.ceil(period / DEFAULT_TIMESTEP_S - 1e-9)
-            sc = base.with_changes(controller=dataclasses.replace(base.controller, rate_hz=hz),
-                                   plant=dataclasses.replace(base.plant, timestep_s=dt))
+            sc = base.with_changes(controller=dataclasses.replace(base.controller, rate_hz=hz))
         except (ParameterError, ScenarioError) as exc:
             print(f"   {hz:6g} Hz: refused: {exc}")
             continue

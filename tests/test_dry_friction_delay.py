@@ -55,11 +55,17 @@ def test_still_below_breakaway_and_sliding_above(plant):
     p = with_friction()
     u0 = breakaway_v(p)                                   # 0.059 V
     below = step_run(p, 0.7 * u0, plant)
-    # analytic: exactly still; MuJoCo's frictionloss: measured 7.4e-6 rad/s of creep once the
-    # chassis has settled on its contacts (5e-4 rad/s at the first sample, gone by 0.1 s)
+    # analytic: exactly still; MuJoCo's frictionloss is a soft constraint with the time
+    # constant 2·timestep (model.build_spec; the stiffest MuJoCo allows), so the wheel creeps
+    # at a speed proportional to the step: measured 7.44e-6 rad/s per 0.25 ms (1.49e-5 at
+    # 0.5 ms, 2.98e-5 at 1 ms, 5.95e-5 at the default 2 ms) once the chassis has settled on
+    # its contacts; the bound is 2e-5 rad/s per 0.25 ms of step
     settled = below.time_s >= (0.0 if plant == "analytic" else 0.2)
+    step = below.physics_timestep_s
     assert np.max(np.abs(below.wheel_speed_rad_s[settled])) <= (
-        0.0 if plant == "analytic" else 2e-5)
+        0.0 if plant == "analytic" else 2e-5 * step / 2.5e-4)
+    if plant == "mujoco":        # a wheel held by dry friction rolls: no fine stepping
+        assert below.info["fine_periods"] == 0
     u = 0.5
     above = step_run(p, u, plant)
     expect = sliding_wheel_speed(p, u)                    # 0.3415 rad/s

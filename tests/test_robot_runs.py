@@ -74,9 +74,10 @@ def test_the_twin_stays_the_model_of_parameters_drawn_off_the_file(tmp_path):
     """The car with sphere tyres (one contact point, as the paper's twin; the file's
     cylinders scrub in turns, 7–13 % of the yaw rate, which no rolling model has) and its
     parameters drawn ±20 % off the file's (radii, half-track, yaw inertia, motors): the twin's
-    wheel speeds on the excitation stay within 0.5 % RMS of the analytic model's of the same
-    parameters (measured 0.18–0.33 %, 0.16 % with the file's): the builder writes what it is
-    given."""
+    wheel speeds on the excitation stay within 1 % RMS of the analytic model's of the same
+    parameters (measured 0.57–0.78 % at the default RK4, the same at 0.025 ms: the converged
+    twin; implicitfast at 0.25 ms gave 0.20–0.42 %, its first-order error cancelling part of
+    the small car's contact compliance): the builder writes what it is given."""
     from ddwmr_twin.calibration.trials import drawn_robot
 
     sphere = car_variant(tmp_path, "car_sphere", (
@@ -91,7 +92,7 @@ def test_the_twin_stays_the_model_of_parameters_drawn_off_the_file(tmp_path):
         a = dt.run(sc, plant="analytic", params=p)
         m = dt.run(sc, plant="mujoco", params=p)
         rms = np.sqrt(np.mean((m.wheel_speed_rad_s - a.wheel_speed_rad_s) ** 2, axis=0))
-        assert np.all(rms / np.abs(a.wheel_speed_rad_s).max(axis=0) < 0.005), (seed, rms)
+        assert np.all(rms / np.abs(a.wheel_speed_rad_s).max(axis=0) < 0.01), (seed, rms)
 
 
 def test_fit_robot_recovers_the_cars_parameters_from_its_log(tmp_path):

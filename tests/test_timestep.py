@@ -238,3 +238,29 @@ def test_the_default_circle_start_is_inside_the_accuracy_budget():
     rms, peak = float(np.sqrt(np.mean(dp * dp))), float(np.max(np.abs(ref.wheel_speed_rad_s)))
     assert rms <= 0.05e-3 and dw <= 0.003 * peak
     assert rms <= 1.5e-6 and dw <= 3e-4 * peak
+
+
+@pytest.mark.parametrize("delay_s", [0.0005, 0.001, 0.0015])
+def test_an_input_delay_below_the_step_is_not_rounded_to_it(delay_s):
+    """A 1 V step at t = 0.1 s with an input delay that is a fraction of the default 2 ms
+    step (and of the 500 Hz period): the period is split at the delay and each part stepped
+    at its own step, so the current at the first sample after the step is the RL rise over
+    the 2 ms − delay the voltage has acted, i_ss (1 − e^{−(T − d)/τ_e}) (the back-EMF after
+    2 ms of current is zero: the wheel has not moved at the sample before) and the motor
+    layer's current update is exact: measured 8e-15 relative at 0.5, 1, 1.5 ms. Rounding the
+    delay to the step (0 or 2 ms) would be off by ≥ 30 %."""
+    from ddwmr_twin import run
+    from ddwmr_twin.calibration.replay import replay_scenario
+    from ddwmr_twin.io.robot_log import RobotLog
+
+    t = np.arange(101) / 500.0
+    volts = np.where(t[:, None] >= 0.1, 1.0, 0.0) * np.ones((1, 2))
+    log = RobotLog(time_s=t, voltage_v=volts, wheel_speed_rad_s=np.zeros_like(volts))
+    p = dataclasses.replace(PAPER_PARAMS, input_delay_s=delay_s)
+    r = run(replay_scenario(log, p, plant="mujoco"))
+    assert r.physics_timestep_s == pytest.approx(DEFAULT_TIMESTEP_S)
+    d = p.right
+    tau = d.inductance_h / d.resistance_ohm
+    expect = (1.0 / d.resistance_ohm) * (1.0 - math.exp(-(0.002 - delay_s) / tau))
+    k = int(np.argmin(np.abs(r.time_s - 0.102)))
+    assert r.current_a[k, 0] == pytest.approx(expect, rel=1e-12)

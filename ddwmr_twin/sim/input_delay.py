@@ -2,13 +2,13 @@
 the motors from t + ``input_delay_s`` (``RobotParams.input_delay_s``: a driver's or bus's
 latency, not a whole number of control periods in general).
 
-:class:`DelayedInput` wraps either plant. With the delay d = N·T + δ (T the control period,
-0 ≤ δ < T), the period [t_k, t_k+1) runs under the command of tick k − N − 1 for its first δ
-and under that of tick k − N for the rest; the MuJoCo plant takes δ to the nearest physics
-step. Before the first command acts the motors see the *pre-history*: 0 V for a start at rest,
-and, for a start in motion (:meth:`set_motion`, e.g. the replay of a log cut from a run), the
-first command (the log was running under it). The voltages a run records are the commanded
-ones (supply-clipped), as a robot's log records them.
+:class:`DelayedInput` wraps either plant. With the delay d = N·T + δ (T the control period, 0 ≤
+δ < T), the period [t_k, t_k+1) runs under the command of tick k − N − 1 for its first δ and
+under that of tick k − N for the rest (the MuJoCo plant steps each part at the largest step not
+above its timestep that divides it). Before the first command acts the motors see the *pre-
+history*: 0 V for a start at rest, and, for a start in motion (:meth:`set_motion`, e.g. the
+replay of a log cut from a run), the first command (the log was running under it). The voltages
+a run records are the commanded ones (supply-clipped), as a robot's log records them.
 """
 
 from __future__ import annotations
@@ -46,9 +46,6 @@ class DelayedInput:
         self._supply = float(supply_v)
         whole = math.floor(delay_s / period_s + 1e-9)
         frac = float(delay_s) - whole * period_s
-        step = getattr(plant, "timestep_s", None)
-        if step:                                     # MuJoCo: whole physics steps
-            frac = round(frac / step) * step
         if frac >= period_s - 1e-12 * period_s:
             whole, frac = whole + 1, 0.0
         self._whole = int(whole)

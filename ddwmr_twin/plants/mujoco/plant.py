@@ -211,7 +211,9 @@ class MujocoPlant:
 
     def advance(self, duration_s: float) -> None:
         """Integrate ``duration_s`` [s]; SimulationError on MuJoCo instability or tip-over.
-        A period that starts with a drive wheel sliding is stepped finely (:mod:`stepping`)."""
+        A period that starts with a drive wheel sliding is stepped finely (:mod:`stepping`);
+        a duration that is not a whole number of timesteps at the largest step not above the
+        timestep that divides it."""
         sliding = self._sliding
         plan = self._plans.get((duration_s, sliding))
         if plan is None:
@@ -237,10 +239,24 @@ class MujocoPlant:
     def _plan(self, duration_s: float, sliding: bool) -> tuple[int, float, Callable | None]:
         """(steps, step [s], the plugin's C call for the period with its arguments bound)."""
         n, dt = fine_plan(duration_s, self.timestep_s) if sliding else \
-            (self.steps_for(duration_s), self.timestep_s)
+            self._steps_of(duration_s)
         call = None if self._period is None else partial(
             self._period, n, self._tilt_adr, COS_TIP, *self._c_slide)
         return n, dt, call
+
+    def _steps_of(self, duration_s: float) -> tuple[int, float]:
+        """(steps, step [s]) of ``duration_s``: whole timesteps where it is a whole number of
+        them, else the largest step not above the timestep that divides it (a part of a
+        period, e.g. the fraction of a period an input delay splits off,
+        :mod:`ddwmr_twin.sim.input_delay`)."""
+        ts = self.timestep_s
+        n = round(duration_s / ts)
+        if n >= 1 and abs(n * ts - duration_s) <= 1e-9 * max(1.0, duration_s):
+            return n, ts
+        if not (math.isfinite(duration_s) and duration_s > 0.0):
+            raise ParameterError(f"advance needs a duration > 0 s, got {duration_s!r}")
+        n = math.ceil(duration_s / ts)
+        return n, duration_s / n
 
     def _sliding_now(self) -> bool:
         return sliding_now(self._sensordata, self._wheel_adr, self._slide[:2], self._slide[2])
