@@ -2,7 +2,7 @@
 
 Every variant is the command a user runs, ``python -m ddwmr_twin eight --samples N --spread
 0.10 --seed 1 --workers W --json ...`` (nominal + N sampled plants, ±10 % on the paper's eight
-parameters per side, the built-in ``eight``: 30 s, MuJoCo plant, physics at 0.25 ms, control at
+parameters per side, the built-in ``eight``: 30 s, MuJoCo plant at its default step, control at
 500 Hz), each in its own process, one after the other:
 
 - ``batched`` (the default): plugin motors, each of the W worker processes stepping its share
