@@ -61,7 +61,7 @@ from ddwmr_twin.calibration.parameters import (
     value_of,
     with_values,
 )
-from ddwmr_twin.calibration.problem import Problem
+from ddwmr_twin.calibration.problem import Problem, natural_scale
 from ddwmr_twin.calibration.start import electrical_start, mechanical_start, torque_start
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.io.robot_log import RobotLog
@@ -102,7 +102,8 @@ class FitResult:
         at_bound: fitted names whose estimate is at a bound → which (``"lower"`` for a
             friction or delay of 0: the log shows none).
         estimate, std_error: fitted value and standard error per free name (SI).
-        interval_95: (low, high) per free name.
+        interval_95: (low, high) per free name whose standard error is finite and
+            positive (a degenerate one gives no interval).
         correlation: correlation matrix of the free parameters (in ``free`` order).
         window_s, window_std_s: the averaging window of the logged wheel speeds and its
             standard error [s] (0: instantaneous readings; one sample: encoder counts).
@@ -195,7 +196,8 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
     check_runs(logs)
     degs = ident.structural_degeneracies(has_currents=logs[0].has_currents,
                                          has_pose=logs[0].has_pose)
-    held = ident.choose_held(degs, fixed)
+    # a parameter fixed at 0 (no dry friction) breaks no scaling: 0 scales to 0
+    held = ident.choose_held(degs, {n for n in fixed if value_of(params0, n) != 0.0})
     for side, why in idle_sides(logs).items():
         for key in SIDE_FIT:
             n = f"{side}.{key}"
@@ -217,16 +219,9 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
             start_values.update(elec)
             start_values.update(mechanical_start(baseline, base, set(free), elec))
             start_values.update(torque_start(logs, base, set(free)))
-        if "input_delay_s" in free and start_values["input_delay_s"] == 0.0:
-            start_values["input_delay_s"] = 0.5 * logs[0].sample_interval_s
-        for k, side in enumerate(("right", "left")):   # off its bound: 2 % of peak torque
-            n = f"{side}.coulomb_friction_nm"
-            if n in free and start_values[n] == 0.0:
-                d = base.side(side)
-                peak = max(float(np.max(np.abs(log.voltage_v[:, k]))) for log in logs)
-                start_values[n] = 0.02 * start_values.get(
-                    f"{side}.torque_constant_nm_per_a", d.torque_constant_nm_per_a) * peak / \
-                    start_values.get(f"{side}.resistance_ohm", d.resistance_ohm)
+        for n in ("input_delay_s", "right.coulomb_friction_nm", "left.coulomb_friction_nm"):
+            if n in free and start_values[n] == 0.0:     # off its bound: its natural scale
+                start_values[n] = natural_scale(n, logs, base, start_values)
         if first_start is None:
             first_start = dict(start_values)
         start_values.update({n: v for n, v in warm.items() if n in start_values})
@@ -365,6 +360,8 @@ def _result(prob: Problem, theta: np.ndarray, cov: np.ndarray, lag: int, sv: np.
     se = {n: float(se_all[k]) for k, n in enumerate(prob.free)}
     iv = {}
     for n in prob.free:
+        if not (math.isfinite(se[n]) and se[n] > 0.0):
+            continue                 # a degenerate standard error is no interval
         lo, hi = values[n] - Z95 * se[n], values[n] + Z95 * se[n]
         if n.rpartition(".")[2] in NATURAL_ZERO:
             lo = max(lo, 0.0)

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from ddwmr_twin.calibration.intervals import Z95, sandwich_covariance
-from ddwmr_twin.calibration.parameters import NATURAL_ZERO, value_of
+from ddwmr_twin.calibration.parameters import ABSENT_ZERO, NATURAL_ZERO, value_of
 from ddwmr_twin.calibration.problem import Problem
 
 __all__ = ["UNDETERMINED_REL", "PREHOLD_REL", "AT_ZERO", "bound_state", "undetermined",
@@ -92,7 +92,10 @@ def undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
     ones already taken: of a degenerate pair, one is held and the other then determined).
     Held at their start, but an inductance the log cannot resolve at L = R·h/10 (an electrical
     time constant of a tenth of a sample: any such gives the same signals). With ``zeros`` (the
-    converged fit), also a friction or delay whose 95 % interval reaches 0, at 0."""
+    converged fit), also a dry friction or delay whose 95 % interval reaches 0, at 0 (an
+    effect that may be absent, :data:`~ddwmr_twin.calibration.parameters.ABSENT_ZERO`; a
+    viscous friction, always there, is judged by the width like the rest: held at its start
+    when the log cannot tell it from 0)."""
     out: dict[str, tuple[str, float]] = {}
     bounds = bound_state(prob, theta)
     nf = len(prob.free)
@@ -118,7 +121,7 @@ def undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
     for k, n in enumerate(prob.free):
         key = n.rpartition(".")[2]
         value = float(theta[k] * prob.scale[k])
-        if zeros and key in NATURAL_ZERO and n not in out and value > 0.0 \
+        if zeros and key in ABSENT_ZERO and n not in out and value > 0.0 \
                 and bounds.get(n) is None:
             var = cov[k, k]
             se = math.sqrt(var) * prob.scale[k] if np.isfinite(var) and var >= 0 else math.inf
@@ -137,8 +140,9 @@ def undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
         worst, worst_rel = None, threshold
         for j, k in enumerate(keep):
             n = prob.free[k]
-            if n.rpartition(".")[2] in NATURAL_ZERO:
-                continue
+            if n.rpartition(".")[2] in ABSENT_ZERO or (
+                    n.rpartition(".")[2] in NATURAL_ZERO and bounds.get(n) == "lower"):
+                continue                 # none, or at 0: judged by the rule above, or at 0
             var = cov[j, j]
             se = math.sqrt(var) * prob.scale[k] if np.isfinite(var) and var >= 0 else math.inf
             rel = Z95 * se / max(abs(theta[k] * prob.scale[k]), 1e-300)

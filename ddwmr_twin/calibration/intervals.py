@@ -82,7 +82,12 @@ def sandwich_covariance(jac: np.ndarray, resid: np.ndarray, rows: np.ndarray,
     jn = d / dn
     jn[:, unseen] = 0.0
     _, sv, vt = np.linalg.svd(jn, full_matrices=False)
-    hinv = np.linalg.pinv(h, rcond=1e-15, hermitian=True)
+    # the inverse of the column-equilibrated JᵀJ: a pseudo-inverse of JᵀJ itself would cut a
+    # parameter whose column is small in the fit's units (a tiny scale) as if it were a null
+    # direction, giving it a variance of 0 instead of its own (the columns' scales are the
+    # fit's choice, not the data's)
+    hinv = np.linalg.pinv(h / np.outer(norms, norms), rcond=1e-15, hermitian=True) \
+        / np.outer(norms, norms)
     cov = hinv @ s @ hinv
     cov = 0.5 * (cov + cov.T)
     seen_sv = sv[: p - int(unseen.sum())]

@@ -21,8 +21,9 @@ from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.model.names import SIDES
 from ddwmr_twin.model.params import ContactParams, DriveParams, RobotParams
 
-__all__ = ["SIDE_FIT", "CHASSIS_FIT", "FIT_NAMES", "UNITS", "NATURAL_ZERO", "value_of",
-           "with_values", "parameters_table", "parse_fix", "side_keys", "top_keys", "fit_internal"]
+__all__ = ["SIDE_FIT", "CHASSIS_FIT", "FIT_NAMES", "UNITS", "NATURAL_ZERO", "ABSENT_ZERO",
+           "value_of", "with_values", "parameters_table", "parse_fix", "side_keys", "top_keys",
+           "fit_internal"]
 
 SIDE_FIT = ("resistance_ohm", "inductance_h", "back_emf_constant_vs",
             "torque_constant_nm_per_a", "viscous_friction_nms", "coulomb_friction_nm",
@@ -38,6 +39,10 @@ UNITS = {"resistance_ohm": "Ω", "inductance_h": "H", "back_emf_constant_vs": "V
 NATURAL_ZERO = ("viscous_friction_nms", "coulomb_friction_nm", "input_delay_s")
 """Parameters whose value may be 0 (no friction, no delay): 0 is their lower bound and an
 estimate there is reported *at its bound*, not as a relative interval."""
+ABSENT_ZERO = ("coulomb_friction_nm", "input_delay_s")
+"""Effects a robot may not have at all (0 is the model without them, their default): one
+whose 95 % interval reaches 0 is held at 0 (the log shows none). A viscous friction is always
+there: when the log cannot tell it from 0 it is held at its start, like any parameter."""
 
 
 def side_keys() -> tuple[str, ...]:

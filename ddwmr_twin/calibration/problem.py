@@ -24,7 +24,7 @@ from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.params import RobotParams
 
-__all__ = ["Problem", "UPPER", "WINDOW_MAX_S", "DELAY_MAX_S"]
+__all__ = ["Problem", "UPPER", "WINDOW_MAX_S", "DELAY_MAX_S", "natural_scale"]
 
 UPPER = {"wheel_radius_m": 2.0, "half_track_m": 10.0, "input_delay_s": 0.25}
 """Upper bounds of the fit (beyond them the robot is not a differential drive we model)."""
@@ -40,6 +40,34 @@ sees: about a sensor's resolution."""
 _POSE = ("x_m", "y_m", "theta_rad")
 
 
+def natural_scale(name: str, logs: Sequence[RobotLog], params: RobotParams,
+                  values: dict[str, float] | None = None) -> float:
+    """The physical scale of a parameter that may be 0 (:data:`~ddwmr_twin.calibration.
+    parameters.NATURAL_ZERO`), in its unit: its scale in the fit, and its start when it
+    starts at 0. The delay: half a sample interval; the dry friction: 2 % of the motor's peak
+    torque K_t·max|u|/R_a over the runs; the viscous friction: 0.1 % of the motor's
+    electrical damping K_t·K_e/R_a (``values`` overrides ``params``' K_t, K_e, R_a). A
+    friction or delay below :data:`~ddwmr_twin.calibration.holds.AT_ZERO` of it is 0: its
+    own (possibly tiny) start value, e.g. a warm start from a fit that found none, must not
+    set that scale, or a value of 1e-12 s would pass for a fitted delay."""
+    values = values or {}
+    side, _, key = name.rpartition(".")
+    if key == "input_delay_s":
+        return 0.5 * logs[0].sample_interval_s
+    d = params.side(side)
+
+    def get(k: str, default: float) -> float:
+        return float(values.get(f"{side}.{k}", default))
+
+    kt = get("torque_constant_nm_per_a", d.torque_constant_nm_per_a)
+    r = get("resistance_ohm", d.resistance_ohm)
+    if key == "coulomb_friction_nm":
+        k = 0 if side == "right" else 1
+        peak = max(float(np.max(np.abs(log.voltage_v[:, k]))) for log in logs)
+        return 0.02 * kt * max(peak, 1e-3) / r
+    return 1e-3 * kt * get("back_emf_constant_vs", d.ke_vs) / r
+
+
 class Problem:
     """The residual function of one fit pass over ``logs`` and its bookkeeping."""
 
@@ -48,7 +76,10 @@ class Problem:
         self.logs = tuple(logs)
         self.base = base
         self.free = free
-        self.scale = np.array([start[n] if start[n] > 0.0 else _DEFAULT_SCALE for n in free])
+        self.scale = np.array([
+            max(start[n], natural_scale(n, self.logs, base, start))
+            if n.rpartition(".")[2] in NATURAL_ZERO
+            else (start[n] if start[n] > 0.0 else _DEFAULT_SCALE) for n in free])
         self.ts = self.logs[0].sample_interval_s
         self.meas = [measured_signals(log) for log in self.logs]
         self.names = list(self.meas[0])

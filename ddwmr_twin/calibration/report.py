@@ -66,7 +66,8 @@ def fit_status(result: FitResult) -> dict[str, str]:
             out[n] = f"at its {bound} bound" + (" (0: the log shows none)" if bound == "lower"
                                                 and n.endswith(NATURAL_ZERO) else "")
         elif n in result.free:
-            out[n] = "fitted"
+            out[n] = "fitted" if n in result.interval_95 else \
+                "fitted (no interval: its standard error is degenerate)"
         elif n in result.fixed:
             out[n] = "fixed (--fix)"
         elif n in result.held:

@@ -8,13 +8,16 @@ near its own values (a least-squares fit from a start 3× off can run to a bound
   speed ω of its wheel, steady sliding and the chassis's common-mode inertia
   J_c = r²·m/2 + J_W per wheel (m the whole robot's mass),
 
-      kA = R J_c / (η i_G K_t),   kV = i_G (K_e + R B_m / K_t),   kS = R τ_c / K_t,
+      kA = R J_c / (η i_G K_t),   kV = i_G (K_e + R B_m / K_t) + R b_W / (η i_G K_t),
+      kS = R τ_c / K_t,
 
-  so K_t = R J_c /(kA η i_G), τ_c = kS K_t / R, and kV splits between back-EMF and viscous
-  friction in the start's proportion (K_e from the currents, if logged, takes precedence).
+  (b_W the wheel's own damping, ``wheel_damping_nms``: known, held), so K_t = R J_c /(kA η
+  i_G), τ_c = kS K_t / R, and what of kV is not the wheel's damping splits between back-EMF
+  and viscous friction in the start's proportion (K_e from the currents, if logged, takes
+  precedence).
 
 - **Torque** (with currents): K_t, B_m, τ_c per side by linear least squares on the motor
-  torque balance M ω̇ = η i_G (K_t i − B_m i_G ω − τ_c sgn ω), the wheel accelerations ω̇ by
+  torque balance M ω̇ = η i_G (K_t i − B_m i_G ω − τ_c sgn ω) − b_W ω, the wheel accelerations ω̇ by
   differences over five samples and M the rolling robot's mass matrix with the start's
   masses and geometry (this one sees dry friction where the first-order baseline, fitted
   to the speeds alone, may trade it for viscous friction).
@@ -99,6 +102,9 @@ def mechanical_start(baseline: Baseline, params: RobotParams, free: set[str],
         kt = r * j_c / (ka * eta * ig)
         _keep(out, f"{side}.torque_constant_nm_per_a", kt, params, free)
         kt = out.get(f"{side}.torque_constant_nm_per_a", d.torque_constant_nm_per_a)
+        kv = kv - r * d.wheel_damping_nms / (eta * ig * kt)     # the motor's share of kV
+        if not kv > 0.0:
+            continue
         ke_name = f"{side}.back_emf_constant_vs"
         if ke_name in electrical:
             ke = electrical[ke_name]
@@ -142,7 +148,7 @@ def torque_start(logs: Sequence[RobotLog], params: RobotParams,
             g = d.gear_efficiency * d.gear_ratio
             wm = om[mid, k]
             rows[k].append(np.column_stack([i[mid, k], -d.gear_ratio * wm, -np.sign(wm)]))
-            rhs[k].append(torque[:, k] / g)
+            rhs[k].append((torque[:, k] + d.wheel_damping_nms * wm) / g)
     out: dict[str, float] = {}
     for k, side in enumerate(("right", "left")):
         if not rows[k]:

@@ -84,8 +84,8 @@ def print_fit(result: Any, notes: tuple[str, ...] = (),
         unit = UNITS.get(n.rpartition(".")[2], "")
         v = _value(result, n)
         if n in result.free:
-            lo, hi = result.interval_95[n]
-            iv = f"[{_f(lo)}, {_f(hi)}]"
+            lo, hi = result.interval_95.get(n, (None, None))
+            iv = f"[{_f(lo)}, {_f(hi)}]" if lo is not None else "(none)"
             if n in result.at_bound:
                 status = f"at its {result.at_bound[n]} bound"
             else:
