@@ -16,10 +16,8 @@ from __future__ import annotations
 
 import ctypes
 import math
-import struct
 from collections.abc import Callable, Sequence
 from functools import partial
-from operator import itemgetter
 
 import mujoco
 import numpy as np
@@ -38,8 +36,15 @@ from ddwmr_twin.plants.mujoco.checks import (
     raise_if_failed,
 )
 from ddwmr_twin.plants.mujoco.model import PAPER_NAMES, RobotHandles, build_spec, compile_spec
+from ddwmr_twin.plants.mujoco.readout import sensor_reader
 from ddwmr_twin.plants.mujoco.rest import heading_quat, rest_offsets, vertical_rate
-from ddwmr_twin.plants.mujoco.stepping import SLIDE_SPEED_M_S, VEL_STAGE, fine_plan, sliding_now
+from ddwmr_twin.plants.mujoco.stepping import (
+    SLIDE_SPEED_M_S,
+    VEL_STAGE,
+    fine_plan,
+    sliding_now,
+    whole_plan,
+)
 
 __all__ = ["MujocoPlant", "SpecEdit", "TIP_OVER_TILT_RAD", "CONTACT_GEOMS"]
 
@@ -56,27 +61,6 @@ own (``plant.names.contacts``)."""
 
 _new_tuple = tuple.__new__
 """``_new_tuple(Reading, values)``: a Reading without the NamedTuple's Python-level __new__."""
-
-
-def _sensor_reader(h: RobotHandles, sensordata: np.ndarray) -> Callable[[], tuple[float, ...]]:
-    """A function returning the sensor values :meth:`MujocoPlant.observe` uses, read from the
-    live ``sensordata`` in one call: chassis x, y; quaternion w, x, y, z; linear velocity x, y;
-    yaw rate; wheel speeds (right, left); per wheel (right, left) angular velocity x, y and
-    linear velocity x, y (Python floats; one ``struct.unpack_from`` that skips the rest)."""
-    pa, qa, la = h.pos_adr, h.quat_adr, h.linvel_adr
-    wheels = [a + i for side in range(2)
-              for a in (h.wheel_angvel_adr[side], h.wheel_linvel_adr[side]) for i in (0, 1)]
-    adr = [pa, pa + 1, qa, qa + 1, qa + 2, qa + 3, la, la + 1, h.angvel_adr + 2,
-           *h.wheel_speed_adr, *wheels]
-    if sorted(set(adr)) != adr:       # not in the model's order: pick them from a list
-        pick = itemgetter(*adr)
-        return lambda: pick(sensordata.tolist())
-    fmt, prev = "=", -1
-    for a in adr:
-        gap = a - prev - 1
-        fmt += f"{8 * gap}xd" if gap else "d"
-        prev = a
-    return partial(struct.Struct(fmt).unpack_from, memoryview(sensordata))
 
 
 class MujocoPlant:
@@ -131,7 +115,7 @@ class MujocoPlant:
         # live views, looked up once; the memoryviews read as Python ints and floats
         self._qpos = memoryview(self.data.qpos)
         self._sensordata = self.data.sensordata
-        self._sensors = _sensor_reader(self.handles, self._sensordata)
+        self._sensors = sensor_reader(self.handles, self._sensordata)
         self.timestep_s = float(self.model.opt.timestep)
         self._plans: dict[tuple[float, bool], tuple[int, float]] = {}
         h = self.handles
@@ -239,24 +223,10 @@ class MujocoPlant:
     def _plan(self, duration_s: float, sliding: bool) -> tuple[int, float, Callable | None]:
         """(steps, step [s], the plugin's C call for the period with its arguments bound)."""
         n, dt = fine_plan(duration_s, self.timestep_s) if sliding else \
-            self._steps_of(duration_s)
+            whole_plan(duration_s, self.timestep_s)
         call = None if self._period is None else partial(
             self._period, n, self._tilt_adr, COS_TIP, *self._c_slide)
         return n, dt, call
-
-    def _steps_of(self, duration_s: float) -> tuple[int, float]:
-        """(steps, step [s]) of ``duration_s``: whole timesteps where it is a whole number of
-        them, else the largest step not above the timestep that divides it (a part of a
-        period, e.g. the fraction of a period an input delay splits off,
-        :mod:`ddwmr_twin.sim.input_delay`)."""
-        ts = self.timestep_s
-        n = round(duration_s / ts)
-        if n >= 1 and abs(n * ts - duration_s) <= 1e-9 * max(1.0, duration_s):
-            return n, ts
-        if not (math.isfinite(duration_s) and duration_s > 0.0):
-            raise ParameterError(f"advance needs a duration > 0 s, got {duration_s!r}")
-        n = math.ceil(duration_s / ts)
-        return n, duration_s / n
 
     def _sliding_now(self) -> bool:
         return sliding_now(self._sensordata, self._wheel_adr, self._slide[:2], self._slide[2])

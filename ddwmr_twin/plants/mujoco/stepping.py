@@ -37,8 +37,10 @@ from collections.abc import Callable
 
 import mujoco
 
+from ddwmr_twin.errors import ParameterError
+
 __all__ = ["first_step", "period_stepper", "VEL_STAGE", "SLIDE_SPEED_M_S", "FINE_TIMESTEP_S",
-           "fine_plan", "sliding_now"]
+           "fine_plan", "whole_plan", "sliding_now"]
 
 VEL_STAGE = int(mujoco.mjtStage.mjSTAGE_VEL)
 """``mjSTAGE_VEL``: the stages ``mj_step1`` computes (``mujoco.batch``'s ``stage`` argument)."""
@@ -61,6 +63,23 @@ def fine_plan(period_s: float, timestep_s: float) -> tuple[int, float]:
         return n, timestep_s
     n = math.ceil(period_s / FINE_TIMESTEP_S - 1e-9)
     return n, period_s / n
+
+
+def whole_plan(duration_s: float, timestep_s: float) -> tuple[int, float]:
+    """(steps, step [s]) of ``duration_s`` rolling: whole timesteps where it is a whole number
+    of them, else the largest step not above ``timestep_s`` that divides it (a part of a
+    period, e.g. the fraction an input delay splits off, :mod:`ddwmr_twin.sim.input_delay`).
+
+    Raises:
+        ParameterError: ``duration_s`` is not a finite duration > 0.
+    """
+    n = round(duration_s / timestep_s)
+    if n >= 1 and abs(n * timestep_s - duration_s) <= 1e-9 * max(1.0, duration_s):
+        return n, timestep_s
+    if not (math.isfinite(duration_s) and duration_s > 0.0):
+        raise ParameterError(f"advance needs a duration > 0 s, got {duration_s!r}")
+    n = math.ceil(duration_s / timestep_s)
+    return n, duration_s / n
 
 
 def sliding_now(sensordata, wheel_adr: tuple[int, int, int, int],
