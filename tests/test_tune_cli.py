@@ -155,6 +155,58 @@ def test_tuned_scenario_text_renames_a_controller_file_and_writes_the_parameters
     assert PAPER_PARAMS.with_overrides(params_table(PAPER_PARAMS)) == PAPER_PARAMS
 
 
+CAR = Path(__file__).parent / "data" / "car"
+
+
+def test_tuned_scenario_text_renames_the_robot_model_for_the_output_folder(
+        tmp_path: Path) -> None:
+    """A ``[robot] model`` relative to the input's folder still names the same file from the
+    output's folder (an unchanged relative path would name one that does not exist)."""
+    src = tmp_path / "in" / "s.toml"
+    src.parent.mkdir()
+    (src.parent / "robot.xml").write_text("<mujoco/>", encoding="utf-8")
+    src.write_text(SHORT + '[robot]\nmodel = "robot.xml"\nchassis = "base"\n', encoding="utf-8")
+    out = tmp_path / "out" / "deeper" / "t.toml"
+    text = tuned_scenario_text(src, out, controller={}, previous={})
+    robot = tomllib.loads(text)["robot"]
+    assert (out.parent / robot["model"]).resolve() == (src.parent / "robot.xml").resolve()
+    assert robot["chassis"] == "base"            # the rest of the table kept
+    # --robot replaces the table (the file's chassis belonged to another robot)
+    text = tuned_scenario_text(src, out, controller={}, previous={},
+                               robot={"model": str(CAR / "car.xml"), "wheels": ["right", "left"]})
+    robot = tomllib.loads(text)["robot"]
+    assert (out.parent / robot["model"]).resolve() == (CAR / "car.xml").resolve()
+    assert robot == {"model": robot["model"], "wheels": ["right", "left"]}
+
+
+def test_tune_robot_tunes_the_users_robot_and_writes_it_into_the_tuned_file(
+        tmp_path: Path, capsys) -> None:
+    """``tune --robot car.xml`` tunes on the car's twin (its design model derived from the
+    file, the motors from --params) and the tuned file, written in another folder, runs the
+    car again: the same nominal RRMSE as the report's, which a file that lost the robot (the
+    paper's 20 kg box on these gains) would not reproduce."""
+    circle = tmp_path / "circle.toml"      # on the path, at rest: the outer loop's poles matter
+    circle.write_text('name = "c"\nduration_s = 2.0\n[reference]\ntype = "circle"\n'
+                      'center_m = [0.0, 0.0]\nradius_m = 0.4\nperiod_s = 20.0\n'
+                      '[initial_pose]\nx_m = 0.4\ntheta_rad = 1.5707963267948966\n',
+                      encoding="utf-8")
+    out = tmp_path / "elsewhere" / "tuned.toml"
+    out.parent.mkdir()
+    report_path = tmp_path / "report.json"
+    code = main(["tune", str(circle), "--robot", str(CAR / "car.xml"), "--params",
+                 str(CAR / "car_circle.toml"), "--out", str(out), *FAST, "--tune",
+                 "outer_poles", "--json", str(report_path), "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    report = json.loads(report_path.read_text(encoding="utf-8"))
+    assert report["accepted"], report["reasons"]
+    sc = load_scenario(out)
+    assert sc.robot is not None and sc.robot.source.path == (CAR / "car.xml").resolve()
+    run_json = tmp_path / "run.json"
+    assert main([str(out), "--json", str(run_json), "--quiet"]) == 0
+    run = json.loads(run_json.read_text(encoding="utf-8"))
+    assert run["rrmse_percent"]["x"] == report["validation"]["tuned"]["nominal"]["rrmse_x"]
+
+
 def test_sigterm_keeps_the_journal_and_resume_finishes(short: Path, tmp_path: Path) -> None:
     """A tuning killed with SIGTERM says how to resume (exit 143, the journal kept); the
     command it gives finishes the tuning (exit 0) and removes the journal."""

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ddwmr_twin.cli.logopts import SubParser, run_guarded
+from ddwmr_twin.cli.robot import ROBOT_HELP
 from ddwmr_twin.cli.main import (
     PROG,
     _nonneg_float,
@@ -49,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "tuning runs")
     p.add_argument("--params", metavar="FILE.toml", help="robot parameters: the "
                    "[parameters] table of FILE (e.g. from fit --toml) over the scenario's")
+    p.add_argument("--robot", metavar="PATH", help=ROBOT_HELP + "; it replaces the "
+                   "scenario's robot (its [parameters] then override the design model) and is "
+                   "written as the tuned file's [robot] table")
     p.add_argument("--controller", metavar="TYPE", help="tune this controller instead of the "
                    "scenario's (paper, kanayama, module:Class, file.py:Class with a "
                    "tunables classmethod)")
@@ -123,7 +127,8 @@ def _scenario(args: argparse.Namespace):
     from ddwmr_twin.cli.main import _scenario as cli_scenario  # lazy: start-up
 
     ns = argparse.Namespace(scenario=args.scenario, actuator=None, duration=None,
-                            sensors=None, controller=args.controller, params=args.params)
+                            sensors=None, controller=args.controller, params=args.params,
+                            robot=args.robot, quiet=args.quiet)
     return cli_scenario(ns, announce=True)
 
 
@@ -193,10 +198,15 @@ def _scenario_text(args: argparse.Namespace, start, tuned, space, comments: list
         controller["type"] = tuned.controller.type
     options = dict(tuned.controller.options) if (
         any(t.options for t in space.tunables) or args.controller) else None
+    robot = None
+    if args.robot:
+        from ddwmr_twin.cli.robot import robot_option
+
+        robot = robot_option(args.robot)
     return tuned_scenario_text(start.source, args.out, controller=controller,
                                previous=previous, options=options,
                                params=start.params if args.params else None,
-                               comments=comments)
+                               robot=robot, comments=comments)
 
 
 def _precheck(args: argparse.Namespace, scenario) -> None:
@@ -236,7 +246,8 @@ def _comments(args: argparse.Namespace, result, report: dict[str, Any]) -> list[
     nominal = " -> ".join(f"{n['rrmse_x']:.2f} / {n['rrmse_y']:.2f} / {n['rrmse_theta']:.2f}"
                           for n in nom)
     return [f"Gains tuned by ddwmr-twin {__version__} (tune), from scenario "
-            f"{result.scenario.name!r}{' with --params ' + args.params if args.params else ''}.",
+            f"{result.scenario.name!r}{' with --params ' + args.params if args.params else ''}"
+            f"{' on --robot ' + args.robot if args.robot else ''}.",
             f"Objective {obj['name']}: {obj['description']}, over "
             f"{s['tuning_samples']['samples']} plant samples ({s['uncertainty']['distribution']}"
             f" ±{100 * s['uncertainty']['spread']:g} %, seed {s['tuning_samples']['seed']}).",

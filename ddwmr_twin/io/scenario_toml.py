@@ -5,8 +5,9 @@ block on top saying where they came from.
 Used by ``tune --out tuned.toml``: the tuned file is the user's scenario with the tuned gains,
 runnable as it is. With ``--params`` the ``[parameters]`` table becomes the effective
 parameters the tuning ran on (every field, so the file does not depend on the parameter file
-any more). A controller file named relative to the input's folder is renamed relative to the
-output's. :func:`check_loads_as` loads the text back from the output's folder and compares it
+any more). A controller file or a robot model (``[robot] model``) named relative to the
+input's folder is renamed relative to the output's; ``tune --robot`` writes the robot it tuned
+on as the file's ``[robot]`` table. :func:`check_loads_as` loads the text back from the output's folder and compares it
 with the scenario it must describe, so a file that would not reproduce the tuned scenario is
 refused before it is written.
 """
@@ -49,6 +50,17 @@ def _controller_path(type_text: str, source_dir: Path, out_dir: Path) -> str:
     return f"{os.path.relpath(absolute, out_dir.resolve())}:{attr}"
 
 
+def _relative_to_out(path_text: str, source_dir: Path, out_dir: Path) -> str:
+    """A file path relative to the input's folder (or absolute), renamed relative to the
+    output's folder (absolute when the two share no root)."""
+    path = Path(path_text).expanduser()
+    absolute = (path if path.is_absolute() else source_dir / path).resolve()
+    try:
+        return os.path.relpath(absolute, out_dir.resolve())
+    except ValueError:           # another drive (Windows): keep it absolute
+        return str(absolute)
+
+
 def _plain(value: Any) -> Any:
     if isinstance(value, tuple):
         return [_plain(v) for v in value]
@@ -60,6 +72,7 @@ def _plain(value: Any) -> Any:
 def tuned_scenario_text(source: str | os.PathLike[str], out: str | os.PathLike[str], *,
                         controller: dict[str, Any], previous: dict[str, Any],
                         options: dict[str, Any] | None = None, params: Any | None = None,
+                        robot: dict[str, Any] | None = None,
                         comments: Sequence[str] = ()) -> str:
     """The text of ``source`` (a scenario file) with new controller settings.
 
@@ -70,6 +83,9 @@ def tuned_scenario_text(source: str | os.PathLike[str], out: str | os.PathLike[s
         previous: their values before, for the ``# tuned; was ...`` marks.
         options: the whole ``[controller.options]`` table to set (``None``: left as it is).
         params: :class:`RobotParams` to write as ``[parameters]`` (``None``: left as it is).
+        robot: a ``[robot]`` table to write in place of the file's (``tune --robot``; its
+            ``model`` absolute or relative to the working folder). ``None``: the file's own
+            table, if any, is kept. Either way ``model`` is renamed relative to ``out``.
         comments: lines of the comment block on top.
 
     Raises:
@@ -97,6 +113,13 @@ def tuned_scenario_text(source: str | os.PathLike[str], out: str | os.PathLike[s
         table["options"] = _plain(options)
     if params is not None:
         doc["parameters"] = params_table(params)
+    if robot is not None:
+        doc["robot"] = {k: _plain(v) for k, v in robot.items()}
+        doc["robot"]["model"] = _relative_to_out(str(robot["model"]), Path.cwd(),
+                                                 Path(out).parent)
+    elif isinstance(doc.get("robot"), dict) and isinstance(doc["robot"].get("model"), str):
+        doc["robot"]["model"] = _relative_to_out(doc["robot"]["model"], src.parent,
+                                                 Path(out).parent)
     head = "".join(f"# {line}\n" if line else "#\n" for line in comments)
     return head + ("\n" if head else "") + tomlkit.dumps(doc)
 
