@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 from ddwmr_twin.cli.logopts import SubParser, run_guarded
-from ddwmr_twin.cli.robot import ROBOT_HELP
 from ddwmr_twin.cli.main import (
     PROG,
     _nonneg_float,
@@ -27,6 +26,7 @@ from ddwmr_twin.cli.main import (
     _positive_float,
     _positive_int,
 )
+from ddwmr_twin.cli.robot import ROBOT_HELP
 from ddwmr_twin.errors import OutputError, ScenarioError
 from ddwmr_twin.io.outputs import check_output_file
 
