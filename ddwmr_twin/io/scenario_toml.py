@@ -8,8 +8,8 @@ parameters the tuning ran on (every field, so the file does not depend on the pa
 any more). A controller file or a robot model (``[robot] model``) named relative to the
 input's folder is renamed relative to the output's; ``tune --robot`` writes the robot it tuned
 on as the file's ``[robot]`` table. :func:`check_loads_as` loads the text back from the
-output's folder and compares it with the scenario it must describe, so a file that would not reproduce the tuned scenario is
-refused before it is written.
+output's folder and compares it with the scenario it must describe, so a file that would
+not reproduce the tuned scenario is refused before it is written.
 """
 
 from __future__ import annotations
