@@ -33,7 +33,8 @@ def print_report(r: dict[str, Any]) -> None:
     unit = obj["unit"]
     print(f"Tuning: scenario {r['scenario']}, controller {r['controller']}, plant "
           f"{r['plant']}: {_minutes(r['wall_time_s'])}"
-          + (f" on {r['workers']} workers" if r.get("workers") else ""))
+          + (f" on {r['workers']} worker{'s' if r['workers'] != 1 else ''}"
+             if r.get("workers") else ""))
     print(f"  objective {obj['name']}: {obj['description']}")
     print(f"  tuning samples: {r['tuning_samples']['samples']} ({u['distribution']} "
           f"±{100 * u['spread']:g} %, seed {r['tuning_samples']['seed']}); held out: "
