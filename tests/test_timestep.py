@@ -264,3 +264,24 @@ def test_an_input_delay_below_the_step_is_not_rounded_to_it(delay_s):
     expect = (1.0 / d.resistance_ohm) * (1.0 - math.exp(-(0.002 - delay_s) / tau))
     k = int(np.argmin(np.abs(r.time_s - 0.102)))
     assert r.current_a[k, 0] == pytest.approx(expect, rel=1e-12)
+
+
+def test_replays_on_threads_equal_the_runs_in_order():
+    """``replay_log`` runs its nominal and fitted twins on two threads (the plugin's period
+    call releases the GIL): each run equals the same replay run alone, bit for bit."""
+    from ddwmr_twin import run
+    from ddwmr_twin.calibration.replay import replay_log, replay_scenario
+    from ddwmr_twin.io.robot_log import RobotLog
+
+    t = np.arange(501) / 500.0
+    volts = np.column_stack([6.0 * np.sin(2.0 * np.pi * t), 4.0 * np.sin(3.0 * np.pi * t)])
+    log = RobotLog(time_s=t, voltage_v=volts, wheel_speed_rad_s=np.zeros_like(volts))
+    other = dataclasses.replace(PAPER_PARAMS, right=dataclasses.replace(
+        PAPER_PARAMS.right, resistance_ohm=1.1 * PAPER_PARAMS.right.resistance_ohm))
+    rep = replay_log(log, nominal=PAPER_PARAMS, fitted=other, plant="mujoco")
+    for label, params in (("nominal", PAPER_PARAMS), ("fitted", other)):
+        alone = run(replay_scenario(log, params, plant="mujoco"))
+        got = rep.runs[label]
+        for key in ("x_m", "y_m", "theta_rad", "wheel_speed_rad_s", "current_a"):
+            assert np.array_equal(getattr(got, key), getattr(alone, key)), (label, key)
+    assert not np.array_equal(rep.runs["nominal"].current_a, rep.runs["fitted"].current_a)
