@@ -285,3 +285,28 @@ def test_replays_on_threads_equal_the_runs_in_order():
         for key in ("x_m", "y_m", "theta_rad", "wheel_speed_rad_s", "current_a"):
             assert np.array_equal(getattr(got, key), getattr(alone, key)), (label, key)
     assert not np.array_equal(rep.runs["nominal"].current_a, rep.runs["fitted"].current_a)
+
+
+def test_a_users_robot_takes_the_same_defaults_and_rests_on_its_contacts():
+    """MuJoCo's example car built from its own MJCF (issue 19) gets the paper model's
+    default integrator and step, the plugin motors, and a reset at rest on its contacts: the
+    first forward pass has no acceleration (placed just touching it would fall at g) and the
+    contact normal forces carry its weight (measured: qacc 0, weight to 5e-13 relative; placed
+    just touching: 9.81 m/s², no contact force)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from robot_files import CAR_CIRCLE
+
+    sc = load_scenario(str(CAR_CIRCLE))
+    assert (sc.plant.integrator, sc.plant.timestep_s) == (DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP_S)
+    plant = loop.make_plant(sc)
+    m, d = plant.model, plant.data
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    assert m.opt.timestep == pytest.approx(DEFAULT_TIMESTEP_S)
+    assert plant.actuator.name == "plugin"
+    plant.reset(Pose(0.1, 0.2, 0.5))
+    assert np.max(np.abs(d.qacc[plant.handles.free_dof:plant.handles.free_dof + 6])) < 1e-6
+    weight = float(np.sum(m.body_mass)) * 9.81
+    assert np.sum(plant.capture()[5]) == pytest.approx(weight, rel=1e-9)
