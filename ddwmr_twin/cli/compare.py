@@ -21,11 +21,12 @@ from ddwmr_twin.cli.main import (
     _positive_int,
     announce_controller,
 )
+from ddwmr_twin.cli.report import announce, announce_figures
 from ddwmr_twin.errors import (
     ScenarioError,
 )
 from ddwmr_twin.io.format import format_number
-from ddwmr_twin.io.outputs import check_output_dir, check_output_file
+from ddwmr_twin.io.outputs import check_output_dir, check_output_file, distinct_outputs
 
 __all__ = ["compare_main", "build_parser"]
 
@@ -179,6 +180,7 @@ def print_table(summary: dict[str, Any]) -> None:
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
+    distinct_outputs({"--json": args.json, "--record": args.record, "--plots": args.plots})
     if args.json:
         check_output_file(args.json, "--json")
     if args.record:
@@ -188,11 +190,11 @@ def _check_outputs(args: argparse.Namespace) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    _check_outputs(args)      # before the heavy imports: a bad path costs nothing
     from ddwmr_twin.io.json_out import write_json  # lazy: start-up
     from ddwmr_twin.studies.compare import compare_controllers
     from ddwmr_twin.studies.runner import process_executor
 
-    _check_outputs(args)
     scenario = _scenario(args)
     if scenario.mode != "tracking":
         raise ScenarioError(f"{COMMAND} needs a tracking scenario; {scenario.name!r} is "
@@ -209,20 +211,31 @@ def _run(args: argparse.Namespace) -> int:
         cmp = compare_controllers(scenario, types, plant=args.plant, spec=spec, executor=pool,
                                   progress=lambda: bar.update(1))
     summary = cmp.summary()
+    if not args.quiet:
+        print_table(summary)
+        sys.stdout.flush()
     if args.json:
         write_json(args.json, summary)
+        announce(args.json, "comparison JSON", quiet=args.quiet)
     results = cmp.results()
     if args.record and results:
         from ddwmr_twin.sinks.rerun.controllers import record_comparison  # lazy: rerun on use
 
         record_comparison(cmp, summary=summary, path=Path(args.record),
                           log_rate_hz=args.log_rate)
+        announce(args.record, f"Rerun recording, {len(results)} controllers", quiet=args.quiet)
+    elif args.record and not args.quiet:
+        print(f"wrote no recording to {args.record}: no controller finished a nominal run",
+              file=sys.stderr)
     if args.plots and results:
         from ddwmr_twin.sinks.plots.compare import write_comparison_plots  # lazy: matplotlib
 
-        write_comparison_plots(cmp, Path(args.plots), summary=summary)
-    if not args.quiet:
-        print_table(summary)
+        announce_figures(args.plots, write_comparison_plots(cmp, Path(args.plots),
+                                                            summary=summary),
+                         quiet=args.quiet)
+    elif args.plots and not args.quiet:
+        print(f"wrote no figures into {args.plots}: no controller finished a nominal run",
+              file=sys.stderr)
     failed = [(label, c["error"]) for label, c in summary["controllers"].items()
               if c.get("diverged")]
     for label, error in failed:

@@ -10,12 +10,14 @@ one line on stderr and exit code 2, with nothing written.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
 from ddwmr_twin.cli.logopts import SubParser, add_log_options, bag_topics, load_params, run_guarded
+from ddwmr_twin.cli.report import announce
 from ddwmr_twin.io.format import format_number
-from ddwmr_twin.io.outputs import check_output_file
+from ddwmr_twin.io.outputs import check_output_file, distinct_outputs
 
 __all__ = ["cli_fit", "build_fit_parser"]
 
@@ -113,35 +115,54 @@ def _value(result: Any, name: str) -> float:
     return value_of(result.params, name)
 
 
-def _body(args: argparse.Namespace) -> int:
-    from ddwmr_twin.calibration.refine import fit_twin  # lazy: scipy only when fitting
-    from ddwmr_twin.calibration.report import fit_json, fitted_toml_table
-    from ddwmr_twin.io.json_out import write_json
-    from ddwmr_twin.io.log_files import read_log
-    from ddwmr_twin.io.params_toml import write_parameters_toml
-
+def _check_inputs(args: argparse.Namespace) -> tuple[Any, Any]:
+    """Every output path, the parameters, the topics, ``--fix`` and the log itself, checked
+    before the fit's libraries (scipy, mujoco) load: bad input costs no more than reading
+    the log. Returns (the starting parameters, the log)."""
+    distinct_outputs({"--json": args.json, "--toml": args.toml, "--record": args.record})
     if args.json:
         check_output_file(args.json, "--json")
     if args.toml:
         check_output_file(args.toml, "--toml", suffix=".toml")
     if args.record:
         check_output_file(args.record, "--record", suffix=".rrd")
+    from ddwmr_twin.calibration.logs import check_for_fit  # lazy: numpy, after the paths
+    from ddwmr_twin.calibration.parameters import parse_fix
+    from ddwmr_twin.io.log_files import read_log
+
     start = load_params(args.params)
-    log = read_log(args.log, topics=bag_topics(args))
+    topics = bag_topics(args)
+    fixed_start, _ = parse_fix(list(args.fix), start)
+    log = read_log(args.log, topics=topics)
+    check_for_fit(log, supply_v=fixed_start.supply_voltage_v)
+    return start, log
+
+
+def _body(args: argparse.Namespace) -> int:
+    start, log = _check_inputs(args)
+    from ddwmr_twin.calibration.refine import fit_twin  # lazy: scipy only when fitting
+    from ddwmr_twin.calibration.report import fit_json, fitted_toml_table
+    from ddwmr_twin.io.json_out import write_json
+    from ddwmr_twin.io.params_toml import write_parameters_toml
+
     result = fit_twin(log, start=start, fix=tuple(args.fix),
                       plant=None if args.twin == "none" else args.twin)
+    if not args.quiet:
+        print_fit(result)
+        sys.stdout.flush()
     if args.json:
         write_json(args.json, fit_json(result))
+        announce(args.json, "fit JSON", quiet=args.quiet)
     if args.toml:
         write_parameters_toml(args.toml, fitted_toml_table(result), comments=(
             f"Fitted by ddwmr-twin fit from {Path(args.log).name}: {log.describe()}.",
             "Load it with --params FILE or paste it into a scenario; intervals in the JSON."))
+        announce(args.toml, "fitted [parameters] table", quiet=args.quiet)
     if args.record:
         from ddwmr_twin.sinks.rerun.calibration import record_fit  # lazy: rerun when asked
 
         record_fit(result, path=Path(args.record))
-    if not args.quiet:
-        print_fit(result)
+        announce(args.record, "Rerun recording of the fit", quiet=args.quiet)
     return 0
 
 

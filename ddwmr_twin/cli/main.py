@@ -24,6 +24,7 @@ from ddwmr_twin.cli.report import (
     print_agreement,
     print_summary_table,
     silence_stdout,
+    untracked_message,
 )
 from ddwmr_twin.errors import (
     OutputError,
@@ -31,7 +32,7 @@ from ddwmr_twin.errors import (
     ScenarioError,
     TwinError,
 )
-from ddwmr_twin.io.outputs import check_output_dir, check_output_file
+from ddwmr_twin.io.outputs import check_output_dir, check_output_file, distinct_outputs
 
 __all__ = ["main", "build_parser"]
 
@@ -156,6 +157,8 @@ def _list_scenarios() -> int:
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
+    distinct_outputs({"--json": args.json, "--log": args.log, "--bag": args.bag,
+                      "--record": args.record, "--plots": args.plots})
     if args.json:
         check_output_file(args.json, "--json")
     if args.log:
@@ -337,6 +340,7 @@ def _write_logs(args: argparse.Namespace, result) -> None:
         from ddwmr_twin.io.log_csv import write_csv_log  # lazy: start-up
 
         write_csv_log(log, args.log)
+        announce(args.log, f"robot log CSV, {log.n_samples} samples", quiet=args.quiet)
     if args.bag:
         from ddwmr_twin.io.log_bag import write_bag_log  # lazy: rosbags when asked for
 
@@ -344,6 +348,7 @@ def _write_logs(args: argparse.Namespace, result) -> None:
         write_bag_log(log, args.bag, wheel_radius_m=(p.right.wheel_radius_m,
                                                      p.left.wheel_radius_m),
                       half_track_m=p.half_track_m)
+        announce(args.bag, f"ROS 2 bag, {log.n_samples} samples", quiet=args.quiet)
 
 
 def _study(args: argparse.Namespace, scenario) -> int:
@@ -411,10 +416,7 @@ def main(argv: list[str] | None = None) -> int:
         _outputs(args, scenario, results, metrics, live)
         lost = [m for m in (metrics, metrics.get("analytic")) if m and m.get("tracking") is False]
         if lost:
-            m = lost[0]
-            return _fail(1, f"the robot did not track its reference on the {m['plant']} plant: "
-                            f"final position error {m['final_error']['position_m']:.4g} m > "
-                            f"metrics.max_final_error_m = {m['max_final_error_m']:g} m")
+            return _fail(1, untracked_message(lost[0]))
         return 0
     except (TwinError, KeyboardInterrupt) as exc:
         return exit_for(PROG, exc)

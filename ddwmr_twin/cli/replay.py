@@ -10,12 +10,14 @@ difference to the log (wheel speeds also as % of their peak); ``--json`` writes 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
 from ddwmr_twin.cli.logopts import SubParser, add_log_options, bag_topics, load_params, run_guarded
+from ddwmr_twin.cli.report import announce
 from ddwmr_twin.io.format import format_number
-from ddwmr_twin.io.outputs import check_output_file
+from ddwmr_twin.io.outputs import check_output_file, distinct_outputs
 
 __all__ = ["cli_replay", "build_replay_parser"]
 
@@ -70,15 +72,18 @@ def print_replay(result: Any) -> None:
         print(row + f"  {units[name]}")
 
 
-def _body(args: argparse.Namespace) -> int:
-    from ddwmr_twin.calibration.replay import replay_json, replay_log  # lazy: mujoco
-    from ddwmr_twin.io.json_out import write_json
-    from ddwmr_twin.io.log_files import read_log
-
+def _check_inputs(args: argparse.Namespace) -> tuple[Any, Any, Any]:
+    """Every output path, the parameters, the topics and the log (each parameter set's
+    supply against its voltages), checked before mujoco loads. Returns (nominal, fitted or
+    ``None``, the log)."""
+    distinct_outputs({"--json": args.json, "--record": args.record})
     if args.json:
         check_output_file(args.json, "--json")
     if args.record:
         check_output_file(args.record, "--record", suffix=".rrd")
+    from ddwmr_twin.calibration.logs import check_supply  # lazy: numpy, after the paths
+    from ddwmr_twin.io.log_files import read_log
+
     if not args.log_rate > 0:
         from ddwmr_twin.errors import ScenarioError
 
@@ -86,18 +91,32 @@ def _body(args: argparse.Namespace) -> int:
     nominal = load_params(args.nominal, "--nominal")
     fitted = load_params(args.params) if args.params else None
     log = read_log(args.log, topics=bag_topics(args))
+    for params in (nominal, fitted):
+        if params is not None:
+            check_supply(log, params.supply_voltage_v)
+    return nominal, fitted, log
+
+
+def _body(args: argparse.Namespace) -> int:
+    nominal, fitted, log = _check_inputs(args)
+    from ddwmr_twin.calibration.replay import replay_json, replay_log  # lazy: mujoco
+    from ddwmr_twin.io.json_out import write_json
+
     sources = {"nominal": args.nominal or "Table 2"}
     if args.params:
         sources["fitted"] = args.params
     result = replay_log(log, nominal=nominal, fitted=fitted, plant=args.plant, sources=sources)
+    if not args.quiet:
+        print_replay(result)
+        sys.stdout.flush()
     if args.json:
         write_json(args.json, replay_json(result))
+        announce(args.json, "replay JSON", quiet=args.quiet)
     if args.record:
         from ddwmr_twin.sinks.rerun.calibration import record_replay  # lazy: rerun
 
         record_replay(result, path=Path(args.record), log_rate_hz=args.log_rate)
-    if not args.quiet:
-        print_replay(result)
+        announce(args.record, "Rerun recording of log and twins", quiet=args.quiet)
     return 0
 
 

@@ -13,7 +13,7 @@ from typing import Any
 from ddwmr_twin.io.format import format_bytes, format_number, format_si
 
 __all__ = ["print_summary_table", "print_agreement", "output_line", "announce",
-           "announce_figures", "silence_stdout"]
+           "announce_figures", "silence_stdout", "verdict_line", "untracked_message"]
 
 
 def _f(v: Any, unit: str = "", scale: float = 1.0, digits: int = 2) -> str:
@@ -36,11 +36,7 @@ def print_summary_table(m: dict[str, Any]) -> None:
         print(f"  steady-state RMSE after {s['window_start_s']:g} s: heading "
               f"{format_si(s['theta_rad'], 'rad')}, position {format_si(s['position_m'], 'm')}")
         print(f"  settling time (1 cm band): {_f(m['settling_time_s'], ' s')}")
-        f = m["final_error"]
-        verdict = "yes" if m["tracking"] else "NO (lost the path)"
-        print(f"  tracking: {verdict}: final error {_f(f['position_m'], ' mm', 1e3)} "
-              f"(limit {m['max_final_error_m'] * 1e3:g} mm), heading "
-              f"{_f(f['theta_rad'], ' rad', 1, 4)}")
+        print(f"  {verdict_line(m)}")
     if "step_response" in m:
         sr = m["step_response"]
         print(f"  step {sr['step_voltage_v']:g} V, per volt: v peak {sr['v_peak']:.4f} m/s, "
@@ -50,6 +46,43 @@ def print_summary_table(m: dict[str, Any]) -> None:
     slip_txt = "" if slip is None else f", max wheel slip {slip:.3f} m/s"
     print(f"  max |u| {m['max_abs_voltage_v']:.2f} V, max |i| {m['max_abs_current_a']:.2f} A, "
           f"electrical energy {m['electrical_energy_j']:.1f} J{slip_txt}")
+
+
+def verdict_line(m: dict[str, Any]) -> str:
+    """``tracking: yes|NO …``: the whole-run verdict of the metrics ``m`` of a closed-loop
+    run: the worst position error after the settling time with its time, the final error
+    (two lines)."""
+    f = m["final_error"]
+    v = m.get("verdict") or {}
+    final = (f"final error {_f(f['position_m'], ' mm', 1e3)} (limit "
+             f"{m['max_final_error_m'] * 1e3:g} mm), heading {_f(f['theta_rad'], ' rad', 1, 4)}")
+    worst = v.get("max_tracking_error_m")
+    whole = "" if worst is None else (
+        f"worst error after {v['window_start_s']:g} s {format_si(worst, 'm')} at "
+        f"{v['max_tracking_error_time_s']:.2f} s (limit "
+        f"{format_si(v['max_tracking_error_limit_m'], 'm')}); ")
+    if m["tracking"]:
+        head = "tracking: yes"
+    elif "max_tracking_error" in v.get("failed", ()):
+        head = "tracking: NO (lost the path during the run)"
+    else:
+        head = "tracking: NO (ended off the path)"
+    return f"{head}\n    {whole}{final}"
+
+
+def untracked_message(m: dict[str, Any]) -> str:
+    """One line: why the run of metrics ``m`` did not track (for the exit-1 error)."""
+    v = m.get("verdict") or {}
+    parts = []
+    if "max_tracking_error" in v.get("failed", ()):
+        parts.append(f"position error {v['max_tracking_error_m']:.4g} m at t = "
+                     f"{v['max_tracking_error_time_s']:.3f} s > max_tracking_error_m = "
+                     f"{v['max_tracking_error_limit_m']:.4g} m ({v['limit_source']})")
+    if not v or "final_error" in v.get("failed", ()):
+        parts.append(f"final position error {m['final_error']['position_m']:.4g} m > "
+                     f"metrics.max_final_error_m = {m['max_final_error_m']:g} m")
+    return (f"the robot did not track its reference on the {m['plant']} plant: "
+            + "; ".join(parts))
 
 
 def print_agreement(a: dict[str, Any]) -> None:

@@ -84,6 +84,8 @@ class BatchedCascaded:
         self._mode = o._mode
         self._alpha = o._alpha
         self._stop2, self._leave2, self._rest2 = o._stop2, o._leave2, o._rest2
+        self._goal2, self._goal_leave2 = o._goal2, o._goal_leave2
+        self._align_period = o._align_period
         self._k_align = o._k_align
         self._wmax = o._wmax
         self._nmin, self._reverse = o._nmin, o._reverse
@@ -104,6 +106,7 @@ class BatchedCascaded:
         self._nu_model = np.zeros(n)
         self._omega = np.zeros(n)
         self._holding = np.zeros(n, dtype=bool)
+        self._approaching = np.zeros(n, dtype=bool)
         self._heading: float | None = None
         self._xi0 = np.zeros(n)
         self._xi1 = np.zeros(n)
@@ -112,8 +115,8 @@ class BatchedCascaded:
 
     def select(self, keep: np.ndarray) -> None:
         """Keep only the robots ``keep`` (indices or a boolean mask), in that order."""
-        for name in ("_nu", "_nu_model", "_omega", "_holding", "_xi0", "_xi1", "nu_ref",
-                     "omega_ref"):
+        for name in ("_nu", "_nu_model", "_omega", "_holding", "_approaching", "_xi0", "_xi1",
+                     "nu_ref", "omega_ref"):
             setattr(self, name, getattr(self, name)[keep])
         self.n = int(self._nu.size)
 
@@ -141,9 +144,16 @@ class BatchedCascaded:
         d2 = math_map(_distance2, rx - x, ry - y)     # the scalar (rx - x) ** 2 + ...
         if moving:
             holding = np.zeros(nu.shape, dtype=bool)
+            approaching = holding
         else:
             holding = d2 < np.where(self._holding, self._leave2, self._stop2)
+            if self._heading is None:
+                approaching = np.zeros(nu.shape, dtype=bool)
+            else:
+                approaching = ~holding & (d2 < np.where(self._approaching, self._goal_leave2,
+                                                        self._goal2))
         self._holding = holding
+        self._approaching = approaching
         wmax = self._wmax
         # the three branches of the scalar law, each for every robot
         nmin = self._nmin
@@ -160,12 +170,20 @@ class BatchedCascaded:
                 turn = np.where(wait, 0.0, np.where(a_normal >= 0.0, wmax, -wmax))
                 w_des = np.where(behind, turn, w_des)
                 a_des = np.where(behind, -nu / ts, a_des)
-        if holding.any():
+        if holding.any() or approaching.any():
             if self._heading is None:
                 err = np.zeros(nu.shape)
             else:
-                heading = self._heading
-                err = math_map(lambda th: math.remainder(heading - th, _TWO_PI), theta)
+                heading, period = self._heading, self._align_period
+                err = math_map(lambda th: math.remainder(heading - th, period), theta)
+            if approaching.any():
+                # straight along the heading to the goal; past it without reversing: stop
+                if self._reverse:
+                    a_goal = a_along
+                else:
+                    a_goal = np.where(c * (rx - x) + s * (ry - y) > 0.0, a_along, -nu / ts)
+                w_des = np.where(approaching, self._k_align * err, w_des)
+                a_des = np.where(approaching, a_goal, a_des)
             w_des = np.where(holding, self._k_align * err, w_des)
             a_des = np.where(holding, -nu / ts, a_des)
         w_des = np.where(w_des > wmax, wmax, np.where(w_des < -wmax, -wmax, w_des))

@@ -19,9 +19,11 @@ by what the design model's motors and contacts can deliver at the commanded spee
 direction), and ν to the speed bound; (iv) keeps ν ≥ 0 unless reversing is allowed; when the
 commanded acceleration then points behind a robot at rest, it turns on the spot toward it only
 if the reference asks for it (the reference moves away behind the robot, or is at rest out of
-reach), and otherwise waits for the reference, without turning; (v) holds a resting reference:
-within ``stop_radius_m`` of it the robot comes to rest and turns to the reference's last
-heading. Elsewhere the law is eq. (8) and (16), sampled; Ẋ, Ẏ in z use the speed chosen by
+reach), and otherwise waits for the reference, without turning; (v) approaches a reference
+that has come to rest without turning on the spot: within ``goal_radius_m`` of it the robot
+moves straight along its heading toward the goal (backwards only if reversing is allowed) and
+turns only to the reference's last heading, and within ``stop_radius_m`` it comes to rest there.
+Elsewhere the law is eq. (8) and (16), sampled; Ẋ, Ẏ in z use the speed chosen by
 ``velocity_feedback`` (the paper's ν itself only with ``"command"``; the default ``"model"``
 uses the speed the robot is expected to have behind the inner loop's lag). See
 docs/controller.md.
@@ -70,6 +72,9 @@ class OuterLoop:
         nu: the dynamic-extension state ν, the next forward-speed reference [m/s].
         omega: the last yaw-rate reference [rad/s].
         holding: the robot is holding a resting reference.
+        approaching: the robot is approaching a reference that came to rest, along its
+            heading (within ``goal_radius_m``; ``holding`` takes over within
+            ``stop_radius_m``).
     """
 
     A_FL = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0],
@@ -91,6 +96,10 @@ class OuterLoop:
         self._alpha = 1.0 - math.exp(-abs(pole) * config.period_s)
         self._stop2 = config.stop_radius_m**2
         self._leave2 = (2.0 * config.stop_radius_m) ** 2
+        self._goal2 = config.goal_radius_m**2
+        self._goal_leave2 = (2.0 * config.goal_radius_m) ** 2
+        # with reversing allowed the robot's axis, not its nose, is aligned at a goal
+        self._align_period = math.pi if config.allow_reverse else _TWO_PI
         self._rest2 = REST_SPEED_M_S**2
         # heading alignment at a resting reference: the outer loop's slower pole
         self._k_align = min(abs(p) for p in config.outer_poles)
@@ -113,6 +122,7 @@ class OuterLoop:
         self._nu_model = float(nu_m_s)
         self.omega = 0.0
         self.holding = False
+        self.approaching = False
         self._heading: float | None = None      # the reference's last heading [rad]
 
     def update(self, t: float, x: float, y: float, theta: float,
@@ -146,12 +156,24 @@ class OuterLoop:
             self._heading = math.atan2(rdy, rdx)
         d2 = ex ** 2 + ey ** 2
         self.holding = not moving and d2 < (self._leave2 if self.holding else self._stop2)
+        self.approaching = (not moving and not self.holding and self._heading is not None
+                            and d2 < (self._goal_leave2 if self.approaching else self._goal2))
         if self.holding:
             # Reference at rest and reached: come to rest, turn to its last heading.
             a_des = -nu / ts
             err = 0.0 if self._heading is None else math.remainder(self._heading - theta,
-                                                                   _TWO_PI)
+                                                                   self._align_period)
             w_des = self._k_align * err
+        elif self.approaching:
+            # Reference come to rest, robot near it: straight along the heading to the
+            # goal's foot on that line (the law's own forward acceleration), turn only to
+            # the last heading; past the goal without reversing: stop.
+            if self._reverse or c * ex + s * ey > 0.0:
+                a_des = a_along
+            else:
+                a_des = -nu / ts
+            w_des = self._k_align * math.remainder(self._heading - theta,  # type: ignore[operator]
+                                                   self._align_period)
         elif not self._reverse and nu <= 0.0 and a_along < 0.0:
             # The commanded acceleration points behind a robot at rest.
             a_des = -nu / ts

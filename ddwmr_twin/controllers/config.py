@@ -156,6 +156,14 @@ class ControllerConfig:
             mean turning on the spot (Brockett: no smooth static law stabilises a pose); it
             resumes tracking when the reference moves or the robot is pushed beyond twice
             this distance [m].
+        goal_radius_m: when the reference has come to rest (after moving) and the robot is
+            within this distance of it, the robot no longer steers toward it (which near
+            ν = 0 is a turn on the spot, up to a full turn for a robot a centimetre past the
+            goal): it moves straight along its heading toward the point of that line nearest
+            the goal (backwards only with ``allow_reverse``; without it a robot past the goal
+            stops), and turns only to the reference's last heading (or, with
+            ``allow_reverse``, to whichever of it and its opposite is nearer) [m]. Outside
+            twice this distance the tracking law resumes.
         velocity_feedback: speed used for Ẋ = ν cos θ, Ẏ = ν sin θ in the outer loop:
             ``"model"`` (default: the dynamic-extension state ν passed through the nominal
             inner loop's dominant pole, i.e. the speed the robot is expected to have while
@@ -179,6 +187,7 @@ class ControllerConfig:
     speed_max_m_s: float = 1.2
     allow_reverse: bool = False
     stop_radius_m: float = 0.005
+    goal_radius_m: float = 0.05
     velocity_feedback: str = "model"
     type: str = "paper"
     options: dict[str, Any] = field(default_factory=dict, hash=False)
@@ -219,6 +228,7 @@ class ControllerConfig:
             _positive("controller.yaw_accel_max_rad_s2", self.yaw_accel_max_rad_s2, high=1e5)
         _positive("controller.speed_max_m_s", self.speed_max_m_s, high=100.0)
         _positive("controller.stop_radius_m", self.stop_radius_m, high=10.0)
+        _positive("controller.goal_radius_m", self.goal_radius_m, high=100.0)
         if self.inner_design == "place":
             check_rate(self.rate_hz, self.outer_poles + self.inner_poles,
                        what="closed-loop poles")

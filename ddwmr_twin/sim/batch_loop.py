@@ -44,7 +44,7 @@ from ddwmr_twin.plants.mujoco.plugin.library import plugin_available
 from ddwmr_twin.sim import loop
 from ddwmr_twin.sim.faults.schedule import faults_of
 from ddwmr_twin.sim.result import SimulationResult
-from ddwmr_twin.sim.scenario import Scenario
+from ddwmr_twin.sim.scenario import Scenario, physics_timestep_s
 from ddwmr_twin.sim.sensors import config_of
 from ddwmr_twin.sim.store import TickStore
 
@@ -113,7 +113,8 @@ def run_batch(scenario: Scenario, params: Sequence[RobotParams | None], *, threa
     t0 = time.perf_counter()
     cfg = scenario.plant
     plist = [scenario.params if p is None else p for p in params]
-    plants = [MujocoPlant(p, timestep_s=cfg.timestep_s, integrator=cfg.integrator,
+    step = physics_timestep_s(scenario.controller.period_s, cfg.timestep_s)
+    plants = [MujocoPlant(p, timestep_s=step, integrator=cfg.integrator,
                           actuator="plugin") for p in plist]
     for p in plants:
         p.reset(scenario.initial_pose)

@@ -38,7 +38,7 @@ from ddwmr_twin.plants.analytic import AnalyticPlant
 from ddwmr_twin.plants.base import Plant, Reading
 from ddwmr_twin.sim.faults.schedule import FaultSchedule, faults_of
 from ddwmr_twin.sim.result import SimulationResult
-from ddwmr_twin.sim.scenario import PLANTS, Scenario
+from ddwmr_twin.sim.scenario import PLANTS, Scenario, physics_timestep_s
 from ddwmr_twin.sim.sensors import SensorChain, config_of
 from ddwmr_twin.sim.store import TickStore, TraceStore, check_capture_rate, make_tracer
 from ddwmr_twin.sim.voltage import VoltageSeries
@@ -76,7 +76,8 @@ def make_plant(scenario: Scenario, *, plant: str | None = None,
     from ddwmr_twin.plants.mujoco.plant import MujocoPlant  # lazy: mujoco loads on first use
 
     cfg = scenario.plant
-    return MujocoPlant(p, timestep_s=cfg.timestep_s, integrator=cfg.integrator,
+    step = physics_timestep_s(scenario.controller.period_s, cfg.timestep_s)
+    return MujocoPlant(p, timestep_s=step, integrator=cfg.integrator,
                        actuator=cfg.actuator, spec_edits=spec_edits)
 
 

@@ -7,6 +7,20 @@ whole turns, wrap(θ − θ_ref) ∈ [−π, π): a robot that turned the other 
 same direction has no heading error (for the paper's runs this equals the plain unwrapped
 difference).
 
+**Driving backwards on purpose.** Where the controller commands a negative forward speed
+(ν_ref < 0; a controller that reports no ν_ref: the robot's own ν), and from then on until it
+commands a positive one again (a robot at rest keeps the direction it last travelled in), the
+robot's axis, not its nose, is what must follow the path: the heading error there is taken
+modulo π, wrap(θ − θ_ref) brought into [−π/2, π/2). A forward-only controller (the paper's
+default) never commands ν < 0, so its figures are the plain ones.
+
+**Whether the robot tracked** (``tracking``): over the whole run, not only at its end. The
+position error after ``settling_time_s`` must stay within ``max_tracking_error_m`` at all
+times (default: 10 % of the size of the path, the diagonal of the box the reference covers
+over the run, and never less than ``max_final_error_m``: an error that large puts the robot
+on another part of the path, whatever happens later), and the final error within
+``max_final_error_m``. ``verdict`` keeps both figures, their limits and the time of the worst.
+
 **Which 2π branch.** The RMS of θ_ref (the denominator) depends on the branch θ_ref is
 written in, so it is fixed first: the robot's initial heading θ0 is normalised to [−π, π)
 and θ_ref is shifted by whole turns to start within π of that normalised θ0. A start written
@@ -23,12 +37,20 @@ from typing import Any
 
 import numpy as np
 
+from ddwmr_twin.sim.diagnostics import run_warnings
 from ddwmr_twin.sim.faults.metrics import fault_metrics
 from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import Scenario
 
 __all__ = ["rrmse_percent", "wrap_angle", "tracking_metrics", "step_response", "agreement",
-           "metrics", "scenario_metrics", "fault_free_run"]
+           "metrics", "scenario_metrics", "fault_free_run", "reversed_travel",
+           "path_size_m", "default_max_tracking_error_m", "TRACKING_ERROR_PATH_FRACTION"]
+
+TRACKING_ERROR_PATH_FRACTION = 0.1
+"""Default ``metrics.max_tracking_error_m`` as a share of the path's size (module docstring)."""
+
+_REST_SPEED_M_S = 1e-3
+"""A commanded speed slower than this [m/s] does not set the direction of travel."""
 
 
 def rrmse_percent(reference: np.ndarray, actual: np.ndarray, *,
@@ -59,9 +81,50 @@ def _nan_to_none(v: float) -> float | None:
     return None if not math.isfinite(v) else float(v)
 
 
+def reversed_travel(result: SimulationResult) -> np.ndarray:
+    """Where the robot travels backwards on purpose, shape (N,) bool: the sign of the
+    commanded forward speed ν_ref (the measured ν where the controller reports none), held
+    while it is below 1 mm/s in magnitude (forward before anything was commanded)."""
+    v = np.where(np.isfinite(result.nu_ref_m_s), result.nu_ref_m_s, result.nu_m_s)
+    sign = np.where(np.abs(v) >= _REST_SPEED_M_S, np.sign(v), 0.0)
+    if not (sign < 0.0).any():
+        return np.zeros(v.shape, dtype=bool)
+    idx = np.where(sign != 0.0, np.arange(v.size), -1)
+    last = np.maximum.accumulate(idx)
+    held = np.where(last >= 0, sign[np.maximum(last, 0)], 1.0)
+    return held < 0.0
+
+
+def _heading_error(theta: np.ndarray, theta_ref: np.ndarray,
+                   backwards: np.ndarray) -> np.ndarray:
+    """wrap(θ − θ_ref) [rad], modulo π where ``backwards`` (module docstring)."""
+    et = wrap_angle(theta - theta_ref)
+    if backwards.any():
+        half = (et + 0.5 * math.pi) % math.pi - 0.5 * math.pi
+        et = np.where(backwards, half, et)
+    return et
+
+
+def path_size_m(result: SimulationResult) -> float:
+    """The size of the run's path: the diagonal of the box its reference X, Y covers [m]."""
+    x, y = result.x_ref_m, result.y_ref_m
+    if not (np.isfinite(x).all() and np.isfinite(y).all()) or x.size == 0:
+        return math.nan
+    return float(math.hypot(float(np.ptp(x)), float(np.ptp(y))))
+
+
+def default_max_tracking_error_m(result: SimulationResult, max_final_error_m: float) -> float:
+    """The default ``metrics.max_tracking_error_m`` of ``result`` [m]:
+    :data:`TRACKING_ERROR_PATH_FRACTION` of :func:`path_size_m`, at least
+    ``max_final_error_m``."""
+    size = path_size_m(result)
+    frac = TRACKING_ERROR_PATH_FRACTION * size if math.isfinite(size) else 0.0
+    return float(max(max_final_error_m, frac))
+
+
 def tracking_metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
-                     settle_band_m: float = 0.01,
-                     max_final_error_m: float = 0.1) -> dict[str, Any]:
+                     settle_band_m: float = 0.01, max_final_error_m: float = 0.1,
+                     max_tracking_error_m: float | None = None) -> dict[str, Any]:
     """Tracking figures of a closed-loop run.
 
     Args:
@@ -69,14 +132,21 @@ def tracking_metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
         settling_time_s: start of the steady-state window [s].
         settle_band_m: band of the settling time on the position error [m].
         max_final_error_m: the largest final position error of a run that tracked [m].
+        max_tracking_error_m: the largest position error after ``settling_time_s`` of a run
+            that tracked [m]; ``None``: :func:`default_max_tracking_error_m`.
 
-    Returns a dictionary with ``tracking`` (the run tracked its reference: its final
-    position error is at most ``max_final_error_m`` and every RRMSE is finite, the
-    criterion of the studies' "stable"), ``max_final_error_m``, ``rmse`` {theta_rad, x_m,
-    y_m, position_m}, ``rrmse_percent`` {x, y, theta}, ``steady_rmse`` {theta_rad,
-    position_m, window_start_s}, ``steady_max`` {theta_rad, position_m}, ``settling_time_s``
-    (time after which the position error stays within the band; ``None`` if it never does)
-    and ``final_error`` {theta_rad, position_m}.
+    Returns a dictionary with ``tracking`` (the run tracked its reference: its position
+    error after ``settling_time_s`` never exceeded ``max_tracking_error_m`` and its final
+    error is at most ``max_final_error_m``; the studies' "stable" uses the same test),
+    ``max_final_error_m``, ``max_tracking_error_m`` (the limits in use), ``verdict``
+    {tracking, failed (which limits were exceeded), max_tracking_error_m (the figure),
+    max_tracking_error_time_s, max_tracking_error_limit_m, limit_source, final_error_m,
+    final_error_limit_m, window_start_s, path_size_m}, ``rmse`` {theta_rad, x_m, y_m,
+    position_m}, ``rrmse_percent`` {x, y, theta}, ``steady_rmse`` {theta_rad, position_m,
+    window_start_s}, ``steady_max`` {theta_rad, position_m}, ``settling_time_s`` (time after
+    which the position error stays within the band; ``None`` if it never does) and
+    ``final_error`` {theta_rad, position_m}. Heading errors are modulo π where the robot
+    drives backwards on purpose (:func:`reversed_travel`).
     """
     t = result.time_s
     # the 2π branch of θ_ref for the RRMSE: within π of θ0 normalised to [−π, π)
@@ -87,7 +157,8 @@ def tracking_metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
     theta_ref = result.theta_ref_rad - turn * round((result.theta_ref_rad[0] - th0n) / turn)
     ex = result.x_m - result.x_ref_m
     ey = result.y_m - result.y_ref_m
-    et = wrap_angle(result.theta_rad - result.theta_ref_rad)
+    backwards = reversed_travel(result)
+    et = _heading_error(result.theta_rad, result.theta_ref_rad, backwards)
     ep = np.hypot(ex, ey)
     ss = t >= settling_time_s
     outside = np.nonzero(ep > settle_band_m)[0]
@@ -99,13 +170,37 @@ def tracking_metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
         settle = float(t[outside[-1] + 1])
     rr = {"x": rrmse_percent(result.x_ref_m, result.x_m),
           "y": rrmse_percent(result.y_ref_m, result.y_m),
-          "theta": rrmse_percent(theta_ref, theta, angular=True)}
+          "theta": _theta_rrmse(theta_ref, theta, backwards)}
     final = float(ep[-1])
-    tracking = bool(math.isfinite(final) and final <= max_final_error_m
-                    and all(math.isfinite(v) for v in rr.values()))
+    if max_tracking_error_m is None:
+        limit = default_max_tracking_error_m(result, max_final_error_m)
+        source = (f"default: {100 * TRACKING_ERROR_PATH_FRACTION:g} % of the path's size "
+                  f"{path_size_m(result):.4g} m, at least max_final_error_m")
+    else:
+        limit = float(max_tracking_error_m)
+        source = "metrics.max_tracking_error_m"
+    if ss.any():
+        k_worst = int(np.argmax(np.where(ss, ep, -np.inf)))
+        worst, t_worst = float(ep[k_worst]), float(t[k_worst])
+    else:
+        worst, t_worst = math.nan, math.nan
+    failed = []
+    if not (math.isfinite(final) and final <= max_final_error_m):
+        failed.append("final_error")
+    if (math.isfinite(worst) and worst > limit) or not np.isfinite(ep).all():
+        failed.append("max_tracking_error")
+    tracking = not failed
     return {
         "tracking": tracking,
         "max_final_error_m": float(max_final_error_m),
+        "max_tracking_error_m": limit,
+        "verdict": {"tracking": tracking, "failed": failed,
+                    "max_tracking_error_m": _nan_to_none(worst),
+                    "max_tracking_error_time_s": _nan_to_none(t_worst),
+                    "max_tracking_error_limit_m": limit, "limit_source": source,
+                    "final_error_m": final, "final_error_limit_m": float(max_final_error_m),
+                    "window_start_s": float(settling_time_s),
+                    "path_size_m": _nan_to_none(path_size_m(result))},
         "rmse": {"theta_rad": _rms(et), "x_m": _rms(ex), "y_m": _rms(ey),
                  "position_m": _rms(ep)},
         "rrmse_percent": rr,
@@ -118,6 +213,17 @@ def tracking_metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
         "settling_time_s": _nan_to_none(settle),
         "final_error": {"theta_rad": float(et[-1]), "position_m": final},
     }
+
+
+def _theta_rrmse(theta_ref: np.ndarray, theta: np.ndarray, backwards: np.ndarray) -> float:
+    """Eq. (25) on the heading, its error modulo π where ``backwards``."""
+    if not backwards.any():
+        return rrmse_percent(theta_ref, theta, angular=True)
+    den = math.sqrt(float(np.mean(np.asarray(theta_ref, float) ** 2)))
+    if den == 0.0:
+        return math.nan
+    diff = _heading_error(theta, theta_ref, backwards)
+    return 100.0 * math.sqrt(float(np.mean(diff**2))) / den
 
 
 def step_response(result: SimulationResult) -> dict[str, float]:
@@ -149,7 +255,8 @@ def agreement(a: SimulationResult, b: SimulationResult) -> dict[str, float]:
 
 
 def metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
-            settle_band_m: float = 0.01, max_final_error_m: float = 0.1) -> dict[str, Any]:
+            settle_band_m: float = 0.01, max_final_error_m: float = 0.1,
+            max_tracking_error_m: float | None = None) -> dict[str, Any]:
     """All metrics of one run, JSON-ready (keys documented in README).
 
     ``max_wheel_slip_m_s`` is the largest sliding speed of a drive wheel's contact point
@@ -171,7 +278,8 @@ def metrics(result: SimulationResult, *, settling_time_s: float = 5.0,
         out["controller"] = (result.info.get("controller") or {}).get("type")
         out.update(tracking_metrics(result, settling_time_s=settling_time_s,
                                     settle_band_m=settle_band_m,
-                                    max_final_error_m=max_final_error_m))
+                                    max_final_error_m=max_final_error_m,
+                                    max_tracking_error_m=max_tracking_error_m))
     else:
         out["step_response"] = step_response(result)
     out.update({
@@ -212,9 +320,19 @@ def scenario_metrics(scenario: Scenario, result: SimulationResult, *,
     """
     m = metrics(result, settling_time_s=scenario.metrics.settling_time_s,
                 settle_band_m=scenario.metrics.settle_band_m,
-                max_final_error_m=scenario.metrics.max_final_error_m)
+                max_final_error_m=scenario.metrics.max_final_error_m,
+                max_tracking_error_m=scenario.metrics.max_tracking_error_m)
     if not isinstance(scenario.voltage_profile, tuple):
         m.pop("step_response", None)    # a voltage series (excitation, replay) is no step
+    m["warnings"] = run_warnings(scenario, result)
+    step = scenario.plant.timestep_s
+    if result.plant == "mujoco" and result.physics_timestep_s != step:
+        n = round(scenario.controller.period_s / result.physics_timestep_s)
+        m["physics_timestep_note"] = (
+            f"plant.timestep_s = {step:g} s does not divide the control period "
+            f"{scenario.controller.period_s:.6g} s ({scenario.controller.rate_hz:g} Hz): the "
+            f"physics ran at {result.physics_timestep_s:.6g} s = period/{n}, the largest step "
+            "not above it that does")
     if result.events:
         if baseline is None and result.mode == "tracking":
             baseline = fault_free_run(scenario, result)

@@ -8,6 +8,7 @@ Every field is validated; unknown keys are refused, with the accepted ones in th
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -35,8 +36,8 @@ from ddwmr_twin.sim import sensors
 from ddwmr_twin.sim.faults import schedule as fault_schedule
 from ddwmr_twin.sim.voltage import VoltageSeries, excitation_series, parse_excitation
 
-__all__ = ["Scenario", "PlantConfig", "VoltageSegment", "VoltageSeries", "MetricsConfig",
-           "load_scenario",
+__all__ = ["Scenario", "PlantConfig", "physics_timestep_s", "VoltageSegment", "VoltageSeries",
+           "MetricsConfig", "load_scenario",
            "scenario_from_dict", "builtin_scenarios", "PLANTS", "MODES", "REFERENCE_TYPES"]
 
 PLANTS = PLANT_NAMES
@@ -50,7 +51,9 @@ class PlantConfig:
 
     Attributes:
         type: ``"mujoco"`` (the twin) or ``"analytic"`` (the paper's model).
-        timestep_s: MuJoCo physics timestep [s]; the control period must be a multiple.
+        timestep_s: MuJoCo physics timestep [s], an upper bound: the step that runs is the
+            largest one not above it that divides the control period
+            (:func:`physics_timestep_s`).
         integrator: MuJoCo integrator (``euler``, ``implicit``, ``implicitfast``, ``rk4``).
         actuator: actuator layer of the MuJoCo plant (``plugin``: ours, as a MuJoCo actuator
             plugin, the Python layer where it cannot be built; ``python``: ours, in Python;
@@ -61,6 +64,18 @@ class PlantConfig:
     timestep_s: float = 2.5e-4
     integrator: str = "implicitfast"
     actuator: str = "plugin"
+
+
+def physics_timestep_s(period_s: float, timestep_s: float) -> float:
+    """The physics step that runs under a control period ``period_s`` [s] for a configured
+    step ``timestep_s`` [s]: ``timestep_s`` itself when it divides the period (to within
+    1e-6 of a whole number of steps), else the largest step not above it that does,
+    ``period_s / ceil(period_s / timestep_s)``. So any control rate runs (45 Hz with 0.25 ms:
+    89 steps of 0.2497 ms per period), never at a coarser step than the one configured."""
+    ratio = period_s / timestep_s
+    if abs(ratio - round(ratio)) <= 1e-6 and round(ratio) >= 1:
+        return float(timestep_s)
+    return period_s / math.ceil(ratio)
 
 
 @dataclass(frozen=True)
@@ -80,11 +95,15 @@ class MetricsConfig:
         settle_band_m: position-error band for the settling time [m].
         max_final_error_m: a closed-loop run whose final position error exceeds this did not
             track its reference (``"tracking": false``, exit code 1) [m].
+        max_tracking_error_m: nor did one whose position error exceeds this at any time
+            after ``settling_time_s`` [m]; ``None``: 10 % of the path's size, at least
+            ``max_final_error_m`` (:func:`ddwmr_twin.sim.metrics.default_max_tracking_error_m`).
     """
 
     settling_time_s: float = 5.0
     settle_band_m: float = 0.01
     max_final_error_m: float = 0.1
+    max_tracking_error_m: float | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -287,8 +306,8 @@ def _plant(table: Any) -> PlantConfig:
 
 
 def _metrics(table: Any) -> MetricsConfig:
-    t = _check_keys(table, ("settling_time_s", "settle_band_m", "max_final_error_m"),
-                    "metrics")
+    t = _check_keys(table, ("settling_time_s", "settle_band_m", "max_final_error_m",
+                            "max_tracking_error_m"), "metrics")
     return MetricsConfig(
         settling_time_s=_number(t.get("settling_time_s", 5.0), "metrics.settling_time_s",
                                 low=0.0),
@@ -296,7 +315,11 @@ def _metrics(table: Any) -> MetricsConfig:
                               low=0.0, low_open=True),
         max_final_error_m=_number(t.get("max_final_error_m", 0.1),
                                   "metrics.max_final_error_m", low=0.0, high=1e4,
-                                  low_open=True))
+                                  low_open=True),
+        max_tracking_error_m=(None if "max_tracking_error_m" not in t else
+                              _number(t["max_tracking_error_m"],
+                                      "metrics.max_tracking_error_m", low=0.0, high=1e4,
+                                      low_open=True)))
 
 
 def _params(table: Any) -> RobotParams:
@@ -367,12 +390,6 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
     controller_model = _controller_model(data.get("controller_model", {}), params)
     metrics = _metrics(data.get("metrics", {}))
     period = controller.period_s
-    if plant.type == "mujoco":
-        ratio = period / plant.timestep_s
-        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-            raise ScenarioError(
-                f"the control period 1/rate_hz = {period:g} s must be a whole multiple of "
-                f"plant.timestep_s = {plant.timestep_s:g} s")
     ticks = duration / period
     if abs(ticks - round(ticks)) > 1e-6:
         raise ScenarioError(f"duration_s = {duration:g} must be a whole number of control "

@@ -33,7 +33,9 @@ Long studies (``docs/montecarlo.md``, "Long studies"):
 
 Stability: a run is *unstable* if it diverges (:class:`~ddwmr_twin.errors.SimulationError`),
 or, in closed loop, if its final position error exceeds ``spec.max_final_error_m`` (by default
-the scenario's ``metrics.max_final_error_m``, 0.1 m) or an RRMSE is not finite.
+the scenario's ``metrics.max_final_error_m``, 0.1 m) or its position error after the settling
+time ever exceeds the run's ``max_tracking_error_m`` (the single run's ``tracking`` test,
+:mod:`ddwmr_twin.sim.metrics`).
 JSON keys: ``docs/montecarlo.md``.
 """
 

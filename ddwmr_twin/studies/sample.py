@@ -6,7 +6,9 @@ and sends back metrics and a few decimated time series, never MuJoCo objects.
 
 Stability: a run is *unstable* if it diverges (:class:`~ddwmr_twin.errors.SimulationError`),
 or, in closed loop, if its final position error exceeds ``spec.max_final_error_m`` (by default
-the scenario's ``metrics.max_final_error_m``, 0.1 m) or an RRMSE is not finite.
+the scenario's ``metrics.max_final_error_m``, 0.1 m) or its position error after the settling
+time ever exceeds the run's ``max_tracking_error_m`` (the single run's ``tracking`` test,
+:mod:`ddwmr_twin.sim.metrics`).
 """
 
 from __future__ import annotations
@@ -167,11 +169,12 @@ def _series(result: SimulationResult, series_rate_hz: float) -> SampleSeries:
 def is_stable(scenario: Scenario, spec: UncertaintySpec, m: dict[str, Any]) -> bool:
     if scenario.mode != "tracking":
         return True
-    r = m.get("rrmse_percent", {})
-    finite = all(isinstance(r.get(a), float) and math.isfinite(r[a]) for a in AXES)
     final = m.get("final_error", {}).get("position_m", math.inf)
     limit = spec_for(scenario, spec).max_final_error_m   # the scenario's, unless set
-    return finite and math.isfinite(final) and final <= limit
+    v = m.get("verdict") or {}
+    worst = v.get("max_tracking_error_m")
+    whole = worst is None or worst <= v["max_tracking_error_limit_m"]
+    return math.isfinite(final) and final <= limit and whole
 
 
 def run_sample(scenario: Scenario, spec: UncertaintySpec, k: int | None, *,
