@@ -589,12 +589,24 @@ def test_progress_lines_show_done_total_failures_and_time_left(eight2, tmp_path,
                             r"\d+ s so far, about \d+ s left", line), line
 
 
-def test_time_left_is_the_rate_of_this_session_times_what_is_left(capsys):
+def test_time_left_is_the_measured_run_time_times_what_is_left_over_the_workers(capsys):
     now = [100.0]
-    bar = progress.Progress("lines", total=104, initial=4, desc="d", clock=lambda: now[0])
-    now[0] += 10.0
-    bar.update()                              # the first line is due only after the interval
+    bar = progress.Progress("lines", total=104, initial=4, desc="d", workers=2,
+                            clock=lambda: now[0])
+    now[0] += 10.0                            # 10 s of start-up before the first run ended
+    bar.update(run_time_s=3.0)                # the first line is due only after the interval
     now[0] += progress.LINE_INTERVAL_S
-    bar.update(failed=True)                   # 2 runs in 10 + 30 s: 20 s each, 98 left
+    bar.update(failed=True)                   # a failed run has no time: the mean stays 3 s
+    # 98 runs left × 3 s each / 2 workers = 147 s (the rate of runs per elapsed second, 2 in
+    # 40 s, would say 32 min 40 s: the start-up counted as work)
     assert capsys.readouterr().err == ("d: 6/104 runs done, 1 failed, 40 s so far, about "
-                                       "32 min 40 s left\n")
+                                       "2 min 27 s left\n")
+
+
+def test_time_left_is_not_guessed_before_a_run_has_finished(capsys):
+    now = [0.0]
+    bar = progress.Progress("lines", total=10, initial=0, desc="d", clock=lambda: now[0])
+    now[0] += progress.LINE_INTERVAL_S
+    bar.update(failed=True)
+    assert bar.time_left_s() is None
+    assert capsys.readouterr().err.endswith("30 s so far, time left not known yet\n")

@@ -56,20 +56,27 @@ def print_replay(result: Any) -> None:
         print(f"  the log starts moving (wheel speeds {w[0]:.3g}, {w[1]:.3g} rad/s): so does "
               "the twin, rolling without slip")
     labels = list(result.runs)
-    head = "".join(f"{lb + ' RMS':>16}{lb + ' max':>14}" for lb in labels)
-    print(f"  {'signal':<26}{'log peak':>12}{head}")
     units = dict(SIGNAL_UNITS, position_m="m")
-    for name in result.differences[labels[0]]:
-        row = f"  {name:<26}"
-        row += f"{format_number(result.peak.get(name), 4):>12}" if name in result.peak \
-            else f"{'':>12}"
+    names = list(result.differences[labels[0]])
+    cells: dict[str, list[str]] = {}
+    for name in names:
+        row = [format_number(result.peak.get(name), 4) if name in result.peak else ""]
         for lb in labels:
             d = result.differences[lb][name]
             rms = format_number(d["rms"], 4)
             if "rms_percent_of_peak" in d:
                 rms += f" ({d['rms_percent_of_peak']:.2f} %)"
-            row += f"{rms:>16}{format_number(d['max'], 4):>14}"
-        print(row + f"  {units[name]}")
+            row += [rms, format_number(d["max"], 4)]
+        cells[name] = row
+    heads = ["log peak"] + [f"{lb} {what}" for lb in labels for what in ("RMS", "max")]
+    # every column as wide as its widest cell, two spaces apart: nothing runs together
+    widths = [max(len(h), *(len(cells[n][j]) for n in names)) + 2 for j, h in enumerate(heads)]
+    first = max(len("signal"), *(len(n) for n in names)) + 2
+    print("  " + f"{'signal':<{first}}" + "".join(f"{h:>{w}}" for h, w in zip(heads, widths,
+                                                                            strict=True)))
+    for name in names:
+        print("  " + f"{name:<{first}}" + "".join(f"{c:>{w}}" for c, w in zip(
+            cells[name], widths, strict=True)) + f"  {units[name]}")
 
 
 def _check_inputs(args: argparse.Namespace) -> tuple[Any, Any, Any]:

@@ -13,7 +13,7 @@ from typing import Any
 from ddwmr_twin.io.format import format_bytes, format_number, format_si
 
 __all__ = ["print_summary_table", "print_agreement", "output_line", "announce",
-           "announce_figures", "silence_stdout", "verdict_line", "untracked_message"]
+           "announce_figures", "silence_stdout", "verdict_line", "untracked_message", "warning_line"]
 
 
 def _f(v: Any, unit: str = "", scale: float = 1.0, digits: int = 2) -> str:
@@ -46,6 +46,16 @@ def print_summary_table(m: dict[str, Any]) -> None:
     slip_txt = "" if slip is None else f", max wheel slip {slip:.3f} m/s"
     print(f"  max |u| {m['max_abs_voltage_v']:.2f} V, max |i| {m['max_abs_current_a']:.2f} A, "
           f"electrical energy {m['electrical_energy_j']:.1f} J{slip_txt}")
+    if m.get("physics_timestep_note"):
+        print(f"  note: {m['physics_timestep_note']}")
+    for w in m.get("warnings") or ():
+        print(f"  {warning_line(w)}")
+
+
+def warning_line(w: dict[str, Any]) -> str:
+    """One run warning (:func:`ddwmr_twin.sim.diagnostics.run_warnings`) for people."""
+    return (f"warning: {w['kind'].replace('_', ' ')} ({format_number(w['value'], 3)} "
+            f"{w['unit']}, limit {format_number(w['limit'], 3)}): {w['hint']}")
 
 
 def verdict_line(m: dict[str, Any]) -> str:

@@ -11,7 +11,7 @@ kind                      what is checked
 ========================  ====================================================================
 ``voltage_chatter``       reversals of a terminal voltage across ±50 % of the supply, per
                           second (worst 1 s window, either wheel)
-``voltage_saturation``    share of the run with a terminal voltage at the supply
+``voltage_saturation``    the longest stretch with a terminal voltage at the supply
 ``wheel_slip``            largest sliding speed of a drive wheel's contact (MuJoCo plant)
 ``tipping``               smallest tipping margin from the chassis' accelerations: caster
                           lift, drive-wheel lift under braking, roll over a wheel-caster line
@@ -38,7 +38,7 @@ from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import Scenario
 
 __all__ = ["run_warnings", "run_figures", "Figure", "CHECKS", "CHATTER_LEVEL",
-           "CHATTER_PER_S", "SATURATION_SHARE", "SLIP_M_S", "TIPPING_MARGIN", "MISMATCH_RATIO",
+           "CHATTER_PER_S", "SATURATION_S", "SLIP_M_S", "TIPPING_MARGIN", "MISMATCH_RATIO",
            "ACCEL_SMOOTHING_S"]
 
 CHATTER_LEVEL = 0.5
@@ -47,33 +47,44 @@ CHATTER_LEVEL = 0.5
 CHATTER_PER_S = 10.0
 """Reversals per second (either wheel, worst 1 s window) above which the voltage chatters:
 five full swings a second, a period of 0.2 s, faster than anything the outer loop (its poles
-5 and 6 rad/s, time constants 0.17–0.2 s) or a path asks for. Measured: 0 on the paper's runs,
-at most 3 per second on legitimate turns on the spot (MPC, Kanayama, reversing starts), 46–190
-per second when the inner loop fights a plant it does not know."""
-SATURATION_SHARE = 0.05
-"""Share of the run with a voltage at the supply above which the supply bounds the run: while
-a voltage is clipped the inner loop is open (its integrator held), so its designed poles do
-not hold. A start from rest clips for a few tens of ms (0–0.03 s of 30 s measured, 0.1 %),
-an MPC using the whole supply 0.7 s of 15 s (4.7 %); a robot that cannot follow, seconds."""
+5 and 6 rad/s, time constants 0.17–0.2 s) or a path asks for. Measured
+(``benchmarks/warning_figures.py``): 0 on the paper's runs and their ±10 % samples, at most
+2–3 per second on legitimate hard manoeuvres (a dash, the MPC turning on the spot), 31–331
+per second when the drive fights a plant it does not know or a wheel that slides."""
+SATURATION_S = 1.0
+"""Longest stretch [s] with a voltage at the supply above which the supply, not the
+controller, sets the motion: longer than any launch from rest (the robot reaches 90 % of its
+top speed in 0.05–0.1 s at full voltage; the MPC's deliberate full-voltage launch onto the
+eight holds it 0.68–0.70 s), so the reference or the load asks more than the supply gives.
+Measured: the paper's runs at most 2 ms, a 3× heavier robot with its payload spread out
+2.1 s (with chatter and slip)."""
 SLIP_M_S = 0.05
 """Sliding speed of a drive wheel's contact [m/s] above which the wheel slips: MuJoCo's soft
-contact creeps by 3–7 mm/s on every rolling run (paper runs 4.3 mm/s, 3× heavier robots
-5–7 mm/s); ten times that is sliding, which the controller's model (rolling without slip)
-does not have."""
+contact creeps by a few mm/s on every rolling run (the paper's runs 4.3 mm/s, their ±10 %
+samples at most 5.2 mm/s, the MPC 5.6 mm/s, a 25 kg payload 6.0 mm/s); ten times that is
+sliding, which the controller's model (rolling without slip) does not have. Measured when
+sliding: 0.14–10.5 m/s."""
 TIPPING_MARGIN = 0.1
-"""Smallest tipping margin (the share of a support's static load it keeps) below which the
-robot is about to tip: the controller's own bounds keep 20 % (``traction_fraction`` 0.8 of
-the caster-lift acceleration), so a margin under 10 % is beyond what it commands."""
+"""Smallest tipping margin (the share of a support's static load it keeps, estimated from
+the drive wheels' forces: :func:`_tipping`) below which the robot is about to tip. The
+controller's own bounds keep 20 % by design (``traction_fraction`` 0.8 of the caster-lift
+acceleration); the estimate is quasi-static and MuJoCo's contact dynamics dip 0.05–0.06
+below it at a launch (the eight: 0.264 estimated, MuJoCo's caster load 0.21; its ±10 %
+samples down to 0.115, MuJoCo 0.05), so 0.1 estimated is about 5 % of the caster's load
+left in MuJoCo. Measured beyond: a centre of mass 2 cm ahead of the axle where the design
+assumes 5 cm, −0.58 (MuJoCo's caster off the floor for 0.5 s)."""
 MISMATCH_RATIO = 0.5
 """Relative one-period prediction error of the motor speeds above which the design model does
-not describe the plant: the inner loop's state feedback is placed on that model, and an error
-of a third of each period's change is a loop gain off by that much. Measured (ideal sensors):
-paper circle and eight 0.02–0.04, ±10 % Monte Carlo samples up to 0.12, realistic sensors
-0.05; a 25 kg payload unknown to the design 0.58, a 3× heavier robot 0.66–0.9."""
+not describe the plant: it explains less than half of how they change each period, so the
+loop gains the design placed are off by about as much. Measured: the paper's runs on the
+twin 0.12–0.13 (the twin's contacts and wheel inertias; 0 on the analytic plant, which is
+the model), realistic sensors 0.08–0.10, other controllers 0.11–0.12, ±10 % plant samples
+up to 0.27; a 25 kg payload the design does not know 1.08, a 3× heavier robot 0.99–1.85,
+and 0.99 when a wheel slides (a push, a slippery patch)."""
 ACCEL_SMOOTHING_S = 0.02
-"""The chassis' accelerations for the tipping margin are averaged over this [s] (about the
-inner loop's slowest time constant, 1/50 s): the contacts' own jitter within a few physics
-steps does not tip a robot."""
+"""The accelerations of the tipping margin are averaged over this [s] (about the inner
+loop's slowest time constant, 1/50 s): the contacts' jitter within a few physics steps does
+not tip a robot."""
 _AT_SUPPLY = 1.0 - 1e-6
 _AT_CURRENT_LIMIT = 1.0 - 1e-3
 """A current within 0.1 % of the limit is at it (the motor model clips it there)."""
@@ -124,22 +135,24 @@ def _chatter(result: SimulationResult, supply_v: float) -> Figure | None:
 
 
 def _saturation(result: SimulationResult, supply_v: float) -> Figure | None:
+    """The longest stretch [s] with a terminal voltage at the supply."""
     at = (np.abs(result.voltage_v) >= supply_v * _AT_SUPPLY).any(axis=1)[:-1]
     n = at.size
     if n == 0:
         return None
     if not at.any():
         return Figure(0.0, 0.0, "no voltage reached the supply")
-    share = float(at.mean())
+    dt = float(result.time_s[1] - result.time_s[0])
     edges = np.diff(np.concatenate(([0], at.astype(np.int8), [0])))
     starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
-    longest = int(np.argmax(ends - starts))
-    dt = float(result.time_s[1] - result.time_s[0])
-    return Figure(share, float(result.time_s[starts[longest]]),
-                  f"a voltage was at the supply ±{supply_v:g} V for {share * n * dt:.2f} s "
-                  f"({100 * share:.1f} % of the run; longest {(ends - starts)[longest] * dt:.2f}"
-                  f" s from {result.time_s[starts[longest]]:.2f} s): the inner loop ran open "
-                  "there; the reference or the load asks more than the supply gives")
+    k = int(np.argmax(ends - starts))
+    longest, t_start = float((ends - starts)[k] * dt), float(result.time_s[starts[k]])
+    return Figure(longest, t_start,
+                  f"a voltage stayed at the supply ±{supply_v:g} V for {longest:.2f} s from "
+                  f"{t_start:.2f} s ({at.sum() * dt:.2f} s in all, {100 * at.mean():.1f} % of "
+                  "the run): the supply, not the controller, set the motion there (an inner "
+                  "loop with state feedback runs open while clipped); the reference or the "
+                  "load asks more than the supply gives")
 
 
 def _slip(result: SimulationResult) -> Figure | None:
@@ -317,7 +330,7 @@ def _reference(result: SimulationResult, scenario: Scenario, p: RobotParams) -> 
 _ABOVE, _BELOW = "above", "below"
 CHECKS: tuple[tuple[str, float, str, str], ...] = (
     ("voltage_chatter", CHATTER_PER_S, "reversals/s", _ABOVE),
-    ("voltage_saturation", SATURATION_SHARE, "share of the run", _ABOVE),
+    ("voltage_saturation", SATURATION_S, "s", _ABOVE),
     ("wheel_slip", SLIP_M_S, "m/s", _ABOVE),
     ("tipping", TIPPING_MARGIN, "share of the static load kept", _BELOW),
     ("current_limit", _AT_CURRENT_LIMIT, "share of the current limit", _ABOVE + "="),

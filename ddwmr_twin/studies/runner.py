@@ -414,22 +414,22 @@ def run_study(scenario: Scenario, *, spec: UncertaintySpec | None = None,
     jobs = [k for k in [None, *range(n)] if k not in done]
     t0 = time.perf_counter()
     mode = "bar" if progress is True else (progress or None)
+    parallel = executor.workers if isinstance(executor, ProcessPool) else \
+        (1 if executor is None else workers or 1)
     bar = Progress(mode, total=n + 1, initial=n + 1 - len(jobs),
-                    desc=f"{scenario.name}: nominal + {n} samples")
+                   desc=f"{scenario.name}: nominal + {n} samples", workers=parallel)
 
     def finish(k: int | None, outcome: SampleOutcome) -> None:
         if jr is not None:
             jr.append(outcome, elapsed_s=before_s + time.perf_counter() - t0)
         done[k] = outcome
-        bar.update()
+        bar.update(run_time_s=outcome.wall_time_s)
 
     def fail(k: int | None, reason: str) -> None:
         failed[k] = reason
         bar.update(failed=True)
 
-    units = units_for(scenario, jobs, plant=plant, workers=executor.workers if isinstance(
-        executor, ProcessPool) else (1 if executor is None else workers or 1)) \
-        if batch else None
+    units = units_for(scenario, jobs, plant=plant, workers=parallel) if batch else None
     work = run_sample if units is None else run_unit   # a run, or a unit of runs (batched)
 
     def submit(job: Any) -> cf.Future:

@@ -40,6 +40,11 @@ def metrics_markdown(metrics: dict[str, Any] | None, results: Sequence[Simulatio
 
     if "rrmse_percent" in metrics:
         row("tracking", lambda m: "yes" if m["tracking"] else "NO (lost the path)")
+        row("worst error after settling [m]",
+            lambda m: m["verdict"]["max_tracking_error_m"])
+        row("  at [s]", lambda m: m["verdict"]["max_tracking_error_time_s"])
+        row("  limit [m]", lambda m: m["verdict"]["max_tracking_error_limit_m"])
+        row("final error [m]", lambda m: m["final_error"]["position_m"])
         row("RMSE θ [rad]", lambda m: m["rmse"]["theta_rad"])
         row("RMSE position [m]", lambda m: m["rmse"]["position_m"])
         row("RRMSE X [%]", lambda m: m["rrmse_percent"]["x"])
@@ -58,6 +63,14 @@ def metrics_markdown(metrics: dict[str, Any] | None, results: Sequence[Simulatio
     row("max abs i [A]", lambda m: m["max_abs_current_a"])
     row("electrical energy [J]", lambda m: m["electrical_energy_j"])
     row("wall time [s]", lambda m: m["wall_time_s"])
+    warned = [(m.get("plant", "?"), w) for m in per_plant for w in m.get("warnings") or ()]
+    if warned:
+        lines += ["", "**Warnings:**"]
+        lines += [f"- {plant}: **{w['kind'].replace('_', ' ')}** at t = {w['time_s']:.2f} s "
+                  f"({format_number(w['value'], 3)} {w['unit']}, limit "
+                  f"{format_number(w['limit'], 3)}): {w['hint']}" for plant, w in warned]
+    elif per_plant and all("warnings" in m for m in per_plant):
+        lines += ["", "No warnings (docs/warnings.md lists what is checked)."]
     events = [e for r in results for e in r.events]
     if events:
         lines += ["", "**Events:**"]
