@@ -94,7 +94,7 @@ def main() -> int:
     p.add_argument("--quick", action="store_true", help="leave the MPC out")
     args = p.parse_args()
     kinds = [k for k, *_ in CHECKS]
-    short = {"voltage_chatter": "chatter/s", "voltage_saturation": "sat share",
+    short = {"voltage_chatter": "chatter/s", "voltage_saturation": "sat s",
              "wheel_slip": "slip m/s", "tipping": "tip margin", "current_limit": "I/I_lim",
              "model_mismatch": "mismatch", "reference_too_fast": "ref/limit"}
     limits = {k: lim for k, lim, *_ in CHECKS}

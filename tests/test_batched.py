@@ -65,13 +65,14 @@ def _same_outcomes(a, b) -> None:
 # ------------------------------------------------------------------ the vectorised controller
 
 def _random_readings(rng: np.random.Generator, n: int, t: float, ref) -> list[Reading]:
-    """Readings scattered around the reference: far and near, fast and slow, currents large
-    enough to saturate the voltages now and then."""
+    """Readings scattered around the reference: far, near (within the goal radius) and very
+    near (within the stop radius), fast and slow, currents large enough to saturate the
+    voltages now and then."""
     rx, ry = ref.sample(t)[:2]
     out = []
     for _ in range(n):
-        near = rng.random() < 0.3
-        spread = 0.004 if near else 0.5
+        u = rng.random()
+        spread = 0.004 if u < 0.3 else (0.03 if u < 0.55 else 0.5)
         out.append(Reading(rx + spread * rng.standard_normal(), ry + spread * rng.standard_normal(),
                            float(rng.uniform(-7.0, 7.0)), float(rng.uniform(-12.0, 12.0)),
                            float(rng.uniform(-12.0, 12.0)), float(rng.uniform(-3.0, 3.0)),
@@ -83,7 +84,7 @@ def _random_readings(rng: np.random.Generator, n: int, t: float, ref) -> list[Re
     {},
     {"velocity_feedback": "command"},
     {"velocity_feedback": "measured", "allow_reverse": True},
-    {"inner_design": "lqr", "stop_radius_m": 0.05, "accel_max_m_s2": 0.5},
+    {"inner_design": "lqr", "stop_radius_m": 0.05, "goal_radius_m": 0.2, "accel_max_m_s2": 0.5},
 ])
 def test_batched_controller_gives_the_scalar_voltages_bit_for_bit(settings):
     cfg = ControllerConfig(**settings)
@@ -102,7 +103,7 @@ def test_batched_controller_gives_the_scalar_voltages_bit_for_bit(settings):
     batched = BatchedCascaded(scalars[0], n)
     for c in scalars:
         c.reset()
-    saturated = limited = 0
+    saturated = limited = approached = 0
     for k in range(40):
         t = k * cfg.period_s
         readings = _random_readings(rng, n, t, ref)
@@ -115,8 +116,10 @@ def test_batched_controller_gives_the_scalar_voltages_bit_for_bit(settings):
         assert batched.omega_ref.tolist() == [c.omega_ref for c in scalars]
         saturated += sum(c.inner.saturated for c in scalars)
         limited += sum(c.outer.holding for c in scalars)
+        approached += sum(c.outer.approaching for c in scalars)
     assert saturated > 0         # the anti-windup branch was taken and matched
     assert limited > 0           # so was the holding branch
+    assert approached > 0        # and the approach of a goal come to rest
 
 
 def test_batched_drive_limits_equal_the_scalar_bounds():

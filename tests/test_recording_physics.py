@@ -109,7 +109,8 @@ def test_capture_leaves_the_run_unchanged():
 def test_analytic_plant_has_no_trace():
     res = run(_circle(0.2), plant="analytic", capture_rate_hz=RATE_HZ)
     assert res.trace is None
-    assert "planar pose" in view3d_name([res])
+    title = view3d_name([res])     # says how the 3D robot is placed, and what the model lacks
+    assert "drawn at its x, y, θ" in title and "no height, roll or pitch" in title
 
 
 @pytest.mark.parametrize("bad", [0.0, -5.0, math.nan, math.inf, True, "50"])

@@ -179,7 +179,8 @@ def test_the_reference_warning_names_the_top_speed_it_exceeds():
 def test_every_check_has_a_documented_limit():
     doc = (Path(__file__).resolve().parents[1] / "docs" / "warnings.md").read_text()
     for kind, limit, unit, _ in diagnostics.CHECKS:
-        assert f"`{kind}`" in doc and unit in doc, kind
+        row = next((ln for ln in doc.splitlines() if ln.startswith(f"| `{kind}`")), "")
+        assert f"{limit:g}" in row and unit in row, (kind, row)
 
 
 # ------------------------------------------------------------------ no spin at a resting goal

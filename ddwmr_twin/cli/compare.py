@@ -209,7 +209,8 @@ def _run(args: argparse.Namespace) -> int:
               file=sys.stderr, disable=not show, leave=False) as bar, \
             process_executor(args.workers) as pool:
         cmp = compare_controllers(scenario, types, plant=args.plant, spec=spec, executor=pool,
-                                  progress=lambda: bar.update(1))
+                                  progress=lambda: bar.update(1),
+                                  capture_rate_hz=args.log_rate if args.record else None)
     summary = cmp.summary()
     if not args.quiet:
         print_table(summary)

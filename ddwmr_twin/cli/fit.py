@@ -14,7 +14,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ddwmr_twin.cli.logopts import SubParser, add_log_options, bag_topics, load_params, run_guarded
+from ddwmr_twin.cli.logopts import (
+    SubParser,
+    add_log_options,
+    bag_topics,
+    check_log_path,
+    load_params,
+    run_guarded,
+)
 from ddwmr_twin.cli.report import announce
 from ddwmr_twin.io.format import format_number
 from ddwmr_twin.io.outputs import check_output_file, distinct_outputs
@@ -126,14 +133,15 @@ def _check_inputs(args: argparse.Namespace) -> tuple[Any, Any]:
         check_output_file(args.toml, "--toml", suffix=".toml")
     if args.record:
         check_output_file(args.record, "--record", suffix=".rrd")
-    from ddwmr_twin.calibration.logs import check_for_fit  # lazy: numpy, after the paths
-    from ddwmr_twin.calibration.parameters import parse_fix
-    from ddwmr_twin.io.log_files import read_log
+    check_log_path(args.log)
+    from ddwmr_twin.calibration.parameters import parse_fix  # lazy: start-up
 
     start = load_params(args.params)
-    topics = bag_topics(args)
     fixed_start, _ = parse_fix(list(args.fix), start)
-    log = read_log(args.log, topics=topics)
+    from ddwmr_twin.calibration.logs import check_for_fit  # lazy: numpy, after the cheap checks
+    from ddwmr_twin.io.log_files import read_log
+
+    log = read_log(args.log, topics=bag_topics(args))
     check_for_fit(log, supply_v=fixed_start.supply_voltage_v)
     return start, log
 

@@ -14,7 +14,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ddwmr_twin.cli.logopts import SubParser, add_log_options, bag_topics, load_params, run_guarded
+from ddwmr_twin.cli.logopts import (
+    SubParser,
+    add_log_options,
+    bag_topics,
+    check_log_path,
+    load_params,
+    run_guarded,
+)
 from ddwmr_twin.cli.report import announce
 from ddwmr_twin.io.format import format_number
 from ddwmr_twin.io.outputs import check_output_file, distinct_outputs
@@ -88,15 +95,16 @@ def _check_inputs(args: argparse.Namespace) -> tuple[Any, Any, Any]:
         check_output_file(args.json, "--json")
     if args.record:
         check_output_file(args.record, "--record", suffix=".rrd")
-    from ddwmr_twin.calibration.logs import check_supply  # lazy: numpy, after the paths
-    from ddwmr_twin.io.log_files import read_log
-
     if not args.log_rate > 0:
         from ddwmr_twin.errors import ScenarioError
 
         raise ScenarioError(f"--log-rate must be > 0, got {args.log_rate!r}")
+    check_log_path(args.log)
     nominal = load_params(args.nominal, "--nominal")
     fitted = load_params(args.params) if args.params else None
+    from ddwmr_twin.calibration.logs import check_supply  # lazy: numpy, after the cheap checks
+    from ddwmr_twin.io.log_files import read_log
+
     log = read_log(args.log, topics=bag_topics(args))
     for params in (nominal, fitted):
         if params is not None:

@@ -13,7 +13,8 @@ from typing import Any
 from ddwmr_twin.io.format import format_bytes, format_number, format_si
 
 __all__ = ["print_summary_table", "print_agreement", "output_line", "announce",
-           "announce_figures", "silence_stdout", "verdict_line", "untracked_message", "warning_line"]
+           "announce_figures", "silence_stdout", "verdict_line", "untracked_message",
+           "warning_line"]
 
 
 def _f(v: Any, unit: str = "", scale: float = 1.0, digits: int = 2) -> str:

@@ -130,18 +130,21 @@ def comparison_metrics(scenario: Scenario, result: SimulationResult) -> dict[str
 
 
 def compare_sample(scenario: Scenario, spec: UncertaintySpec | None, k: int | None, *,
-                   plant: str | None = None, keep_result: bool = False) -> dict[str, Any]:
+                   plant: str | None = None, keep_result: bool = False,
+                   capture_rate_hz: float | None = None) -> dict[str, Any]:
     """The work unit of a comparison: ``scenario`` (with its controller) on sample k of
     ``spec`` (``None``: the nominal plant), picklable in and out.
 
     Returns ``{"index", "diverged", "error", "stable", "metrics", "result"}``; ``result`` is
-    the full :class:`SimulationResult` only with ``keep_result``. A divergence is reported,
+    the full :class:`SimulationResult` only with ``keep_result`` (with MuJoCo's own state at
+    ``capture_rate_hz`` [Hz] if given: what a recording draws). A divergence is reported,
     anything else (a ControllerError: a faulty controller) propagates.
     """
     params = None if k is None or spec is None else spec.sample_params(scenario.params, k)
     sc = scenario if k is None else sample_scenario(scenario, k)
     try:
-        result = run(sc, plant=plant, params=params, time_controller=True)
+        result = run(sc, plant=plant, params=params, time_controller=True,
+                     capture_rate_hz=capture_rate_hz if keep_result else None)
     except SimulationError as exc:
         return {"index": k, "diverged": True, "error": str(exc), "stable": False,
                 "metrics": None, "result": None}
@@ -232,7 +235,8 @@ def _spread(outcomes: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 def compare_controllers(scenario: Scenario, controllers: Sequence[str] = DEFAULT_CONTROLLERS,
                         *, plant: str | None = None, spec: UncertaintySpec | None = None,
-                        executor: Any = None, progress: Any = None) -> ControllerComparison:
+                        executor: Any = None, progress: Any = None,
+                        capture_rate_hz: float | None = None) -> ControllerComparison:
     """Run ``scenario`` under each controller (and, with ``spec``, on its N plant samples).
 
     Args:
@@ -243,6 +247,8 @@ def compare_controllers(scenario: Scenario, controllers: Sequence[str] = DEFAULT
         spec: the plant samples (``None``: the nominal plant only).
         executor: a :class:`concurrent.futures.Executor` (``None``: in this process).
         progress: called with no argument after each run (e.g. a progress bar's update).
+        capture_rate_hz: keep the MuJoCo plant's own state of the nominal runs at this rate
+            [Hz] (for a recording; ``None``: none).
 
     Raises:
         ScenarioError: not a tracking scenario, no or repeated controllers.
@@ -270,14 +276,16 @@ def compare_controllers(scenario: Scenario, controllers: Sequence[str] = DEFAULT
 
     if executor is None:
         for job in jobs:
-            done[job] = compare_sample(*args(job), plant=plant, keep_result=job[1] is None)
+            done[job] = compare_sample(*args(job), plant=plant, keep_result=job[1] is None,
+                                       capture_rate_hz=capture_rate_hz)
             if progress is not None:
                 progress()
     else:
         import concurrent.futures as cf  # lazy: only with an executor
 
         futures = {executor.submit(compare_sample, *args(job), plant=plant,
-                                   keep_result=job[1] is None): job for job in jobs}
+                                   keep_result=job[1] is None,
+                                   capture_rate_hz=capture_rate_hz): job for job in jobs}
         try:
             for fut in cf.as_completed(futures):
                 done[futures[fut]] = fut.result()

@@ -13,6 +13,7 @@ from ddwmr_twin.sinks.rerun.style import (
     TIMELINE,
     plant_path,
     scene_center,
+    time_axis,
 )
 from ddwmr_twin.sinks.rerun.world import pose_source
 
@@ -20,11 +21,13 @@ __all__ = ["build_blueprint"]
 
 
 def view3d_name(results: Sequence[SimulationResult]) -> str:
-    """Title of the 3D view: what places each robot (MuJoCo's own state or a planar pose)."""
+    """Title of the 3D view: what places each robot (MuJoCo's own state, or the planar pose
+    x, y, θ of a plant that has no other)."""
     both = pair(results)
     if both is not None:
-        return f"3D · {pose_source(both[0])} · analytic = orange ghost (planar pose)"
-    return "3D · " + " · ".join(pose_source(r) for r in results)
+        return (f"3D · {pose_source(both[0])} · analytic = orange ghost, drawn at its x, y, θ "
+                "· reference: green pin")
+    return "3D · " + " · ".join(pose_source(r) for r in results) + " · reference: green pin"
 
 
 def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | None = None,
@@ -78,11 +81,13 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
         background=rrb.Background(color=[250, 250, 250]),
     )
 
+    axis = time_axis(float(results[0].time_s[-1]))
+
     def ts(name: str, keys: Sequence[str], ref: str | None = None) -> rrb.TimeSeriesView:
         contents = [f"+ {plant_path(p)}/series/{k}" for p in plants for k in keys]
         if ref is not None and tracking:
             contents.append(f"+ /reference/series/{ref}")
-        return rrb.TimeSeriesView(name=name, origin="/", contents=contents,
+        return rrb.TimeSeriesView(name=name, origin="/", contents=contents, axis_x=axis,
                                   plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom))
 
     if tracking:
@@ -111,7 +116,7 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
         def tr(name: str, key: str) -> rrb.TimeSeriesView:
             return rrb.TimeSeriesView(
                 name=name, origin="/", contents=[f"+ {plant_path(p)}/series/{key}"
-                                                 for p in traced],
+                                                 for p in traced], axis_x=axis,
                 plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom))
 
         tabs.append(rrb.Vertical(
@@ -123,6 +128,7 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
     if pair(results) is not None:
         def cmp(name: str, key: str) -> rrb.TimeSeriesView:
             return rrb.TimeSeriesView(name=name, origin=f"{COMPARE_ROOT}/series/{key}",
+                                      axis_x=axis,
                                       plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom))
 
         tabs.insert(0, rrb.Vertical(

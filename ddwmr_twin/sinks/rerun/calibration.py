@@ -28,11 +28,12 @@ from ddwmr_twin.sinks.rerun.series import send_series
 from ddwmr_twin.sinks.rerun.style import (
     DEFAULT_LOG_RATE_HZ,
     GRID_SPACING_M,
-    OTHER_COLORS,
     TIMELINE,
     decimation_indices,
+    plant_color,
     plant_path,
     scene_center,
+    time_axis,
 )
 from ddwmr_twin.sinks.rerun.world import log_paths, log_robot, log_world
 
@@ -43,7 +44,8 @@ FIT_COLOR = (214, 39, 40)
 START_COLOR = (160, 160, 160)
 _LABELS = {"wheel_speed_right_rad_s": "wheel speed right", "wheel_speed_left_rad_s":
            "wheel speed left", "current_right_a": "current right", "current_left_a":
-           "current left", "x_m": "x", "y_m": "y", "theta_rad": "θ"}
+           "current left", "x_m": "x", "y_m": "y", "theta_rad": "θ",
+           "position_m": "position"}
 
 
 def _md_table(rows: list[list[str]], head: list[str]) -> list[str]:
@@ -122,10 +124,11 @@ def _log_fit(rec: rr.RecordingStream, result: FitResult) -> None:
 
 def _fit_blueprint(result: FitResult) -> rrb.Blueprint:
     signals = list(result.residual_rms)
+    axis = time_axis(float(result.log.duration_s))
 
     def view(s: str) -> rrb.TimeSeriesView:
         return rrb.TimeSeriesView(name=f"{_LABELS[s]} [{SIGNAL_UNITS[s]}]: log, fitted, start",
-                                  origin=f"/fit/{s}",
+                                  origin=f"/fit/{s}", axis_x=axis,
                                   plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom))
 
     tabs = [rrb.Vertical(*[view(s) for s in signals if s.startswith(kind)], name=name)
@@ -136,10 +139,11 @@ def _fit_blueprint(result: FitResult) -> rrb.Blueprint:
         tabs.append(rrb.Vertical(*[view(s) for s in pose], name="Pose"))
     tabs.append(rrb.Vertical(*[rrb.TimeSeriesView(name=f"residual {_LABELS[s]} "
                                                   f"[{SIGNAL_UNITS[s]}]",
-                                                  origin=f"/fit/residual/{s}")
+                                                  origin=f"/fit/residual/{s}", axis_x=axis)
                                for s in signals], name="Residuals"))
     tabs.append(rrb.Vertical(rrb.TimeSeriesView(name="Logged voltages [V]",
-                                                origin="/fit/voltage"), name="Voltages"))
+                                                origin="/fit/voltage", axis_x=axis),
+                             name="Voltages"))
     left = [rrb.TextDocumentView(name="Fit", origin="/info/fit")]
     if pose:
         left.append(rrb.Spatial2DView(name="Top view: logged pose fixes (dark) and the fitted "
@@ -173,19 +177,19 @@ def _replay_markdown(result: ReplayResult) -> str:
         lines += ["**The log does not start at rest; the twin does.**", ""]
     lines += ["Parameters: " + "; ".join(f"{lb}: {result.params_source[lb]}" for lb in labels),
               ""]
-    head = ["signal", "log peak"] + [f"{lb} RMS" for lb in labels] + [f"{lb} max"
-                                                                       for lb in labels]
-    rows = []
-    for name in result.differences[labels[0]]:
-        cells = [name, format_number(result.peak.get(name), 4) if name in result.peak else ""]
-        for lb in labels:
-            d = result.differences[lb][name]
-            pct = (f" ({d['rms_percent_of_peak']:.2f} %)" if "rms_percent_of_peak" in d
-                   else "")
-            cells.append(format_number(d["rms"], 4) + pct)
-        cells += [format_number(result.differences[lb][name]["max"], 4) for lb in labels]
-        rows.append(cells)
-    lines += _md_table(rows, head)
+    # one narrow table per parameter set (a wide one is cut in the document's pane)
+    units = dict(SIGNAL_UNITS, position_m="m")
+    for lb in labels:
+        lines += [f"## Twin with the {lb} parameters − log", ""]
+        rows = []
+        for name, d in result.differences[lb].items():
+            pct = f"{d['rms_percent_of_peak']:.2f}" if "rms_percent_of_peak" in d else ""
+            rows.append([_LABELS.get(name, name.replace("_m", "")), units.get(name, ""),
+                         format_number(d["rms"], 4), pct, format_number(d["max"], 4)])
+        lines += _md_table(rows, ["signal", "unit", "RMS", "RMS % of log peak", "max"])
+        lines.append("")
+    lines += ["Log peaks: " + ", ".join(f"{_LABELS.get(n, n)} {format_number(v, 4)} "
+                                       f"{units.get(n, '')}" for n, v in result.peak.items())]
     return "\n".join(lines)
 
 
@@ -197,7 +201,7 @@ def _log_replay(rec: rr.RecordingStream, result: ReplayResult, log_rate_hz: floa
     rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log("/top", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
     log_world(rec, result.scenario, runs, idx)
-    colors = {r.plant: OTHER_COLORS[k % len(OTHER_COLORS)] for k, r in enumerate(runs)}
+    colors = {r.plant: plant_color(r.plant, k) for k, r in enumerate(runs)}
     for k, r in enumerate(runs):
         log_robot(rec, result.scenario, r, idx, ghost=k != 0)
         log_paths(rec, r, idx, k)
@@ -240,11 +244,13 @@ def _replay_blueprint(result: ReplayResult) -> rrb.Blueprint:
     center, half = scene_center(runs)
     cx, cy = float(center[0]), float(center[1])
     d = 1.2 * half + 0.35
+    axis = time_axis(float(result.log.duration_s))
 
     def view(s: str, error: bool = False) -> rrb.TimeSeriesView:
         what = "twin − log" if error else "log and twins"
         return rrb.TimeSeriesView(name=f"{_LABELS[s]} [{SIGNAL_UNITS[s]}]: {what}",
                                   origin=f"/replay/error/{s}" if error else f"/replay/{s}",
+                                  axis_x=axis,
                                   plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom))
 
     groups = [("wheel", "Wheel speeds"), ("current", "Currents")]
@@ -255,9 +261,12 @@ def _replay_blueprint(result: ReplayResult) -> rrb.Blueprint:
         tabs.append(rrb.Vertical(*[view(s) for s in pose], name="Pose"))
     tabs.append(rrb.Vertical(*[view(s, error=True) for s in signals], name="Errors"))
     tabs.append(rrb.Vertical(rrb.TimeSeriesView(name="Logged voltages [V]",
-                                                origin="/replay/voltage"), name="Voltages"))
+                                                origin="/replay/voltage", axis_x=axis),
+                             name="Voltages"))
     view3d = rrb.Spatial3DView(
-        name="3D: twins (robots) and the logged path (dark)", origin="/",
+        name="3D · " + " · ".join(
+            f"{r.plant} ({'blue' if k == 0 else 'orange ghost'}): drawn at its x, y, θ"
+            for k, r in enumerate(runs)) + " · the logged path dark", origin="/",
         contents=["+ /world/**", *[f"+ {plant_path(r.plant)}/**" for r in runs]],
         eye_controls=rrb.EyeControls3D(position=[cx + 0.35 * d, cy - 1.5 * d, 1.05 * d],
                                        look_target=[cx, cy, 0.0], eye_up=[0.0, 0.0, 1.0]),
@@ -270,7 +279,7 @@ def _replay_blueprint(result: ReplayResult) -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(view3d, rrb.Horizontal(view2d, rrb.TextDocumentView(
-                name="Differences", origin="/info/replay"))),
+                name="Differences", origin="/info/replay"), column_shares=[1.0, 1.3])),
             rrb.Tabs(*tabs), column_shares=[1.1, 1.0]),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(state="collapsed", timeline=TIMELINE))

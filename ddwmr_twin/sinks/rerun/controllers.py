@@ -13,9 +13,15 @@ import rerun as rr
 from ddwmr_twin.io.format import format_number
 from ddwmr_twin.sinks.rerun.blueprint import build_blueprint
 from ddwmr_twin.sinks.rerun.documents import scenario_markdown
+from ddwmr_twin.sinks.rerun.physics import log_trace_series, trace_rows
 from ddwmr_twin.sinks.rerun.record import send_to_sinks
 from ddwmr_twin.sinks.rerun.series import log_reference_series, log_series
-from ddwmr_twin.sinks.rerun.style import DEFAULT_LOG_RATE_HZ, decimation_indices
+from ddwmr_twin.sinks.rerun.style import (
+    DEFAULT_LOG_RATE_HZ,
+    decimation_indices,
+    plant_color,
+    plant_path,
+)
 from ddwmr_twin.sinks.rerun.world import log_events, log_paths, log_robot, log_world
 from ddwmr_twin.studies.compare import SPREAD_FIGURES, ControllerComparison, figure
 
@@ -66,9 +72,13 @@ def record_comparison(cmp: ControllerComparison, *, summary: dict[str, Any] | No
         rec.log("/top", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
         log_world(rec, cmp.scenario, results, idx)
         for k, r in enumerate(results):
-            log_robot(rec, cmp.scenario, r, idx)
-            log_paths(rec, r, idx, k)
-            log_series(rec, r, idx, k, True)
+            color = plant_color(r.plant, k)
+            log_robot(rec, cmp.scenario, r, idx, k=k, tint=color)
+            log_paths(rec, r, idx, k, multi=True)
+            log_series(rec, r, idx, k, True, n_runs=len(results))
+            if r.trace is not None:
+                log_trace_series(rec, plant_path(r.plant), r.trace, trace_rows(r.trace, idx),
+                                 k, f" · {r.plant}")
         log_reference_series(rec, r0, idx)
         log_events(rec, results)
         rec.log("/info/metrics", rr.TextDocument(comparison_markdown(table),

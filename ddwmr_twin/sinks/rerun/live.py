@@ -150,7 +150,7 @@ class LiveStream:
         # the trail joins the previous logged sample to the new ones
         with_prev = np.concatenate([[last], new]) if last >= 0 else new
         log_paths(rec, prefix, with_prev, k, multi=self._multi)
-        log_series(rec, prefix, new, k, self._multi)
+        log_series(rec, prefix, new, k, self._multi, n_runs=2 if self._multi else 1)
         if prefix.trace is not None:
             log_trace_series(rec, plant_path(plant), prefix.trace,
                              trace_rows(prefix.trace, new, last), k,

@@ -109,7 +109,8 @@ def log_trace_series(rec: rr.RecordingStream, base: str, trace: PlantTrace, rows
     if rows.size == 0:
         return
     t = trace.time_s[rows]
-    cr, cl = side_colors(k)
+    multi = bool(sfx)            # beside other runs: this run's colour family throughout
+    cr, cl = side_colors(k, base.rpartition("/")[2], multi=multi)
     c = trace.body("chassis")
     send_series(rec, f"{base}/series/chassis_height", t, trace.body_pos_m[rows, c, 2],
                 [f"chassis frame height z [m]{sfx}"], [(60, 60, 60)])
@@ -119,8 +120,9 @@ def log_trace_series(rec: rr.RecordingStream, base: str, trace: PlantTrace, rows
                 [f"roll (right side down +) [rad]{sfx}", f"pitch (nose down +) [rad]{sfx}"],
                 [(148, 103, 189), (140, 86, 75)])
     names = trace.contact_names
+    own = {names[0]: cr, names[1]: cl} if multi and len(names) >= 2 else {}
     send_series(rec, f"{base}/series/contact_load", t, trace.contact_normal_force_n[rows],
                 [f"{n} load [N]{sfx}" for n in names],
-                [CONTACT_COLORS.get(n, (90, 90, 90)) for n in names])
+                [own.get(n, CONTACT_COLORS.get(n, (90, 90, 90))) for n in names])
     send_series(rec, f"{base}/series/wheel_slip", t, trace.wheel_slip_m_s[rows],
                 [f"{n} slip [m/s]{sfx}" for n in names[:2]], [cr, cl])

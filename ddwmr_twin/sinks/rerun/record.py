@@ -83,7 +83,7 @@ def log_results(rec: rr.RecordingStream, results: Sequence[SimulationResult], *,
     for k, r in enumerate(results):
         log_robot(rec, scenario, r, idx, ghost=multi and r.plant == "analytic")
         log_paths(rec, r, idx, k, multi=multi)
-        log_series(rec, r, idx, k, multi)
+        log_series(rec, r, idx, k, multi, n_runs=len(results))
         if r.trace is not None:
             log_trace_series(rec, plant_path(r.plant), r.trace, trace_rows(r.trace, idx), k,
                              f" · {r.plant}" if multi else "")

@@ -10,7 +10,10 @@ import rerun as rr
 from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sinks.rerun.style import (
     REF_COLOR,
+    REF_SERIES_WIDTH,
+    SERIES_WIDTH,
     TIMELINE,
+    lighter,
     plant_color,
     plant_path,
     side_colors,
@@ -26,10 +29,12 @@ def tracking_errors(result: SimulationResult) -> np.ndarray:
                             result.theta_ref_rad - result.theta_rad])
 
 def send_series(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.ndarray,
-                 names: Sequence[str], colors: Sequence[tuple[int, int, int]]) -> None:
-    """One time-series entity: the columns of ``values`` (n, k) as k named lines."""
-
-    rec.log(path, rr.SeriesLines(names=list(names), colors=list(colors), widths=1.5),
+                names: Sequence[str], colors: Sequence[tuple[int, int, int]], *,
+                width: float | Sequence[float] = SERIES_WIDTH) -> None:
+    """One time-series entity: the columns of ``values`` (n, k) as k named lines, ``width``
+    UI points wide (one for all, or one per line)."""
+    widths = [width] * len(names) if isinstance(width, (int, float)) else list(width)
+    rec.log(path, rr.SeriesLines(names=list(names), colors=list(colors), widths=widths),
             static=True)
     vals = np.asarray(values, float)
     if vals.ndim == 1:
@@ -38,41 +43,52 @@ def send_series(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.nd
                      columns=rr.Scalars.columns(scalars=vals))
 
 def log_series(rec: rr.RecordingStream, result: SimulationResult, idx: np.ndarray,
-                k: int, multi: bool) -> None:
-    """The time-series groups of one plant under ``/plants/<plant>/series/...``."""
+               k: int, multi: bool, *, n_runs: int = 1) -> None:
+    """The time-series groups of one plant under ``/plants/<plant>/series/...``: the k-th of
+    ``n_runs`` runs (``multi``: beside others; each keeps one colour family, its legends
+    name it, and the earlier runs' lines are wider so the later ones on top leave them
+    visible)."""
     base = f"{plant_path(result.plant)}/series"
     t = result.time_s[idx]
     p = result.plant
     sfx = f" · {p}" if multi else ""
     c = plant_color(p, k)
-    cr, cl = side_colors(k)
+    cr, cl = side_colors(k, p, multi=multi)
+    w = SERIES_WIDTH + 1.25 * max(0, n_runs - 1 - k)
+
+    def send(path: str, vals: np.ndarray, names: Sequence[str],
+             colors: Sequence[tuple[int, int, int]]) -> None:
+        send_series(rec, path, t, vals, names, colors, width=w)
+
     tracking = result.mode == "tracking"
     for key, arr, label in (("x", result.x_m, "x [m]"), ("y", result.y_m, "y [m]"),
                             ("theta", result.theta_rad, "θ [rad]")):
-        send_series(rec, f"{base}/{key}", t, arr[idx], [label + sfx], [c])
+        send(f"{base}/{key}", arr[idx], [label + sfx], [c])
     if tracking:
         e = tracking_errors(result)[idx]
-        send_series(rec, f"{base}/error_position", t, e[:, :2],
-                     [f"e_x = x_ref − x [m]{sfx}", f"e_y = y_ref − y [m]{sfx}"], [cr, cl])
-        send_series(rec, f"{base}/error_heading", t, e[:, 2], [f"e_θ = θ_ref − θ [rad]{sfx}"],
-                     [c])
-    ref_col = tuple(min(255, v + 90) for v in c) if multi else REF_COLOR
+        send(f"{base}/error_position", e[:, :2],
+             [f"e_x = x_ref − x [m]{sfx}", f"e_y = y_ref − y [m]{sfx}"], [cr, cl])
+        send(f"{base}/error_heading", e[:, 2], [f"e_θ = θ_ref − θ [rad]{sfx}"], [c])
+    ref_col = lighter(c, 0.55) if multi else REF_COLOR
     if tracking and np.all(np.isfinite(result.nu_ref_m_s)):
-        send_series(rec, f"{base}/nu", t, np.column_stack([result.nu_m_s, result.nu_ref_m_s])[idx],
-                     [f"ν [m/s]{sfx}", f"ν_ref [m/s]{sfx}"], [c, ref_col])
+        send_series(rec, f"{base}/nu", t,
+                    np.column_stack([result.nu_m_s, result.nu_ref_m_s])[idx],
+                    [f"ν [m/s]{sfx}", f"ν_ref [m/s]{sfx}"], [c, ref_col],
+                    width=[w, REF_SERIES_WIDTH])
         send_series(rec, f"{base}/omega", t,
-                     np.column_stack([result.omega_rad_s, result.omega_ref_rad_s])[idx],
-                     [f"ω [rad/s]{sfx}", f"ω_ref [rad/s]{sfx}"], [c, ref_col])
+                    np.column_stack([result.omega_rad_s, result.omega_ref_rad_s])[idx],
+                    [f"ω [rad/s]{sfx}", f"ω_ref [rad/s]{sfx}"], [c, ref_col],
+                    width=[w, REF_SERIES_WIDTH])
     else:
-        send_series(rec, f"{base}/nu", t, result.nu_m_s[idx], [f"ν [m/s]{sfx}"], [c])
-        send_series(rec, f"{base}/omega", t, result.omega_rad_s[idx], [f"ω [rad/s]{sfx}"], [c])
+        send(f"{base}/nu", result.nu_m_s[idx], [f"ν [m/s]{sfx}"], [c])
+        send(f"{base}/omega", result.omega_rad_s[idx], [f"ω [rad/s]{sfx}"], [c])
     pairs = (("voltage", result.voltage_v, "u", "V"), ("current", result.current_a, "i", "A"),
              ("wheel_speed", result.wheel_speed_rad_s, "ω_wheel", "rad/s"),
              ("back_emf", result.back_emf_v, "e_b", "V"),
              ("power", result.electrical_power_w, "P = u·i", "W"))
     for key, arr, sym, unit in pairs:
-        send_series(rec, f"{base}/{key}", t, arr[idx],
-                     [f"{sym} right [{unit}]{sfx}", f"{sym} left [{unit}]{sfx}"], [cr, cl])
+        send(f"{base}/{key}", arr[idx],
+             [f"{sym} right [{unit}]{sfx}", f"{sym} left [{unit}]{sfx}"], [cr, cl])
 
 def log_reference_series(rec: rr.RecordingStream, result: SimulationResult,
                           idx: np.ndarray) -> None:
@@ -83,4 +99,5 @@ def log_reference_series(rec: rr.RecordingStream, result: SimulationResult,
     for key, arr, label in (("x", result.x_ref_m, "x_ref [m]"), ("y", result.y_ref_m,
                                                                    "y_ref [m]"),
                             ("theta", result.theta_ref_rad, "θ_ref [rad]")):
-        send_series(rec, f"/reference/series/{key}", t, arr[idx], [label], [REF_COLOR])
+        send_series(rec, f"/reference/series/{key}", t, arr[idx], [label], [REF_COLOR],
+                    width=REF_SERIES_WIDTH)

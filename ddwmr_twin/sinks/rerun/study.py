@@ -25,6 +25,7 @@ from ddwmr_twin.sinks.rerun.record import send_to_sinks
 from ddwmr_twin.sinks.rerun.style import (
     APPLICATION_ID,
     TIMELINE,
+    time_axis,
 )
 from ddwmr_twin.studies.runner import StudyResult
 from ddwmr_twin.studies.summary import envelopes, with_series
@@ -214,8 +215,10 @@ def study_blueprint(study: StudyResult) -> rrb.Blueprint:
                                          y_range=[-(cy + 1.15 * half), -(cy - 1.15 * half)]),
         background=rrb.Background(color=[250, 250, 250]))
 
+    axis = time_axis(float(study.scenario.duration_s))
+
     def ts(name: str, key: str) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(name=name, origin=f"{root}/series/{key}",
+        return rrb.TimeSeriesView(name=name, origin=f"{root}/series/{key}", axis_x=axis,
                                   plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom))
 
     label = "Fig. 13–14" if study.tracking else "Fig. 12"

@@ -13,8 +13,9 @@ __all__ = ["TIMELINE", "DEFAULT_LOG_RATE_HZ", "APPLICATION_ID", "PLANT_COLORS", 
            "EVENT_MERGE_M", "EVENT_MARKER_HEIGHT_M", "SIDE_COLORS", "SIDE_COLORS_LIGHT",
            "GHOST_RGBA", "PATH_LIFT_M", "FLUSH_TIMEOUT_S", "CONTACT_COLORS",
            "FORCE_SCALE_M_PER_N", "SLIP_COLOR", "SLIP_MIN_M_S", "SLIP_SCALE_S",
-           "TRAIL_RADII_M", "TRAIL_RADIUS_M", "plant_path", "plant_color", "side_colors",
-           "decimation_indices", "scene_center"]
+           "TRAIL_RADII_M", "TRAIL_RADIUS_M", "SERIES_WIDTH", "REF_SERIES_WIDTH",
+           "RUN_COLORS", "REF_PIN_HEIGHT_M", "REF_RING_RADIUS_M", "plant_path", "plant_color",
+           "side_colors", "lighter", "decimation_indices", "scene_center", "time_axis"]
 
 
 TIMELINE = "sim_time"
@@ -26,6 +27,21 @@ APPLICATION_ID = "ddwmr_twin"
 PLANT_COLORS: dict[str, tuple[int, int, int]] = {"mujoco": (31, 119, 180),
                                                   "analytic": (255, 127, 14)}
 OTHER_COLORS = ((148, 103, 189), (140, 86, 75), (227, 119, 194))
+RUN_COLORS = ((31, 119, 180), (255, 127, 14), (148, 103, 189), (140, 86, 75),
+              (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))
+"""One colour per run beside others (a controller comparison): the tab10 palette without its
+green (the reference's) and red (the right wheel's of a single run)."""
+SERIES_WIDTH = 2.5
+"""Width of a run's time-series lines [UI points]."""
+REF_SERIES_WIDTH = 1.0
+"""Width of the reference's lines [UI points]: thin and drawn over the run's wider ones, so a
+robot that tracks well still shows as a coloured edge around the reference."""
+REF_PIN_HEIGHT_M = 0.32
+"""Height of the reference's marker in 3D [m]: above the chassis (its top at 0.14 m), on a
+thin pin down to the floor, so a robot exactly on its reference does not hide it."""
+REF_RING_RADIUS_M = 0.06
+"""Radius of the ring that marks the reference in the top view [m], around the robot's
+0.035 m dot: both stay visible when they coincide."""
 REF_COLOR = (44, 160, 44)
 REF_BAND_COLOR = (120, 200, 120)  # the reference path, drawn wider than the travelled path
 GRID_COLOR = (215, 218, 222)
@@ -69,11 +85,36 @@ def plant_path(plant: str) -> str:
     return f"/plants/{plant}"
 
 def plant_color(plant: str, k: int) -> tuple[int, int, int]:
-    return PLANT_COLORS.get(plant, OTHER_COLORS[k % len(OTHER_COLORS)])
+    """The colour of the k-th run: the twin blue, the analytic model orange, any other run
+    (a controller of a comparison, a replayed parameter set) the k-th of :data:`RUN_COLORS`."""
+    return PLANT_COLORS.get(plant, RUN_COLORS[k % len(RUN_COLORS)])
 
-def side_colors(k: int) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
-    """Colours of the right and left series of the k-th plant (dark, then light shades)."""
-    return SIDE_COLORS if k == 0 else SIDE_COLORS_LIGHT
+
+def lighter(color: tuple[int, int, int], share: float = 0.5) -> tuple[int, int, int]:
+    """``color`` mixed with ``share`` of white."""
+    return tuple(round(c + (255 - c) * share) for c in color)  # type: ignore[return-value]
+
+
+def side_colors(k: int, plant: str | None = None, *, multi: bool = False
+                ) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
+    """Colours of the right and left series of the k-th run: alone, red and blue
+    (:data:`SIDE_COLORS`); beside other runs, the run's own colour for the right side and a
+    lighter shade of it for the left, so every run keeps one colour family."""
+    if not multi:
+        return SIDE_COLORS
+    c = plant_color(plant or "", k)
+    return c, lighter(c, 0.55)
+
+
+def time_axis(duration_s: float) -> object:
+    """The x axis of a time-series view over a run of ``duration_s`` [s]: a little margin on
+    both sides, so the last tick label (``+30s``) is not cut at the edge."""
+    import rerun.blueprint as rrb
+
+    pad = 0.05 * max(float(duration_s), 1e-3)
+    return rrb.TimeAxis(view_range=rrb.TimeRange(
+        start=rrb.TimeRangeBoundary.absolute(seconds=-0.5 * pad),
+        end=rrb.TimeRangeBoundary.absolute(seconds=float(duration_s) + pad)))
 
 def decimation_indices(n_samples: int, control_rate_hz: float, log_rate_hz: float) -> np.ndarray:
     """Indices of the samples to log: every ``stride``-th sample plus the last one

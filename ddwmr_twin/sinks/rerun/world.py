@@ -34,6 +34,8 @@ from ddwmr_twin.sinks.rerun.style import (
     PATH_LIFT_M,
     REF_BAND_COLOR,
     REF_COLOR,
+    REF_PIN_HEIGHT_M,
+    REF_RING_RADIUS_M,
     TIMELINE,
     TRAIL_RADII_M,
     TRAIL_RADIUS_M,
@@ -55,8 +57,8 @@ def pose_source(result: SimulationResult) -> str:
             rate = f" at {1.0 / dt:.3g} Hz" if dt > 0 else ""
         return f"{result.plant}: MuJoCo's own body poses and contacts{rate}"
     if result.plant == "analytic":
-        return "analytic: planar pose (the model has no height, roll or pitch)"
-    return f"{result.plant}: planar pose (no MuJoCo trace was captured)"
+        return "analytic: drawn at its x, y, θ (the model has no height, roll or pitch)"
+    return f"{result.plant}: drawn at its x, y, θ (no MuJoCo trace was captured)"
 
 
 def wheel_angles(result: SimulationResult) -> np.ndarray:
@@ -68,16 +70,22 @@ def wheel_angles(result: SimulationResult) -> np.ndarray:
     out[1:] = np.cumsum(0.5 * (w[1:] + w[:-1]) * dt, axis=0)
     return out
 
-def _visual_spec(params: RobotParams, *, ghost: bool = False) -> mujoco.MjSpec:
+def _visual_spec(params: RobotParams, *, ghost: bool = False,
+                 tint: tuple[int, int, int] | None = None) -> mujoco.MjSpec:
     """The twin's MjSpec made for drawing: the caster becomes visual-only so the MJCF loader
     draws it (the loader draws collision geoms only for bodies that have no visual geom).
-    ``ghost``: every part in :data:`GHOST_RGBA` (the analytic robot beside the twin)."""
+    ``ghost``: every part in :data:`GHOST_RGBA` (the analytic robot beside the twin);
+    ``tint``: the chassis body in this colour (one robot per run beside others)."""
 
     spec = build_spec(params, wheel_actuators="torque")   # drawing: no plugin needed
     caster = spec.geom("caster")
     if caster is not None:
         caster.contype = 0
         caster.conaffinity = 0
+    body = spec.geom("chassis_body")
+    if tint is not None and body is not None:
+        body.material = ""
+        body.rgba = [c / 255.0 for c in tint] + [1.0]
     if ghost:
         for geom in spec.geoms:
             if geom.name == "floor":
@@ -167,35 +175,52 @@ def log_world(rec: rr.RecordingStream, scenario: Scenario, results: Sequence[Sim
     rec.log("/top/reference/path", rr.LineStrips2D([ref3[:, :2]], colors=[REF_BAND_COLOR],
                                                    radii=0.016, draw_order=2.0), static=True)
     th = r0.theta_ref_rad[idx]
-    pts = ref3[idx] + np.array([0.0, 0.0, 0.01])
+    # the reference pose in 3D: a marker above the chassis on a thin pin from the floor, its
+    # heading an arrow at the top, so a robot standing exactly on it does not hide it
+    top = ref3[idx] + np.array([0.0, 0.0, REF_PIN_HEIGHT_M])
     vec = 0.2 * np.column_stack([np.cos(th), np.sin(th), np.zeros_like(th)])
     times = [rr.TimeColumn(TIMELINE, duration=t)]
     rec.log("/world/reference/target", rr.Points3D.from_fields(colors=[REF_COLOR], radii=0.02),
             rr.Arrows3D.from_fields(colors=[REF_COLOR], radii=0.008), static=True)
     rec.send_columns("/world/reference/target", indexes=times,
-                     columns=[*rr.Points3D.columns(positions=pts),
-                              *rr.Arrows3D.columns(origins=pts, vectors=vec)])
+                     columns=[*rr.Points3D.columns(positions=top),
+                              *rr.Arrows3D.columns(origins=top, vectors=vec)])
+    pins = np.stack([ref3[idx], top], axis=1)               # (n, 2, 3): floor to marker
+    rec.log("/world/reference/pin", rr.LineStrips3D.from_fields(colors=[REF_COLOR],
+                                                                radii=0.003), static=True)
+    rec.send_columns("/world/reference/pin", indexes=times,
+                     columns=rr.LineStrips3D.columns(strips=list(pins)))
+    # the top view: a ring around the reference position (the robot's dot shows inside it)
+    # and its heading arrow, drawn over the robot
+    ang = np.linspace(0.0, 2.0 * np.pi, 33)
+    ring = REF_RING_RADIUS_M * np.column_stack([np.cos(ang), np.sin(ang)])
     rec.log("/top/reference/target",
-            rr.Points2D.from_fields(colors=[REF_COLOR], radii=0.025, draw_order=[8.0]),
-            rr.Arrows2D.from_fields(colors=[REF_COLOR], radii=0.01, draw_order=8.0),
+            rr.LineStrips2D.from_fields(colors=[REF_COLOR], radii=0.006, draw_order=12.0),
+            rr.Arrows2D.from_fields(colors=[REF_COLOR], radii=0.008, draw_order=12.0),
             static=True)
     rec.send_columns("/top/reference/target", indexes=times,
-                     columns=[*rr.Points2D.columns(positions=pts[:, :2]),
-                              *rr.Arrows2D.columns(origins=pts[:, :2], vectors=vec[:, :2])])
+                     columns=[*rr.LineStrips2D.columns(strips=[ring + p for p in
+                                                               ref3[idx, :2]]),
+                              *rr.Arrows2D.columns(origins=ref3[idx, :2],
+                                                   vectors=vec[:, :2])])
 
 def log_robot(rec: rr.RecordingStream, scenario: Scenario, result: SimulationResult,
-              idx: np.ndarray, *, ghost: bool = False) -> None:
+              idx: np.ndarray, *, ghost: bool = False, k: int = 0,
+              tint: tuple[int, int, int] | None = None) -> None:
     """The MJCF geometry of the robot (static, through rerun-loader-mjcf), its body poses over
-    time (``send_columns`` of ``Transform3D`` per body) and, with a trace, its contacts."""
-    model, logger = log_robot_geometry(rec, scenario, result, ghost=ghost)
+    time (``send_columns`` of ``Transform3D`` per body) and, with a trace, its contacts. The
+    k-th run beside others: ``tint`` its chassis, its heading arrow in its colour."""
+    model, logger = log_robot_geometry(rec, scenario, result, ghost=ghost, k=k, tint=tint)
     log_robot_poses(rec, model, logger, result, idx)
 
 def log_robot_geometry(rec: rr.RecordingStream, scenario: Scenario, result: SimulationResult,
-                       *, ghost: bool = False) -> tuple[Any, Any]:
+                       *, ghost: bool = False, k: int = 0,
+                       tint: tuple[int, int, int] | None = None) -> tuple[Any, Any]:
     """Static robot geometry and heading arrow; returns (visual model, loader) for the poses.
-    ``ghost``: drawn in one translucent colour (:data:`GHOST_RGBA`)."""
+    ``ghost``: drawn in one translucent colour (:data:`GHOST_RGBA`); ``tint``: the chassis in
+    that colour."""
 
-    spec = _visual_spec(_robot_params(result, scenario), ghost=ghost)
+    spec = _visual_spec(_robot_params(result, scenario), ghost=ghost, tint=tint)
     floor = spec.geom("floor")
     if floor is not None:
         spec.delete(floor)  # the floor is drawn once, under /world
@@ -208,7 +233,7 @@ def log_robot_geometry(rec: rr.RecordingStream, scenario: Scenario, result: Simu
     rec.reset_time()
     # heading arrow, fixed in the chassis frame (it moves with the chassis transform): out of
     # the nose at mid-height, clear of the contact-force arrows rising through the chassis
-    color = plant_color(result.plant, 0)
+    color = plant_color(result.plant, k)
     rec.log(f"{base}/heading", rr.CoordinateFrame(logger.paths.body_frame("chassis")),
             rr.Arrows3D(origins=[[0.29, 0.0, 0.035]], vectors=[[0.25, 0.0, 0.0]],
                         colors=[color], radii=0.012), static=True)
@@ -260,8 +285,14 @@ def log_paths(rec: rr.RecordingStream, result: SimulationResult, idx: np.ndarray
 
     base = plant_path(result.plant)
     color = plant_color(result.plant, k)
-    r3, r2 = TRAIL_RADII_M.get(result.plant, TRAIL_RADIUS_M) if multi else TRAIL_RADIUS_M
-    marker = 0.022 if multi and k > 0 else 0.035  # a second plant's dot sits inside the first
+    if not multi:
+        r3, r2 = TRAIL_RADIUS_M
+    elif result.plant in TRAIL_RADII_M:
+        r3, r2 = TRAIL_RADII_M[result.plant]
+    else:   # the k-th of several runs: narrower than the one before, drawn over it
+        r3, r2 = max(0.0035, 0.011 - 0.0025 * k), max(0.004, 0.012 - 0.003 * k)
+    # a later run's dot sits inside the earlier ones'
+    marker = max(0.015, 0.035 - 0.01 * k) if multi else 0.035
     xy = np.column_stack([result.x_m, result.y_m])
     t = result.time_s[idx]
     # segment j joins logged samples j-1 and j through every full-rate sample in between
