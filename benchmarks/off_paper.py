@@ -8,13 +8,16 @@ Cases (controller defaults, MuJoCo twin unless said):
    the fault figures (deviation from the fault-free run);
 2. start headings on the circle: full-scale voltage reversals, the largest wheel slip, twin vs
    analytic;
-3. the control rate on the circle, 1 kHz down to the lowest rate the poles allow (and one
+3. the control rate on the circle, 1 kHz down to the lowest rate the poles allow (45 and 60 Hz
+   among them: the physics step is chosen to divide the period; and one
    below it, refused);
 4. a reference faster than the robot can go: the tracking flag;
 5. the heading RRMSE of one circle run with θ0 written 0, 2π, −2π;
-6. the built-in model-mismatch scenario.
+6. the built-in model-mismatch scenario;
+7. splines that stop faster than the robot, so that it overshoots its resting goal (Table 2
+   and a 3x heavier robot, with and without reversing): the yaw turned after the goal.
 
-Usage: python benchmarks/off_paper.py [--cases 1,2,3,4,5,6]
+Usage: python benchmarks/off_paper.py [--cases 1,2,3,4,5,6,7]
 
 It also runs against an older checkout (``PYTHONPATH=<old tree> python
 benchmarks/off_paper.py``) for the figures before: what that version does not report prints as
@@ -25,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -115,7 +119,7 @@ def rates() -> None:
     print("3. circle vs control rate: θ RMSE [rad], RRMSE X / Y / θ [%], max |u|, "
           "saturated periods")
     base = load_scenario("circle")
-    for hz in (1000.0, 500.0, 250.0, 200.0, 100.0, 50.0, 40.0, 25.0):
+    for hz in (1000.0, 500.0, 250.0, 200.0, 100.0, 60.0, 50.0, 45.0, 40.0, 25.0):
         try:
             sc = base.with_changes(controller=dataclasses.replace(base.controller, rate_hz=hz))
         except (ParameterError, ScenarioError) as exc:
@@ -175,8 +179,36 @@ def mismatch() -> None:
               f" mm, max |i| {m['max_abs_current_a']:.1f} A, tracking {m.get('tracking', 'n/a')}")
 
 
+def overshoot() -> None:
+    print("7. splines that stop faster than the robot: it overshoots the resting goal "
+          "(yaw turned after the goal, final error, the most negative ν_ref)")
+    splines = (("3.5 s, 2 m", [0.0, 2.0, 3.5], [[0, 0], [1.0, 0.3], [2.0, 0.0]]),
+               ("6 s, 3 waypoints", [0.0, 2.0, 4.0, 6.0],
+                [[0, 0], [0.8, 0.6], [1.4, -0.2], [2.0, 0.0]]))
+    robots = (("Table 2", {}), ("3x heavier", {
+        "parameters": {"chassis_mass_kg": 47.0, "chassis_yaw_inertia_kgm2": 1.05},
+        "controller_model": {"base": "paper"}}))
+    for (label, times, pts), (robot, tables) in itertools.product(splines, robots):
+        for reverse in (False, True):
+            try:
+                sc = _user({"type": "spline", "times_s": times, "waypoints_m": pts},
+                           times[-1] + 2.5, initial_pose={"x_m": 0.0, "y_m": -0.05,
+                                                          "theta_rad": 0.3},
+                           controller={"allow_reverse": reverse}, **tables)
+            except ScenarioError as exc:
+                print(f"   n/a: {exc}")
+                return
+            r = run(sc)
+            after = r.time_s >= times[-1]
+            goal = np.array(pts[-1], float)
+            final = float(np.hypot(r.x_m[-1] - goal[0], r.y_m[-1] - goal[1]))
+            print(f"   {label:<17} {robot:<11} reverse {reverse!s:<5}: turned "
+                  f"{np.ptp(r.theta_rad[after]):.3f} rad after the goal, final "
+                  f"{final * 1e3:5.1f} mm, min ν_ref {np.nanmin(r.nu_ref_m_s[after]):+.3f} m/s")
+
+
 CASES = {"1": resting_ends, "2": start_headings, "3": rates, "4": too_fast,
-         "5": heading_branch, "6": mismatch}
+         "5": heading_branch, "6": mismatch, "7": overshoot}
 
 
 def main() -> None:

@@ -163,13 +163,14 @@ CAPTION = {"run": _run_caption, "study": _study_caption,
 
 
 def _blank(png: Path) -> bool:
-    """The screenshot shows no recording yet: the middle of the page is all one colour."""
+    """The screenshot shows no recording, or only part of it (the viewer was still loading
+    it: a loaded machine): under 1.5 % of the page is dark (text, plot lines, the robot).
+    Measured: a loaded dashboard 2.8–3.8 %, an empty viewer 0.8 %, one still loading (its
+    plots and documents empty) 0.4 %."""
     import matplotlib.image as mpimg  # lazy: only when judging a shot
 
-    img = mpimg.imread(str(png))
-    h, w = img.shape[:2]
-    mid = img[int(0.12 * h):int(0.7 * h), int(0.15 * w):int(0.8 * w), :3]
-    return float(mid.std()) < 0.02
+    grey = mpimg.imread(str(png))[:, :, :3].mean(axis=2)
+    return float((grey < 0.5).mean()) < 0.015
 
 
 def _shoot(tool: str, rrd: Path, png: Path, wait_s: float, tries: int, size: str) -> str:

@@ -159,6 +159,12 @@ def print_table(summary: dict[str, Any]) -> None:
         cells = ["diverged" if ctrls[n].get("diverged") else
                  _cell(ctrls[n], key, scale, digits) for n in names]
         print(f"  {label:<27}" + "".join(f"{c:>{width}}" for c in cells))
+    for n in names:
+        ws = ctrls[n].get("warnings") or []
+        if ws:
+            print(f"  {n} warnings: " + ", ".join(
+                f"{w['kind'].replace('_', ' ')} ({format_number(w['value'], 3)} {w['unit']} "
+                f"at {w['time_s']:.2f} s)" for w in ws))
     if not samples:
         return
     wide = width + 8

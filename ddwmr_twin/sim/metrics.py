@@ -43,7 +43,7 @@ from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import Scenario
 
 __all__ = ["rrmse_percent", "wrap_angle", "tracking_metrics", "step_response", "agreement",
-           "metrics", "scenario_metrics", "fault_free_run", "reversed_travel",
+           "metrics", "scenario_metrics", "fault_free_run", "reversed_travel", "heading_error",
            "path_size_m", "default_max_tracking_error_m", "TRACKING_ERROR_PATH_FRACTION"]
 
 TRACKING_ERROR_PATH_FRACTION = 0.1
@@ -103,6 +103,12 @@ def _heading_error(theta: np.ndarray, theta_ref: np.ndarray,
         half = (et + 0.5 * math.pi) % math.pi - 0.5 * math.pi
         et = np.where(backwards, half, et)
     return et
+
+
+def heading_error(result: SimulationResult) -> np.ndarray:
+    """The heading error of every sample, wrap(θ − θ_ref) [rad], modulo π where the robot
+    drives backwards on purpose (:func:`reversed_travel`), shape (N,)."""
+    return _heading_error(result.theta_rad, result.theta_ref_rad, reversed_travel(result))
 
 
 def path_size_m(result: SimulationResult) -> float:

@@ -37,7 +37,7 @@ import numpy as np
 from ddwmr_twin.errors import ScenarioError, SimulationError
 from ddwmr_twin.model.uncertainty import UncertaintySpec
 from ddwmr_twin.sim.loop import run
-from ddwmr_twin.sim.metrics import scenario_metrics, wrap_angle
+from ddwmr_twin.sim.metrics import heading_error, scenario_metrics
 from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import Scenario
 from ddwmr_twin.studies.sample import is_stable, sample_scenario
@@ -111,7 +111,7 @@ def comparison_metrics(scenario: Scenario, result: SimulationResult) -> dict[str
     m = scenario_metrics(scenario, result)
     if result.mode == "tracking":
         ep = np.hypot(result.x_m - result.x_ref_m, result.y_m - result.y_ref_m)
-        et = np.abs(wrap_angle(result.theta_rad - result.theta_ref_rad))
+        et = np.abs(heading_error(result))     # modulo π where it drives backwards
         m["max_error"] = {"position_m": float(ep.max()), "theta_rad": float(et.max())}
     params = result.info.get("params") or scenario.params
     limit = (1.0 - SATURATION_RTOL) * float(params.supply_voltage_v)

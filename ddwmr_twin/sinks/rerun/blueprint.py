@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import rerun.blueprint as rrb
 
 from ddwmr_twin.sim.result import SimulationResult
@@ -11,6 +12,7 @@ from ddwmr_twin.sinks.rerun.compare import COMPARE_ROOT, pair
 from ddwmr_twin.sinks.rerun.style import (
     GRID_SPACING_M,
     TIMELINE,
+    plant_color,
     plant_path,
     scene_center,
     time_axis,
@@ -20,14 +22,33 @@ from ddwmr_twin.sinks.rerun.world import pose_source
 __all__ = ["build_blueprint"]
 
 
+_COLOUR_NAMES = {(31, 119, 180): "blue", (255, 127, 14): "orange", (148, 103, 189): "purple",
+                 (140, 86, 75): "brown", (227, 119, 194): "pink", (127, 127, 127): "grey",
+                 (188, 189, 34): "olive", (23, 190, 207): "cyan"}
+"""The names of :data:`~ddwmr_twin.sinks.rerun.style.RUN_COLORS`, for titles."""
+
+
 def view3d_name(results: Sequence[SimulationResult]) -> str:
     """Title of the 3D view: what places each robot (MuJoCo's own state, or the planar pose
     x, y, θ of a plant that has no other)."""
     both = pair(results)
+    r0 = results[0]
+    ref = (" · reference: green pin" if r0.mode == "tracking"
+           and bool(np.all(np.isfinite(r0.x_ref_m))) else "")
     if both is not None:
-        return (f"3D · {pose_source(both[0])} · analytic = orange ghost, drawn at its x, y, θ "
-                "· reference: green pin")
-    return "3D · " + " · ".join(pose_source(r) for r in results) + " · reference: green pin"
+        twin = both[0]
+        rate = ""
+        if twin.trace is not None and twin.trace.n_samples > 1:
+            dt = float(np.median(np.diff(twin.trace.time_s)))
+            rate = f" at {1.0 / dt:.3g} Hz" if dt > 0 else ""
+        placed = f"MuJoCo's own state{rate}" if twin.trace is not None else "its x, y, θ"
+        return f"3D · twin: {placed} · analytic: orange ghost at its x, y, θ{ref}"
+    if len(results) > 1:       # runs beside each other (a controller comparison): one line
+        names = ", ".join(f"{r.plant} ({_COLOUR_NAMES.get(plant_color(r.plant, k), 'tinted')})"
+                          for k, r in enumerate(results))
+        how = {pose_source(r).partition(": ")[2] for r in results}
+        return f"3D · {names}: {' / '.join(sorted(how))}{ref}"
+    return "3D · " + pose_source(r0) + ref
 
 
 def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | None = None,
@@ -76,8 +97,9 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
     view2d = rrb.Spatial2DView(
         name=f"Top view x–y (y up, grid {GRID_SPACING_M:g} m)", origin="/",
         contents=["+ /top/**"], overrides=grow2,
-        visual_bounds=rrb.VisualBounds2D(x_range=[cx - 1.15 * half, cx + 1.15 * half],
-                                         y_range=[-(cy + 1.15 * half), -(cy - 1.15 * half)]),
+        # room around the path for the event labels and the reference ring
+        visual_bounds=rrb.VisualBounds2D(x_range=[cx - 1.3 * half, cx + 1.3 * half],
+                                         y_range=[-(cy + 1.3 * half), -(cy - 1.3 * half)]),
         background=rrb.Background(color=[250, 250, 250]),
     )
 

@@ -42,8 +42,8 @@ def metrics_markdown(metrics: dict[str, Any] | None, results: Sequence[Simulatio
         row("tracking", lambda m: "yes" if m["tracking"] else "NO (lost the path)")
         row("worst error after settling [m]",
             lambda m: m["verdict"]["max_tracking_error_m"])
-        row("  at [s]", lambda m: m["verdict"]["max_tracking_error_time_s"])
-        row("  limit [m]", lambda m: m["verdict"]["max_tracking_error_limit_m"])
+        row("worst error at [s]", lambda m: m["verdict"]["max_tracking_error_time_s"])
+        row("worst error limit [m]", lambda m: m["verdict"]["max_tracking_error_limit_m"])
         row("final error [m]", lambda m: m["final_error"]["position_m"])
         row("RMSE θ [rad]", lambda m: m["rmse"]["theta_rad"])
         row("RMSE position [m]", lambda m: m["rmse"]["position_m"])
