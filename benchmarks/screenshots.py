@@ -85,9 +85,11 @@ def _warnings(m: dict[str, Any]) -> str:
 
 
 def _run_caption(m: dict[str, Any]) -> list[str]:
-    head = (f"{m['scenario']} on the {m['plant']} plant ({m.get('actuator') or 'no'} motors), "
-            f"{m['sim_time_s']:g} s at {m['control_rate_hz']:g} Hz, physics step "
-            f"{_f(m.get('physics_timestep_s'))} s")
+    motors = f" ({m['actuator']} motors)" if m.get("actuator") else ""
+    step = (f", physics step {_f(m['physics_timestep_s'])} s"
+            if m.get("physics_timestep_s") is not None else "")
+    head = (f"{m['scenario']} on the {m['plant']} plant{motors}, {m['sim_time_s']:g} s at "
+            f"{m['control_rate_hz']:g} Hz{step}")
     lines = [head]
     if "verdict" in m:
         v, r = m["verdict"], m["rrmse_percent"]

@@ -42,6 +42,9 @@ __all__ = ["record_fit", "record_replay"]
 LOG_COLOR = (40, 40, 40)
 FIT_COLOR = (214, 39, 40)
 START_COLOR = (160, 160, 160)
+_WIDTHS = (4.5, 2.5, 1.0)
+"""Line widths [UI points] of the log, the first model and the next one: the log widest and
+under, so where they coincide each one still shows."""
 _LABELS = {"wheel_speed_right_rad_s": "wheel speed right", "wheel_speed_left_rad_s":
            "wheel speed left", "current_right_a": "current right", "current_left_a":
            "current left", "x_m": "x", "y_m": "y", "theta_rad": "θ",
@@ -100,12 +103,14 @@ def _log_fit(rec: rr.RecordingStream, result: FitResult) -> None:
         unit = SIGNAL_UNITS[s]
         rows = fresh if s in ("x_m", "y_m", "theta_rad") else slice(None)
         lab = _LABELS[s]
+        # widest first: the log under the fitted model under the starting one, so that
+        # where they coincide each still shows
         send_series(rec, f"/fit/{s}/log", t[rows], m[rows], [f"{lab}: log [{unit}]"],
-                    [LOG_COLOR])
+                    [LOG_COLOR], width=_WIDTHS[0])
         send_series(rec, f"/fit/{s}/fitted", t, result.prediction[s],
-                    [f"{lab}: fitted model [{unit}]"], [FIT_COLOR])
+                    [f"{lab}: fitted model [{unit}]"], [FIT_COLOR], width=_WIDTHS[1])
         send_series(rec, f"/fit/{s}/start", t, result.prediction_start[s],
-                    [f"{lab}: starting model [{unit}]"], [START_COLOR])
+                    [f"{lab}: starting model [{unit}]"], [START_COLOR], width=_WIDTHS[2])
         send_series(rec, f"/fit/residual/{s}", t[rows], (result.prediction[s] - m)[rows],
                     [f"{lab}: fitted − log [{unit}]"], [FIT_COLOR])
     send_series(rec, "/fit/voltage", t, log.voltage_v, ["u right [V]", "u left [V]"],
@@ -218,11 +223,13 @@ def _log_replay(rec: rr.RecordingStream, result: ReplayResult, log_rate_hz: floa
     for name, m in meas.items():
         unit = SIGNAL_UNITS[name]
         lab = _LABELS[name]
-        send_series(rec, f"/replay/{name}/log", t, m, [f"{lab}: log [{unit}]"], [LOG_COLOR])
-        for r in runs:
+        send_series(rec, f"/replay/{name}/log", t, m, [f"{lab}: log [{unit}]"], [LOG_COLOR],
+                    width=_WIDTHS[0])
+        for k, r in enumerate(runs):
             twin = np.interp(t, r.time_s, _signal(r, name))
             send_series(rec, f"/replay/{name}/{r.plant}", t, twin,
-                        [f"{lab}: {r.plant} [{unit}]"], [colors[r.plant]])
+                        [f"{lab}: {r.plant} [{unit}]"], [colors[r.plant]],
+                        width=_WIDTHS[min(k + 1, 2)])
             send_series(rec, f"/replay/error/{name}/{r.plant}", t, twin - m,
                         [f"{lab}: {r.plant} − log [{unit}]"], [colors[r.plant]])
     send_series(rec, "/replay/voltage", t, log.voltage_v, ["u right [V]", "u left [V]"],
@@ -272,7 +279,7 @@ def _replay_blueprint(result: ReplayResult) -> rrb.Blueprint:
                                        look_target=[cx, cy, 0.0], eye_up=[0.0, 0.0, 1.0]),
         background=rrb.Background(color=[235, 238, 242]))
     view2d = rrb.Spatial2DView(
-        name=f"Top view x–y (y up, grid {GRID_SPACING_M:g} m): log dark, twins coloured",
+        name=f"Top view (grid {GRID_SPACING_M:g} m): log dark, twins coloured",
         origin="/", contents=["+ /top/**"],
         visual_bounds=rrb.VisualBounds2D(x_range=[cx - 1.15 * half, cx + 1.15 * half],
                                          y_range=[-(cy + 1.15 * half), -(cy - 1.15 * half)]))
