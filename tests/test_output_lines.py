@@ -90,10 +90,26 @@ def test_fit_says_it_wrote_each_output(log_csv, tmp_path, capsys):
 def test_replay_says_it_wrote_each_output(log_csv, tmp_path, capsys):
     js, rrd = tmp_path / "replay.json", tmp_path / "replay.rrd"
     assert main(["replay", str(log_csv), "--plant", "analytic", "--json", str(js),
-                 "--record", str(rrd)]) == 0
-    lines = _wrote(capsys.readouterr().err)
+                 "--record", str(rrd), "--params", str(_params_file(tmp_path))]) == 0
+    out, err = capsys.readouterr()
+    lines = _wrote(err)
     _says(lines, js, "replay JSON")
     _says(lines, rrd, "Rerun recording of log and twins")
+    # the table: every cell apart from its neighbours (nothing runs together)
+    table = [ln for ln in out.splitlines()[1:] if ln.strip()]
+    head = re.split(r"\s{2,}", table[0].strip())
+    assert head == ["signal", "log peak", "nominal RMS", "nominal max", "fitted RMS",
+                    "fitted max"]
+    for row in table[1:]:
+        cells = re.split(r"\s{2,}", row.strip())
+        assert len(cells) == len(head) + 1 or row.strip().startswith("position"), row
+
+
+def _params_file(tmp_path: Path) -> Path:
+    """A [parameters] file 5 % off Table 2's resistances (the 'fitted' set of a replay)."""
+    p = tmp_path / "fitted.toml"
+    p.write_text("[parameters.drive]\nresistance_ohm = 0.78\n", encoding="utf-8")
+    return p
 
 
 def test_compare_controllers_says_it_wrote_each_output(tmp_path, capsys):

@@ -94,7 +94,8 @@ def _print_study(s: dict[str, Any]) -> None:
           f"samples ({s['distribution']} ±{100 * s['spread']:g} %, {s['sampler']} sampler, "
           f"seed {s['seed']}){wk}: {s['wall_time_s']:.1f} s")
     nst = round(s["stable_fraction"] * s["samples"]) if s["stable_fraction"] is not None else 0
-    crit = (f"no divergence, final position error <= {s['max_final_error_m']:g} m"
+    crit = (f"no divergence, final position error <= {s['max_final_error_m']:g} m, never "
+            "beyond max_tracking_error_m after the settling time"
             if s["mode"] == "tracking" else "no divergence")
     print(f"  {nst}/{s['samples']} stable ({crit})")
     if s["unstable_samples"]:
