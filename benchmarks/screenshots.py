@@ -7,8 +7,9 @@ its JSON; the recording is opened in the real Rerun web viewer (headless Chromiu
 warnings, taken from the JSON), and ``OUT/index.md`` shows them all, so a reviewer can look
 at the recordings without a viewer.
 
-A screenshot that comes back blank (the viewer had not loaded the recording yet: a loaded
-machine) is taken again with twice the wait, up to ``--tries`` times.
+A screenshot that comes back blank or half-loaded (the viewer had not received the whole
+recording yet: a loaded machine) is taken again with twice the wait, up to ``--tries`` times;
+one that never loads is said so in its caption.
 
 Usage::
 
@@ -166,13 +167,17 @@ CAPTION = {"run": _run_caption, "study": _study_caption,
 
 def _blank(png: Path) -> bool:
     """The screenshot shows no recording, or only part of it (the viewer was still loading
-    it: a loaded machine): under 1.5 % of the page is dark (text, plot lines, the robot).
-    Measured: a loaded dashboard 2.8–3.8 %, an empty viewer 0.8 %, one still loading (its
-    plots and documents empty) 0.4 %."""
+    it: a loaded machine): under 1.5 % of the page is dark (measured: a loaded dashboard
+    2.8–3.8 %, an empty viewer 0.8 %), or the viewer still shows its receive latency
+    ("143 s latency") in the top bar beside the rasterizer note, as it does while data is
+    arriving (3.5–4 % of that box dark; 0 once everything is in)."""
     import matplotlib.image as mpimg  # lazy: only when judging a shot
 
-    grey = mpimg.imread(str(png))[:, :, :3].mean(axis=2)
-    return float((grey < 0.5).mean()) < 0.015
+    img = mpimg.imread(str(png))[:, :, :3]
+    grey = img.mean(axis=2)
+    h, w = grey.shape
+    latency = grey[int(0.008 * h):int(0.026 * h), int(0.14 * w):int(0.25 * w)]
+    return float((grey < 0.5).mean()) < 0.015 or float((latency < 0.6).mean()) > 0.01
 
 
 def _shoot(tool: str, rrd: Path, png: Path, wait_s: float, tries: int, size: str) -> str:

@@ -313,7 +313,8 @@ def test_events_on_the_timeline(tmp_path, circle_short):
     np.testing.assert_allclose(rrd.times("/top/analytic/events", "Points2D:positions"),
                                [0.5, 1.25], atol=1e-9)
     labels = rrd.text("/top/analytic/events", "Points2D:labels")
-    assert labels == ["payload (0.5 s)", "fault (1.25 s), fault_end (1.252 s)"]
+    # short labels (a label runs off the top view's edge near it): a fault and its end as one
+    assert labels == ["payload 0.5 s", "fault 1.25–1.252 s"]
     j = np.searchsorted(res.time_s, 0.5)
     np.testing.assert_allclose(rrd.values("/top/analytic/events", "Points2D:positions")[0, 0],
                                [res.x_m[j], res.y_m[j]], rtol=RTOL)

@@ -341,11 +341,16 @@ def log_events(rec: rr.RecordingStream, results: Sequence[SimulationResult]) -> 
         m_t: list[float] = []
         m_xy: list[np.ndarray] = []
         m_lab: list[str] = []
+        m_kind: list[str] = []
         for e, xy in zip(r.events, spots, strict=True):
-            label = f"{e.kind} ({e.time_s:g} s)"
+            label = f"{e.kind} {e.time_s:g} s"
             if m_xy and float(np.hypot(*(xy - m_xy[-1]))) < EVENT_MERGE_M:
-                m_lab[-1] += f", {label}"
+                if e.kind == f"{m_kind[-1]}_end":   # a fault and its end: "push 10–10.1 s"
+                    m_lab[-1] = m_lab[-1][:-2] + f"–{e.time_s:g} s"
+                else:
+                    m_lab[-1] += f", {label}"
                 continue
+            m_kind.append(e.kind)
             m_t.append(e.time_s)
             m_xy.append(xy)
             m_lab.append(label)
