@@ -208,7 +208,7 @@ def _log_replay(rec: rr.RecordingStream, result: ReplayResult, log_rate_hz: floa
     log_world(rec, result.scenario, runs, idx)
     colors = {r.plant: plant_color(r.plant, k) for k, r in enumerate(runs)}
     for k, r in enumerate(runs):
-        log_robot(rec, result.scenario, r, idx, ghost=k != 0)
+        log_robot(rec, result.scenario, r, idx, ghost=k != 0, k=k)
         log_paths(rec, r, idx, k)
     t = log.time_s - log.time_s[0]
     if log.pose is not None:
