@@ -105,19 +105,22 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
 
     axis = time_axis(float(results[0].time_s[-1]))
 
-    def ts(name: str, keys: Sequence[str], ref: str | None = None) -> rrb.TimeSeriesView:
+    def ts(name: str, keys: Sequence[str], ref: str | None = None, *,
+           corner: rrb.Corner2D = rrb.Corner2D.RightBottom) -> rrb.TimeSeriesView:
         contents = [f"+ {plant_path(p)}/series/{k}" for p in plants for k in keys]
         if ref is not None and tracking:
             contents.append(f"+ /reference/series/{ref}")
         return rrb.TimeSeriesView(name=name, origin="/", contents=contents, axis_x=axis,
-                                  plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom))
+                                  plot_legend=rrb.PlotLegend(corner))
 
     if tracking:
         track = rrb.Vertical(
             ts("X vs reference [m]", ["x"], "x"), ts("Y vs reference [m]", ["y"], "y"),
             ts("θ vs reference [rad]", ["theta"], "theta"),
-            ts("Position errors e_x, e_y [m]", ["error_position"]),
-            ts("Heading error e_θ [rad]", ["error_heading"]),
+            # errors die out after the start: their legends at the top right cover nothing
+            ts("Position errors e_x, e_y [m]", ["error_position"],
+               corner=rrb.Corner2D.RightTop),
+            ts("Heading error e_θ [rad]", ["error_heading"], corner=rrb.Corner2D.RightTop),
             name="Tracking")
         speeds = rrb.Vertical(ts("Forward speed ν vs inner-loop reference [m/s]", ["nu"]),
                               ts("Yaw rate ω vs inner-loop reference [rad/s]", ["omega"]),

@@ -33,6 +33,7 @@ from ddwmr_twin.sinks.rerun.style import (
     plant_color,
     plant_path,
     scene_center,
+    stacked_widths,
     time_axis,
 )
 from ddwmr_twin.sinks.rerun.world import log_paths, log_robot, log_world
@@ -42,9 +43,6 @@ __all__ = ["record_fit", "record_replay"]
 LOG_COLOR = (40, 40, 40)
 FIT_COLOR = (214, 39, 40)
 START_COLOR = (160, 160, 160)
-_WIDTHS = (4.5, 2.5, 1.0)
-"""Line widths [UI points] of the log, the first model and the next one: the log widest and
-under, so where they coincide each one still shows."""
 _LABELS = {"wheel_speed_right_rad_s": "wheel speed right", "wheel_speed_left_rad_s":
            "wheel speed left", "current_right_a": "current right", "current_left_a":
            "current left", "x_m": "x", "y_m": "y", "theta_rad": "θ",
@@ -103,14 +101,15 @@ def _log_fit(rec: rr.RecordingStream, result: FitResult) -> None:
         unit = SIGNAL_UNITS[s]
         rows = fresh if s in ("x_m", "y_m", "theta_rad") else slice(None)
         lab = _LABELS[s]
-        # widest first: the log under the fitted model under the starting one, so that
-        # where they coincide each still shows
+        # the viewer draws fitted, log, start in that (path) order: each one narrower than
+        # the one before, so that where they coincide each still shows
+        w = stacked_widths(["fitted", "log", "start"], base=1.0, step=1.75)
         send_series(rec, f"/fit/{s}/log", t[rows], m[rows], [f"{lab}: log [{unit}]"],
-                    [LOG_COLOR], width=_WIDTHS[0])
+                    [LOG_COLOR], width=w["log"])
         send_series(rec, f"/fit/{s}/fitted", t, result.prediction[s],
-                    [f"{lab}: fitted model [{unit}]"], [FIT_COLOR], width=_WIDTHS[1])
+                    [f"{lab}: fitted model [{unit}]"], [FIT_COLOR], width=w["fitted"])
         send_series(rec, f"/fit/{s}/start", t, result.prediction_start[s],
-                    [f"{lab}: starting model [{unit}]"], [START_COLOR], width=_WIDTHS[2])
+                    [f"{lab}: starting model [{unit}]"], [START_COLOR], width=w["start"])
         send_series(rec, f"/fit/residual/{s}", t[rows], (result.prediction[s] - m)[rows],
                     [f"{lab}: fitted − log [{unit}]"], [FIT_COLOR])
     send_series(rec, "/fit/voltage", t, log.voltage_v, ["u right [V]", "u left [V]"],
@@ -220,16 +219,18 @@ def _log_replay(rec: rr.RecordingStream, result: ReplayResult, log_rate_hz: floa
             [np.column_stack([xy, np.full(len(xy), 0.003)])], colors=[LOG_COLOR],
             radii=0.005), static=True)
     meas = measured_signals(log)
+    # drawn in path order (log, twin_fitted, twin_nominal): each narrower than the one before
+    widths = stacked_widths(["log", *(r.plant for r in runs)], base=1.0, step=1.75)
     for name, m in meas.items():
         unit = SIGNAL_UNITS[name]
         lab = _LABELS[name]
         send_series(rec, f"/replay/{name}/log", t, m, [f"{lab}: log [{unit}]"], [LOG_COLOR],
-                    width=_WIDTHS[0])
-        for k, r in enumerate(runs):
+                    width=widths["log"])
+        for r in runs:
             twin = np.interp(t, r.time_s, _signal(r, name))
             send_series(rec, f"/replay/{name}/{r.plant}", t, twin,
                         [f"{lab}: {r.plant} [{unit}]"], [colors[r.plant]],
-                        width=_WIDTHS[min(k + 1, 2)])
+                        width=widths[r.plant])
             send_series(rec, f"/replay/error/{name}/{r.plant}", t, twin - m,
                         [f"{lab}: {r.plant} − log [{unit}]"], [colors[r.plant]])
     send_series(rec, "/replay/voltage", t, log.voltage_v, ["u right [V]", "u left [V]"],

@@ -21,6 +21,7 @@ from ddwmr_twin.sinks.rerun.style import (
     decimation_indices,
     plant_color,
     plant_path,
+    stacked_widths,
 )
 from ddwmr_twin.sinks.rerun.world import log_events, log_paths, log_robot, log_world
 from ddwmr_twin.studies.compare import SPREAD_FIGURES, ControllerComparison, figure
@@ -41,9 +42,12 @@ def comparison_markdown(summary: dict[str, Any]) -> str:
     for key, label in SPREAD_FIGURES:
         if key.startswith("fault") and all(figure(c, key) is None for c in ctrls.values()):
             continue
-        cells = ["diverged" if ctrls[n].get("diverged") else format_number(figure(ctrls[n], key))
-                 for n in names]
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        # three digits, lengths in mm: the table fits the document's pane for 3 controllers
+        scale = 1e3 if label.endswith("[m]") else 1.0
+        shown = label[:-3] + "[mm]" if scale != 1.0 else label
+        cells = ["diverged" if ctrls[n].get("diverged") else
+                 format_number(figure(ctrls[n], key), 3, scale=scale) for n in names]
+        lines.append(f"| {shown} | " + " | ".join(cells) + " |")
     lines += ["", "## All figures (JSON)", "", "```json",
               json.dumps(summary, indent=2, default=str), "```"]
     return "\n".join(lines)
@@ -71,11 +75,12 @@ def record_comparison(cmp: ControllerComparison, *, summary: dict[str, Any] | No
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log("/top", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
         log_world(rec, cmp.scenario, results, idx)
+        widths = stacked_widths([r.plant for r in results])
         for k, r in enumerate(results):
             color = plant_color(r.plant, k)
             log_robot(rec, cmp.scenario, r, idx, k=k, tint=color)
             log_paths(rec, r, idx, k, multi=True)
-            log_series(rec, r, idx, k, True, n_runs=len(results))
+            log_series(rec, r, idx, k, True, width=widths[r.plant])
             if r.trace is not None:
                 log_trace_series(rec, plant_path(r.plant), r.trace, trace_rows(r.trace, idx),
                                  k, f" · {r.plant}")

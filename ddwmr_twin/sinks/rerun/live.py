@@ -21,8 +21,10 @@ from ddwmr_twin.sinks.rerun.style import (
     APPLICATION_ID,
     DEFAULT_LOG_RATE_HZ,
     FLUSH_TIMEOUT_S,
+    SERIES_WIDTH,
     decimation_indices,
     plant_path,
+    stacked_widths,
 )
 from ddwmr_twin.sinks.rerun.viewer import ViewerConnectionError, viewer_urls
 from ddwmr_twin.sinks.rerun.world import (
@@ -109,6 +111,8 @@ class LiveStream:
                     for p in plants]
         self._plants = list(plants)
         self._multi = len(previews) > 1
+        self._widths = stacked_widths(self._plants) if self._multi else \
+            {p: SERIES_WIDTH for p in self._plants}
         self._rec = rr.RecordingStream(APPLICATION_ID)
         self._rec.set_sinks(*[rr.GrpcSink(u) for u in live])
         self._rec.send_blueprint(build_blueprint(previews), make_active=True, make_default=True)
@@ -150,7 +154,7 @@ class LiveStream:
         # the trail joins the previous logged sample to the new ones
         with_prev = np.concatenate([[last], new]) if last >= 0 else new
         log_paths(rec, prefix, with_prev, k, multi=self._multi)
-        log_series(rec, prefix, new, k, self._multi, n_runs=2 if self._multi else 1)
+        log_series(rec, prefix, new, k, self._multi, width=self._widths[plant])
         if prefix.trace is not None:
             log_trace_series(rec, plant_path(plant), prefix.trace,
                              trace_rows(prefix.trace, new, last), k,

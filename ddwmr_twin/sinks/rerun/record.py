@@ -35,8 +35,10 @@ from ddwmr_twin.sinks.rerun.style import (
     APPLICATION_ID,
     DEFAULT_LOG_RATE_HZ,
     FLUSH_TIMEOUT_S,
+    SERIES_WIDTH,
     decimation_indices,
     plant_path,
+    stacked_widths,
 )
 from ddwmr_twin.sinks.rerun.viewer import ViewerConnectionError, viewer_urls
 from ddwmr_twin.sinks.rerun.world import (
@@ -80,10 +82,11 @@ def log_results(rec: rr.RecordingStream, results: Sequence[SimulationResult], *,
     rec.log("/top", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
     log_world(rec, scenario, results, idx)
     multi = len(results) > 1
+    widths = stacked_widths(plants) if multi else {r0.plant: SERIES_WIDTH}
     for k, r in enumerate(results):
         log_robot(rec, scenario, r, idx, ghost=multi and r.plant == "analytic")
         log_paths(rec, r, idx, k, multi=multi)
-        log_series(rec, r, idx, k, multi, n_runs=len(results))
+        log_series(rec, r, idx, k, multi, width=widths[r.plant])
         if r.trace is not None:
             log_trace_series(rec, plant_path(r.plant), r.trace, trace_rows(r.trace, idx), k,
                              f" · {r.plant}" if multi else "")

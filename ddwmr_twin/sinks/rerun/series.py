@@ -43,18 +43,19 @@ def send_series(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.nd
                      columns=rr.Scalars.columns(scalars=vals))
 
 def log_series(rec: rr.RecordingStream, result: SimulationResult, idx: np.ndarray,
-               k: int, multi: bool, *, n_runs: int = 1) -> None:
-    """The time-series groups of one plant under ``/plants/<plant>/series/...``: the k-th of
-    ``n_runs`` runs (``multi``: beside others; each keeps one colour family, its legends
-    name it, and the earlier runs' lines are wider so the later ones on top leave them
-    visible)."""
+               k: int, multi: bool, *, width: float = SERIES_WIDTH) -> None:
+    """The time-series groups of one plant under ``/plants/<plant>/series/...``: the k-th
+    run (``multi``: beside others; each keeps one colour family and its legends name it),
+    its lines ``width`` UI points wide (beside others:
+    :func:`~ddwmr_twin.sinks.rerun.style.stacked_widths`, so the later-drawn lines on top
+    leave the earlier ones visible)."""
     base = f"{plant_path(result.plant)}/series"
     t = result.time_s[idx]
     p = result.plant
     sfx = f" · {p}" if multi else ""
     c = plant_color(p, k)
     cr, cl = side_colors(k, p, multi=multi)
-    w = SERIES_WIDTH + 1.25 * max(0, n_runs - 1 - k)
+    w = width
 
     def send(path: str, vals: np.ndarray, names: Sequence[str],
              colors: Sequence[tuple[int, int, int]]) -> None:

@@ -15,7 +15,8 @@ __all__ = ["TIMELINE", "DEFAULT_LOG_RATE_HZ", "APPLICATION_ID", "PLANT_COLORS", 
            "FORCE_SCALE_M_PER_N", "SLIP_COLOR", "SLIP_MIN_M_S", "SLIP_SCALE_S",
            "TRAIL_RADII_M", "TRAIL_RADIUS_M", "SERIES_WIDTH", "REF_SERIES_WIDTH",
            "RUN_COLORS", "REF_PIN_HEIGHT_M", "REF_RING_RADIUS_M", "plant_path", "plant_color",
-           "side_colors", "lighter", "decimation_indices", "scene_center", "time_axis"]
+           "side_colors", "lighter", "decimation_indices", "scene_center", "time_axis",
+           "stacked_widths"]
 
 
 TIMELINE = "sim_time"
@@ -104,6 +105,16 @@ def side_colors(k: int, plant: str | None = None, *, multi: bool = False
         return SIDE_COLORS
     c = plant_color(plant or "", k)
     return c, lighter(c, 0.55)
+
+
+def stacked_widths(names: Sequence[str], *, base: float = SERIES_WIDTH,
+                   step: float = 1.25) -> dict[str, float]:
+    """Line widths [UI points] for runs whose lines may coincide: the viewer draws a plot's
+    series in the order of their entity paths, so the run drawn first (the name first in
+    sorted order) is the widest and each later one ``step`` narrower, down to ``base``:
+    where they coincide every one still shows as an edge around the next."""
+    order = sorted(set(names))
+    return {n: base + step * (len(order) - 1 - i) for i, n in enumerate(order)}
 
 
 def time_axis(duration_s: float) -> object:
