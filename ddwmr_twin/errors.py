@@ -18,6 +18,12 @@ class ScenarioError(TwinError, ValueError):
     """A scenario (file, dictionary or CLI option) is malformed or names something unknown."""
 
 
+class RobotFileError(ScenarioError):
+    """A user's robot MJCF (``[robot]``, ``--robot``) cannot be the twin: MuJoCo cannot read
+    it, it names an unknown body or joint, or its shape is not a differential drive (wheels
+    not hinges, axes not parallel or level, no floor, a massless chassis…)."""
+
+
 class ModelError(TwinError):
     """The MuJoCo model lacks a named element the twin relies on, or does not compile."""
 
@@ -76,3 +82,8 @@ class ControllerError(TwinError, RuntimeError):
 
 def _controller_error(message: str, controller: str, time_s: float | None) -> ControllerError:
     return ControllerError(message, controller=controller, time_s=time_s)
+
+
+class CalibrationError(TwinError, RuntimeError):
+    """A fit that cannot be trusted and is refused (e.g. its replay of a training run runs
+    away); nothing is written (exit code 1)."""

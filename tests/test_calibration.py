@@ -43,6 +43,20 @@ def expected(truth, name: str) -> float:
     return fit_target(truth, name)
 
 
+ZERO_ABS = {"coulomb_friction_nm": 2e-3, "input_delay_s": 2e-4}
+"""A robot without dry friction or delay: the fit finds them at 0 (at their bound) or below
+these (2e-3 N·m is 0.3 % of the motor torque of 1 A; 0.2 ms a tenth of a sample at 500 Hz)."""
+
+
+def close(f, truth, n: str, *, rel: float) -> bool:
+    """``n``'s estimate matches the truth within ``rel``, or, for a truth of 0 (no dry
+    friction, no delay), is at its bound or below :data:`ZERO_ABS`."""
+    v = expected(truth, n)
+    if v == 0.0:
+        return n in f.at_bound or f.estimate[n] <= ZERO_ABS[n.rpartition(".")[2]]
+    return f.estimate[n] == pytest.approx(v, rel=rel)
+
+
 def excitation(duration_s: float):
     data = tomllib.loads((scenario_dir() / "excitation.toml").read_text())
     data["duration_s"] = duration_s
@@ -70,10 +84,13 @@ def without(log: RobotLog, *, currents: bool = False, pose: bool = False) -> Rob
 def test_noiseless_log_each_identifiable_parameter_within_2_percent(seed):
     truth = draw(seed)
     f = fit_log(make_log(truth, duration_s=10.0))
-    assert set(f.free) == set(FIT_NAMES) - {"chassis_mass_kg"}
+    none = {"right.coulomb_friction_nm", "left.coulomb_friction_nm", "input_delay_s"}
+    assert set(f.free) == set(FIT_NAMES) - {"chassis_mass_kg"} - none
+    for n in none:        # the robot has neither dry friction nor delay: held at 0, said so
+        assert value_of(f.params, n) == 0.0 and "held at 0" in f.held[n], n
     assert "chassis_mass_kg" in f.held and "torque-to-inertia" in f.held["chassis_mass_kg"]
     for n in f.free:
-        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02), n
+        assert close(f, truth, n, rel=0.02), n
     combos = {c["name"]: c["value"] for c in f.combinations}
     for side in ("right", "left"):
         d = truth.side(side)
@@ -93,7 +110,7 @@ def test_realistic_sensors_within_5_percent_and_intervals_cover_90_percent_of_20
         f = fit_log(make_log(truth, duration_s=6.0, sensors="realistic", seed=k))
         for n in f.free:
             v = expected(truth, n)
-            assert f.estimate[n] == pytest.approx(v, rel=0.05), (k, n)
+            assert close(f, truth, n, rel=0.05), (k, n, f.estimate[n], v)
             lo, hi = f.interval_95[n]
             covered.setdefault(n, []).append(lo <= v <= hi)
         # speeds from encoder counts over one sample: the fit finds that window
@@ -102,7 +119,9 @@ def test_realistic_sensors_within_5_percent_and_intervals_cover_90_percent_of_20
     assert pooled >= 0.90, pooled
     # and no parameter is off systematically (a fair 95 % interval misses 5 of 20 with
     # probability 1.6 %)
-    assert min(sum(cs) for cs in covered.values()) >= 15, covered
+    # (over the parameters fitted in most trials: a delay found in one trial of twenty, 31 µs
+    # on a robot without one, is no systematic offset)
+    assert min(sum(cs) for cs in covered.values() if len(cs) >= 15) >= 15, covered
 
 
 def test_mujoco_twin_noiseless_log_refined_fit_within_2_percent():
@@ -119,7 +138,7 @@ def test_mujoco_twin_noiseless_log_refined_fit_within_2_percent():
     assert f.refinement is not None and f.refinement["steps"] >= 2
     assert f.refinement["accepted"] and f.refinement["reason"] is None
     for n in f.free:
-        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02), n
+        assert close(f, truth, n, rel=0.02), n
     # the twin with the refined parameters reproduces the log's currents and speeds better
     # than the analytic model can at its own optimum
     for s in ("current_right_a", "wheel_speed_left_rad_s"):
@@ -140,7 +159,7 @@ def test_mujoco_twin_log_with_jittered_time_stamps_refined_within_2_percent():
                                                               log.n_samples - 1)])
     f = fit_twin(dataclasses.replace(log, time_s=t))
     for n in f.free:
-        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02), n
+        assert close(f, truth, n, rel=0.02), n
 
 
 def test_mujoco_twin_realistic_logs_within_5_percent_and_intervals_cover():
@@ -158,12 +177,12 @@ def test_mujoco_twin_realistic_logs_within_5_percent_and_intervals_cover():
         f = fit_twin(log)
         for n in f.free:
             v = expected(truth, n)
-            assert f.estimate[n] == pytest.approx(v, rel=0.05), (k, n)
+            assert close(f, truth, n, rel=0.05), (k, n, f.estimate[n], v)
             lo, hi = f.interval_95[n]
             covered.setdefault(n, []).append(lo <= v <= hi)
     pooled = np.mean([c for cs in covered.values() for c in cs])
     assert pooled >= 0.90, (pooled, covered)
-    assert min(sum(cs) for cs in covered.values()) >= 7, covered
+    assert min(sum(cs) for cs in covered.values() if len(cs) >= 7) >= 7, covered
 
 
 def test_without_currents_resistance_is_held_and_the_combinations_are_right():
@@ -203,7 +222,7 @@ def test_without_pose_geometry_is_held_and_the_combinations_are_right():
     assert combos["right.wheel_radius_m / left.wheel_radius_m"] == pytest.approx(
         truth.right.wheel_radius_m / rl, rel=0.02)
     for n in ("right.resistance_ohm", "left.inductance_h", "right.back_emf_constant_vs"):
-        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02)
+        assert close(f, truth, n, rel=0.02), n
 
 
 def test_fix_sets_a_value_and_makes_the_mass_scale_identifiable():
@@ -212,7 +231,7 @@ def test_fix_sets_a_value_and_makes_the_mass_scale_identifiable():
     f = fit_log(log, fix=("chassis_mass_kg=18",))
     assert f.fixed == ("chassis_mass_kg",) and "chassis_mass_kg" not in f.held
     for n in ("right.torque_constant_nm_per_a", "chassis_yaw_inertia_kgm2"):
-        assert f.estimate[n] == pytest.approx(expected(truth, n), rel=0.02)
+        assert close(f, truth, n, rel=0.02), n
     # a wrong mass carries into the whole force scale, as the combinations say
     g = fit_log(log)
     assert g.estimate["chassis_yaw_inertia_kgm2"] == pytest.approx(
@@ -233,10 +252,11 @@ def test_a_straight_run_does_not_determine_yaw_inertia_and_half_track():
     sc = sc.with_changes(voltage_profile=VoltageSeries(sc.voltage_profile.time_s,
                                                        np.column_stack([u[:, 0], u[:, 0]])))
     f = fit_log(make_log(PAPER_PARAMS, duration_s=8.0, scenario=sc))
-    assert {"half_track_m", "chassis_yaw_inertia_kgm2"} <= set(f.poorly_determined)
+    # not fitted: held at their start, and said why
+    for n in ("half_track_m", "chassis_yaw_inertia_kgm2"):
+        assert n not in f.free and "does not determine" in f.held[n], n
     data = json.loads(json.dumps(fit_json(f), allow_nan=True))
-    assert np.isinf(f.std_error["chassis_yaw_inertia_kgm2"])
-    assert "chassis_yaw_inertia_kgm2" in data["identifiability"]["poorly_determined"]
+    assert data["status"]["chassis_yaw_inertia_kgm2"].startswith("held: the log does not")
 
 
 def test_fit_cli_json_layout_toml_round_trip_and_determinism(tmp_path):
@@ -502,12 +522,14 @@ def test_a_refinement_that_replays_the_log_worse_is_refused_and_the_analytic_fit
     assert taken.refinement["accepted"]
     rms = taken.refinement["twin_residual_rms"]
     better = {k: v * 1e-3 ** 0.5 for k, v in rms.items()}   # weighted criterion / 1000
-    assert refine._refusal(converged=True, steps=2, sigma=analytic.sigma, analytic=better,
-                           refined=rms).startswith("the twin replays the log worse")
+    assert refine._refusal(converged=True, steps=2, sigma=analytic.sigma, analytic=[better],
+                           refined=[rms], held_out=False).startswith(
+                               "the twin replays the log worse")
     assert "not reached in 4 steps" in refine._refusal(
-        converged=False, steps=4, sigma=analytic.sigma, analytic=rms, refined=rms)
-    assert refine._refusal(converged=True, steps=2, sigma=analytic.sigma, analytic=rms,
-                           refined=rms) is None
+        converged=False, steps=4, sigma=analytic.sigma, analytic=[rms], refined=[rms],
+        held_out=False)
+    assert refine._refusal(converged=True, steps=2, sigma=analytic.sigma, analytic=[rms],
+                           refined=[rms], held_out=False) is None
 
 
 def test_refused_refinement_keeps_the_analytic_values(monkeypatch):

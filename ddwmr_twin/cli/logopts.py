@@ -56,10 +56,15 @@ class SubParser(argparse.ArgumentParser):
         raise _UsageError(message)
 
 
-def add_log_options(p: argparse.ArgumentParser) -> None:
-    """``LOG``, ``--topic KEY=TOPIC`` and ``--joints RIGHT,LEFT``."""
-    p.add_argument("log", help="the log: a .csv file or a ROS 2 bag (.mcap, .db3, or a rosbag2 "
-                   "folder)")
+def add_log_options(p: argparse.ArgumentParser, *, many: bool = False) -> None:
+    """``LOG`` (``LOG [LOG …]`` with ``many``), ``--topic KEY=TOPIC`` and ``--joints
+    RIGHT,LEFT``."""
+    kinds = ("a .csv file, a ROS 2 bag (.mcap, .db3, or a rosbag2 folder) or a WPILib SysId "
+             ".json (every test, or PATH.json:TEST,TEST)")
+    if many:
+        p.add_argument("log", nargs="+", help=f"the runs to fit together: each {kinds}")
+    else:
+        p.add_argument("log", help=f"the log: {kinds} (a SysId file: PATH.json:TEST)")
     g = p.add_argument_group("ROS 2 bags (defaults in docs/calibration.md)")
     g.add_argument("--topic", action="append", default=[], metavar="KEY=TOPIC",
                    help="topic of joint_states (wheel speeds), voltages, currents or pose "
@@ -89,17 +94,24 @@ def bag_topics(args: argparse.Namespace) -> Any:
     return topics
 
 
-def load_params(path: str | None, option: str = "--params") -> Any:
-    """Table 2 (``None``), or Table 2 overridden by the ``[parameters]`` table of ``path``."""
+def load_params(path: str | None, option: str = "--params", *, robot: Any = None) -> Any:
+    """The base parameters (Table 2, or ``robot``'s derived design model) overridden by the
+    ``[parameters]`` table of ``path`` (``None``: none)."""
     from ddwmr_twin.io.params_toml import read_parameters_file  # lazy: start-up
     from ddwmr_twin.model.params import PAPER_PARAMS
 
+    base = PAPER_PARAMS if robot is None else robot.params
     if path is None:
-        return PAPER_PARAMS
+        return base
     table = read_parameters_file(path, option)
     try:
-        return PAPER_PARAMS.with_overrides(table)
-    except ParameterError as exc:
+        params = base.with_overrides(table)
+        if robot is not None:
+            from ddwmr_twin.sim.robot_table import check_robot_params  # lazy: mujoco
+
+            check_robot_params(robot, params)
+        return params
+    except (ParameterError, ScenarioError) as exc:
         raise ParameterError(f"{option} {path!r}: {exc}") from None
 
 

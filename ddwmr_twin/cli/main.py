@@ -26,6 +26,7 @@ from ddwmr_twin.cli.report import (
     silence_stdout,
     untracked_message,
 )
+from ddwmr_twin.cli.robot import ROBOT_HELP, announce_robot, robot_option
 from ddwmr_twin.errors import (
     OutputError,
     ParameterError,
@@ -78,8 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog=PROG, description=(
         "Digital twin of a differential-drive robot: run a scenario (a built-in name or a "
         "TOML file) on the MuJoCo twin or the paper's analytic model. Other commands: "
-        "'fit LOG' (calibrate the twin from a robot's log) and 'replay LOG' (the twin "
-        "driven by a log); see 'fit --help', 'replay --help'."))
+        "'fit LOG' (calibrate the twin from a robot's log), 'replay LOG' (the twin "
+        "driven by a log), 'robot MODEL.xml' (the design model derived from your robot's "
+        "MJCF file); see 'fit --help', 'replay --help', 'robot --help'."))
     p.add_argument("scenario", nargs="?", help="built-in scenario name (see --list) or a "
                    "path to a scenario .toml file")
     p.add_argument("--list", action="store_true", help="list the built-in scenarios and exit")
@@ -137,7 +139,10 @@ def build_parser() -> argparse.ArgumentParser:
     lg.add_argument("--bag", metavar="PATH.mcap", help="write the run as a ROS 2 bag (.mcap "
                     "or .db3)")
     lg.add_argument("--params", metavar="FILE.toml", help="robot parameters: the "
-                    "[parameters] table of FILE (e.g. from fit --toml) over the scenario's")
+                    "[parameters] table of FILE (e.g. from fit --toml; or the parameters of a "
+                    "fit or robot --json) over the scenario's")
+    lg.add_argument("--robot", metavar="PATH", help=ROBOT_HELP + "; it replaces the "
+                    "scenario's robot, whose [parameters] then override its design model")
     return p
 
 
@@ -146,13 +151,21 @@ def _fail(code: int, message: str) -> int:
 
 
 def _list_scenarios() -> int:
+    import tomllib
+
     from ddwmr_twin.sim.scenario import builtin_scenarios, load_scenario  # lazy: start-up
 
-    names = list(builtin_scenarios())
-    width = max(len(n) for n in names) + 1
-    for name in names:
-        sc = load_scenario(name)
-        print(f"{name:<{width}} {sc.mode:<10} {sc.duration_s:>8.1f} s  {sc.description}")
+    files = builtin_scenarios()
+    width = max(len(n) for n in files) + 1
+    for name, path in files.items():
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        if "robot" in data:     # its robot is derived when it runs: no simulator for a list
+            mode, duration = data.get("mode", "tracking"), float(data.get("duration_s", 30.0))
+            desc = data.get("description", "")
+        else:
+            sc = load_scenario(name)
+            mode, duration, desc = sc.mode, sc.duration_s, sc.description
+        print(f"{name:<{width}} {mode:<10} {duration:>8.1f} s  {desc}")
     return 0
 
 
@@ -185,7 +198,8 @@ def _scenario(args: argparse.Namespace, *, announce: bool = True):
     controller is resolved now and a user's file named (:func:`announce_controller`)."""
     from ddwmr_twin.sim.scenario import load_scenario  # lazy: start-up
 
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, robot=robot_option(getattr(args, "robot", None)))
+    announce_robot(sc.robot, quiet=bool(getattr(args, "quiet", False)), plant=sc.plant)
     changes: dict[str, Any] = {}
     if args.params:
         from ddwmr_twin.io.params_toml import read_parameters_file  # lazy: start-up
@@ -193,7 +207,11 @@ def _scenario(args: argparse.Namespace, *, announce: bool = True):
         table = read_parameters_file(args.params)
         try:
             changes["params"] = sc.params.with_overrides(table)
-        except ParameterError as exc:
+            if sc.robot is not None:
+                from ddwmr_twin.sim.robot_table import check_robot_params  # lazy: mujoco
+
+                check_robot_params(sc.robot, changes["params"])
+        except (ParameterError, ScenarioError) as exc:
             raise ParameterError(f"--params {args.params!r}: {exc}") from None
     if args.actuator:
         changes["plant"] = dataclasses.replace(sc.plant, actuator=args.actuator)
@@ -363,6 +381,8 @@ SUBCOMMANDS: dict[str, str] = {
     "fit": "ddwmr_twin.cli.fit:cli_fit",
     "replay": "ddwmr_twin.cli.replay:cli_replay",
     "compare-controllers": "ddwmr_twin.cli.compare:compare_main",
+    "robot": "ddwmr_twin.cli.robot:cli_robot",
+    "tune": "ddwmr_twin.cli.tune:tune_main",
 }
 """Commands other than running a scenario: first argument → ``module:function``. The function
 takes the remaining arguments (``list[str]``) and returns the exit code; it is imported only

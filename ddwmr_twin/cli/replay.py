@@ -23,6 +23,7 @@ from ddwmr_twin.cli.logopts import (
     run_guarded,
 )
 from ddwmr_twin.cli.report import announce
+from ddwmr_twin.cli.robot import add_robot_option
 from ddwmr_twin.io.format import format_number
 from ddwmr_twin.io.outputs import check_output_file, distinct_outputs
 
@@ -39,7 +40,8 @@ def build_replay_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", metavar="FILE.toml", help="fitted parameters ([parameters] "
                    "table, e.g. from fit --toml)")
     p.add_argument("--nominal", metavar="FILE.toml", help="nominal parameters (default: "
-                   "Table 2)")
+                   "Table 2, or --robot's design model)")
+    add_robot_option(p)
     p.add_argument("--plant", choices=("mujoco", "analytic"), default="mujoco",
                    help="plant of the twin (default mujoco)")
     p.add_argument("--json", metavar="PATH", help="write the differences as JSON")
@@ -86,10 +88,10 @@ def print_replay(result: Any) -> None:
             cells[name], widths, strict=True)) + f"  {units[name]}")
 
 
-def _check_inputs(args: argparse.Namespace) -> tuple[Any, Any, Any]:
+def _check_inputs(args: argparse.Namespace) -> tuple[Any, Any, Any, Any]:
     """Every output path, the parameters, the topics and the log (each parameter set's
-    supply against its voltages), checked before mujoco loads. Returns (nominal, fitted or
-    ``None``, the log)."""
+    supply against its voltages), checked before mujoco loads (a ``--robot``'s parameters need
+    it: they come last). Returns (robot or ``None``, nominal, fitted or ``None``, the log)."""
     distinct_outputs({"--json": args.json, "--record": args.record})
     if args.json:
         check_output_file(args.json, "--json")
@@ -100,27 +102,39 @@ def _check_inputs(args: argparse.Namespace) -> tuple[Any, Any, Any]:
 
         raise ScenarioError(f"--log-rate must be > 0, got {args.log_rate!r}")
     check_log_path(args.log)
+    from ddwmr_twin.cli.robot import announce_robot, robot_of_option, robot_option
+
+    robot_option(args.robot)             # the --robot file exists, before mujoco loads
+    # the parameter files read now (a --robot's own checks of them need mujoco: below)
     nominal = load_params(args.nominal, "--nominal")
     fitted = load_params(args.params) if args.params else None
     from ddwmr_twin.calibration.logs import check_supply  # lazy: numpy, after the cheap checks
     from ddwmr_twin.io.log_files import read_log
 
     log = read_log(args.log, topics=bag_topics(args))
+    robot = None
+    if args.robot is not None:           # a user's robot: its parameters need mujoco
+        robot = robot_of_option(args.robot)
+        announce_robot(robot, prog=PROG, quiet=args.quiet)
+        nominal = load_params(args.nominal, "--nominal", robot=robot)
+        fitted = load_params(args.params, robot=robot) if args.params else None
     for params in (nominal, fitted):
         if params is not None:
             check_supply(log, params.supply_voltage_v)
-    return nominal, fitted, log
+    return robot, nominal, fitted, log
 
 
 def _body(args: argparse.Namespace) -> int:
-    nominal, fitted, log = _check_inputs(args)
+    robot, nominal, fitted, log = _check_inputs(args)
     from ddwmr_twin.calibration.replay import replay_json, replay_log  # lazy: mujoco
     from ddwmr_twin.io.json_out import write_json
 
-    sources = {"nominal": args.nominal or "Table 2"}
+    base = "Table 2" if robot is None else f"derived from {robot.name}"
+    sources = {"nominal": args.nominal or base}
     if args.params:
         sources["fitted"] = args.params
-    result = replay_log(log, nominal=nominal, fitted=fitted, plant=args.plant, sources=sources)
+    result = replay_log(log, nominal=nominal, fitted=fitted, plant=args.plant, sources=sources,
+                        robot=robot)
     if not args.quiet:
         print_replay(result)
         sys.stdout.flush()

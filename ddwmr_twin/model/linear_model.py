@@ -5,12 +5,15 @@ input u = [u_R, u_L] (terminal voltages [V]), output y = [ν, ω] (forward speed
 rate [rad/s]). The derivation from first principles is in docs/model.md; in short, per side s:
 
     L_s di_s/dt = u_s - R_s i_s - K_e,s ω_s                          (armature circuit)
-    F_s = [η_s i_G,s (K_t,s i_s - B_m,s ω_s) - J_W,s ω̇_s / i_G,s] / r_s (gearbox, wheel)
+    F_s = [η_s i_G,s (K_t,s i_s - B_m,s ω_s) - b_W,s ω_s / i_G,s
+           - J_W,s ω̇_s / i_G,s] / r_s                                   (gearbox, wheel)
     m ν̇ = F_R + F_L,   J ω̇ = W (F_R - F_L)                            (chassis)
     r_s ω_s / i_G,s = ν ± W ω                                          (rolling, no slip)
 
-Eliminating F and ν̇, ω̇ gives M ω̇_m = G (diag(c K_t) i - diag(c B_m) ω_m) with the 2×2 mass
-coupling M; the k-constants of eq. (4) are the entries of the resulting A, B, C.
+with b_W the viscous friction at the wheel (``wheel_damping_nms``, an MJCF joint's damping;
+0 on the paper's robot). Eliminating F and ν̇, ω̇ gives M ω̇_m = G (diag(c K_t) i -
+diag(c B_m + b_W/(i_G r)) ω_m) with the 2×2 mass coupling M; the k-constants of eq. (4) are
+the entries of the resulting A, B, C.
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ import numpy as np
 
 from ddwmr_twin.model.params import RobotParams
 
-__all__ = ["DerivedConstants", "derived_constants", "state_matrices", "motor_chassis_ss",
+__all__ = ["DerivedConstants", "derived_constants", "state_matrices", "shaft_torque_gain",
+           "motor_chassis_ss",
            "STATE_NAMES", "INPUT_NAMES", "OUTPUT_NAMES"]
 
 STATE_NAMES = ("i_R", "omega_R", "i_L", "omega_L")
@@ -61,12 +65,14 @@ def _side_terms(params: RobotParams) -> dict[str, np.ndarray]:
     ke = np.array([s.ke_vs for s in sides], dtype=float)
     la = np.array([s.inductance_h for s in sides], dtype=float)
     ra = np.array([s.resistance_ohm for s in sides], dtype=float)
-    return dict(r=r, ig=ig, eta=eta, jw=jw, bm=bm, kt=kt, ke=ke, la=la, ra=ra)
+    bw = np.array([s.wheel_damping_nms for s in sides], dtype=float)
+    return dict(r=r, ig=ig, eta=eta, jw=jw, bm=bm, kt=kt, ke=ke, la=la, ra=ra, bw=bw)
 
 
-def state_matrices(params: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A (4×4), B (4×2), C (2×4) of eq. (4) for ``params``."""
-    p = _side_terms(params)
+def _coupling(params: RobotParams,
+              p: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(a_kin, c, M⁻¹G): wheel-centre speed per motor speed [m/rad], ground force per
+    motor-shaft torque [1/m], and the motor accelerations per unit ground force."""
     m = params.total_mass_kg
     j = params.total_yaw_inertia_kgm2
     w = params.half_track_m
@@ -77,9 +83,26 @@ def state_matrices(params: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndar
     c = p["eta"] * p["ig"] / p["r"]      # ground force per motor-shaft torque [1/m]
     d = p["jw"] / (p["ig"] * p["r"])     # ground force per motor acceleration [kg·m/rad]
     mass = np.diag(a_kin) + g @ np.diag(d)
-    minv_g = np.linalg.solve(mass, g)
+    return a_kin, c, np.linalg.solve(mass, g)
+
+
+def shaft_torque_gain(params: RobotParams) -> np.ndarray:
+    """Motor accelerations [ω̇_mR, ω̇_mL] [rad/s²] per N·m of torque on each motor shaft
+    (ahead of the gearbox, as the motor's own torque K_t·i or a friction torque), shape
+    (2, 2): column k is the response to side k's shaft torque."""
+    _, c, minv_g = _coupling(params, _side_terms(params))
+    return minv_g @ np.diag(c)
+
+
+def state_matrices(params: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A (4×4), B (4×2), C (2×4) of eq. (4) for ``params``."""
+    p = _side_terms(params)
+    w = params.half_track_m
+    a_kin, c, minv_g = _coupling(params, p)
     torque_gain = minv_g @ np.diag(c * p["kt"])   # ω̇_m per ampere
-    friction = minv_g @ np.diag(c * p["bm"])      # ω̇_m per motor rad/s
+    # ω̇_m per motor rad/s: the motor's B_m through the gearbox, the wheel's own damping b_W
+    # (ground force b_W ω_m / (i_G r); + 0.0 exactly where there is none)
+    friction = minv_g @ np.diag(c * p["bm"] + p["bw"] / (p["ig"] * p["r"]))
 
     a = np.zeros((4, 4))
     b = np.zeros((4, 2))

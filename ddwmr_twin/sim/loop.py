@@ -78,7 +78,7 @@ def make_plant(scenario: Scenario, *, plant: str | None = None,
     cfg = scenario.plant
     step = physics_timestep_s(scenario.controller.period_s, cfg.timestep_s)
     return MujocoPlant(p, timestep_s=step, integrator=cfg.integrator,
-                       actuator=cfg.actuator, spec_edits=spec_edits)
+                       actuator=cfg.actuator, spec_edits=spec_edits, robot=scenario.robot)
 
 
 def reference_series(scenario: Scenario, t: np.ndarray,
@@ -160,6 +160,11 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
         schedule = FaultSchedule(fault_list, period_s=ts, plant_kind=kind, params=p)
     plant_obj = make_plant(scenario, plant=plant, params=params,
                            spec_edits=schedule.spec_edits() if schedule else ())
+    if p.input_delay_s > 0.0:            # the drive's latency (sim/input_delay.py)
+        from ddwmr_twin.sim.input_delay import DelayedInput
+
+        plant_obj = DelayedInput(plant_obj, delay_s=p.input_delay_s, period_s=ts,
+                                 supply_v=p.supply_voltage_v)
     controller = None
     info: dict[str, Any] = {}
     if scenario.mode == "tracking":

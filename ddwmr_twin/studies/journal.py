@@ -35,7 +35,7 @@ import hashlib
 import json
 import math
 import os
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any
 
 import numpy as np
@@ -81,11 +81,20 @@ def journal_path(output: str | os.PathLike[str]) -> Path:
     return p.with_name(p.name + JOURNAL_SUFFIX)
 
 
+_LATER_FIELDS = {("DriveParams", "coulomb_friction_nm"): 0.0,
+                 ("RobotParams", "input_delay_s"): 0.0}
+"""Fields added after journals existed: at these values they are left out of the hash, so a
+scenario without dry friction or input delay hashes as before and older journals resume."""
+
+
 def _canonical(obj: Any) -> Any:
     """A plain, order-independent, exact description of ``obj`` for hashing."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {"$type": type(obj).__qualname__,
-                **{f.name: _canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj)}}
+        kind = type(obj).__qualname__
+        return {"$type": kind,
+                **{f.name: _canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                   if not ((kind, f.name) in _LATER_FIELDS
+                           and getattr(obj, f.name) == _LATER_FIELDS[(kind, f.name)])}}
     if isinstance(obj, dict):
         return {"$items": [[str(k), _canonical(v)] for k, v in
                            sorted(obj.items(), key=lambda kv: str(kv[0]))]}
@@ -98,6 +107,8 @@ def _canonical(obj: Any) -> Any:
         return _canonical(obj.item())
     if isinstance(obj, float):
         return {"$float": repr(obj)}  # exact (repr round-trips), NaN included
+    if isinstance(obj, PurePath):     # a user robot's MJCF file (its digest is in the robot)
+        return {"$path": str(obj)}
     if obj is None or isinstance(obj, (bool, int, str)):
         return obj
     if hasattr(obj, "__dict__"):  # e.g. the spline reference: its public attributes

@@ -23,7 +23,13 @@ from ddwmr_twin.sinks.rerun.style import (
     plant_path,
     stacked_widths,
 )
-from ddwmr_twin.sinks.rerun.world import log_events, log_paths, log_robot, log_world
+from ddwmr_twin.sinks.rerun.world import (
+    log_events,
+    log_paths,
+    log_robot,
+    log_world,
+    view_of,
+)
 from ddwmr_twin.studies.compare import SPREAD_FIGURES, ControllerComparison, figure
 
 __all__ = ["record_comparison", "comparison_markdown"]
@@ -93,5 +99,6 @@ def record_comparison(cmp: ControllerComparison, *, summary: dict[str, Any] | No
             scenario_markdown(cmp.scenario, [first], effective_hz),
             media_type=rr.MediaType.MARKDOWN), static=True)
 
-    return send_to_sinks(log, blueprint=build_blueprint(results), path=path, spawn=spawn,
-                         connect=connect)
+    return send_to_sinks(log, blueprint=build_blueprint(results,
+                                                        **view_of(cmp.scenario)),
+                         path=path, spawn=spawn, connect=connect)

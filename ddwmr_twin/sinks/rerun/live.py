@@ -33,6 +33,7 @@ from ddwmr_twin.sinks.rerun.world import (
     log_robot_geometry,
     log_robot_poses,
     log_world,
+    view_of,
 )
 
 __all__ = ["LiveStream"]
@@ -115,7 +116,8 @@ class LiveStream:
             {p: SERIES_WIDTH for p in self._plants}
         self._rec = rr.RecordingStream(APPLICATION_ID)
         self._rec.set_sinks(*[rr.GrpcSink(u) for u in live])
-        self._rec.send_blueprint(build_blueprint(previews), make_active=True, make_default=True)
+        self._rec.send_blueprint(build_blueprint(previews, **view_of(scenario)),
+                                 make_active=True, make_default=True)
         rec = self._rec
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log("/top", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
