@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+CAR = Path(__file__).resolve().parents[1] / "tests" / "data" / "car" / "car.xml"
+"""A user's robot (MuJoCo's car): its outputs are refused before its file is read."""
 HEAVY = ("mujoco", "control", "scipy", "rerun", "matplotlib", "numpy")
 TARGET_S = 0.3
 
@@ -80,7 +82,19 @@ def main() -> int:
             ("fit --json /sys/x.json", ["fit", str(log), "--json", "/sys/x.json"]),
             ("fit (no such log)", ["fit", str(Path(tmp) / "none.csv")]),
             ("fit --fix no_such_name", ["fit", str(log), "--fix", "no_such_name"]),
+            ("fit --validate (no such log)",
+             ["fit", str(log), "--validate", str(Path(tmp) / "none.csv")]),
+            ("fit --robot car.xml --toml /sys/x.toml",
+             ["fit", str(log), "--robot", str(CAR), "--toml", "/sys/x.toml"]),
             ("replay --record /sys/x.rrd", ["replay", str(log), "--record", "/sys/x.rrd"]),
+            ("replay --robot car.xml --json /sys/x.json",
+             ["replay", str(log), "--robot", str(CAR), "--json", "/sys/x.json"]),
+            ("tune --out /sys/x.toml", ["tune", "circle", "--out", "/sys/x.toml"]),
+            ("tune --export /sys/g.h",
+             ["tune", "circle", "--out", str(Path(tmp) / "t.toml"), "--export", "/sys/g.h"]),
+            ("robot car.xml --json /sys/x.json", ["robot", str(CAR), "--json", "/sys/x.json"]),
+            ("run --robot car.xml --record /sys/x.rrd",
+             ["circle", "--robot", str(CAR), "--record", "/sys/x.rrd"]),
         ]
         ok = True
         print(f"refusals, median of {args.repeat} fresh interpreters (target <= {TARGET_S} s)")

@@ -215,3 +215,54 @@ def test_bad_fit_input_is_refused_before_scipy_loads(log_csv, tmp_path):
                          timeout=120)
     assert "EXIT 2 False False" in out.stdout, out.stdout + out.stderr
     assert "--fix 'no_such_name'" in out.stderr and "Traceback" not in out.stderr
+
+
+# ------------------------------------------------------------------ the commands of main's issues
+
+CAR = Path(__file__).parent / "data" / "car" / "car.xml"
+
+
+def test_robot_says_it_wrote_each_output(tmp_path, capsys):
+    js, toml = tmp_path / "car.json", tmp_path / "car.toml"
+    assert main(["robot", str(CAR), "--json", str(js), "--toml", str(toml)]) == 0
+    out, err = capsys.readouterr()
+    lines = _wrote(err)
+    _says(lines, js, "robot and its parameters JSON")
+    _says(lines, toml, "[parameters] table")
+    assert "chassis_mass_kg" in out
+    assert err.index(str(js)) < err.index(str(toml))
+
+
+def test_tune_says_it_wrote_its_report_when_the_gains_are_refused(tmp_path, capsys):
+    # no generation: the starting gains are not beaten, so only the report is written
+    js, out_toml = tmp_path / "report.json", tmp_path / "tuned.toml"
+    assert main(["tune", "circle", "--out", str(out_toml), "--json", str(js), "--samples",
+                 "1", "--validate-samples", "1", "--generations", "0", "--plant", "analytic",
+                 "--no-progress"]) == 0
+    out, err = capsys.readouterr()
+    lines = _wrote(err)
+    _says(lines, js, "tuning report")
+    assert str(out_toml) not in lines and not out_toml.exists()
+    assert "refused" in err and out.strip()
+
+
+@pytest.mark.parametrize("argv", [
+    ["robot", str(CAR), "--toml", str(UNWRITABLE / "p.toml")],
+    ["tune", "circle", "--out", str(UNWRITABLE / "t.toml")],
+    ["fit", "no-such-log.csv", "--robot", str(CAR), "--json", str(UNWRITABLE / "f.json")],
+    ["replay", "no-such-log.csv", "--robot", str(CAR), "--record",
+     str(UNWRITABLE / "r.rrd")],
+    ["circle", "--robot", str(CAR), "--log", str(UNWRITABLE / "x.csv")],
+], ids=["robot", "tune", "fit-robot", "replay-robot", "run-robot"])
+def test_an_unwritable_output_of_the_robot_and_tune_commands_is_exit_2_at_once(
+        argv, monkeypatch, capsys):
+    _nothing_runs(monkeypatch)
+    import ddwmr_twin.sim.robot_table as robot_table
+    import ddwmr_twin.tuning.tune as tuning
+
+    monkeypatch.setattr(robot_table, "parse_robot",
+                        lambda *a, **k: (_ for _ in ()).throw(AssertionError("robot read")))
+    monkeypatch.setattr(tuning, "tune",
+                        lambda *a, **k: (_ for _ in ()).throw(AssertionError("it tuned")))
+    assert main(argv) == 2
+    _one_line(capsys.readouterr().err, str(UNWRITABLE))

@@ -182,24 +182,30 @@ def print_robot(robot: Any, params: Any, where: str) -> None:
 
 
 def _body(args: argparse.Namespace) -> int:
+    from ddwmr_twin.cli.report import announce
     from ddwmr_twin.io.json_out import write_json
+    from ddwmr_twin.io.outputs import distinct_outputs
     from ddwmr_twin.io.params_toml import write_parameters_toml
 
+    distinct_outputs({"--json": args.json, "--toml": args.toml})
     if args.json:
         check_output_file(args.json, "--json")
     if args.toml:
         check_output_file(args.toml, "--toml", suffix=".toml")
     robot, params, where = _source(args.source)
     out = robot_json(robot, params)
+    if not args.quiet:
+        announce_robot(robot, prog=PROG)
+        print_robot(robot, params, where)
+        sys.stdout.flush()
     if args.json:
         write_json(args.json, out)
+        announce(args.json, "robot and its parameters JSON", quiet=args.quiet)
     if args.toml:
         write_parameters_toml(args.toml, out["parameters"], comments=(
             f"Derived by ddwmr-twin robot from {robot.name} ({where}).",
             "Load it with --params FILE or paste it into a scenario."))
-    if not args.quiet:
-        announce_robot(robot, prog=PROG)
-        print_robot(robot, params, where)
+        announce(args.toml, "[parameters] table", quiet=args.quiet)
     return 0
 
 

@@ -307,13 +307,13 @@ def _export(path: str, result, report: dict[str, Any]) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    _check_outputs(args)                 # every output tried before the heavy imports
     from ddwmr_twin.cli.study import _interrupts
     from ddwmr_twin.studies.runner import StudyInterrupted
     from ddwmr_twin.tuning.journal import tune_journal_path
     from ddwmr_twin.tuning.report import tune_report
     from ddwmr_twin.tuning.tune import remove_journals, tune
 
-    _check_outputs(args)
     check_output_file(tune_journal_path(args.out), "the tuning's journal")
     scenario = _scenario(args)
     if scenario.mode != "tracking":
@@ -333,6 +333,9 @@ def _run(args: argparse.Namespace) -> int:
             result = tune(scenario, settings, out=args.out, resume=args.resume,
                           progress=progress, note=note)
             report = tune_report(result, workers=args.workers)
+            if not args.quiet:           # the table, then one 'wrote' line per output
+                _print(report)
+                sys.stdout.flush()
             _write(args, result, report)
             remove_journals(args.out)
         except KeyboardInterrupt as exc:
@@ -344,8 +347,6 @@ def _run(args: argparse.Namespace) -> int:
                 kept = "nothing was kept"
             print(f"{PROG}: interrupted ({signal.Signals(sig).name}); {kept}", file=sys.stderr)
             return 128 + int(sig)
-    if not args.quiet:
-        _print(report)
     if not result.accepted:
         print(f"{PROG}: {COMMAND}: the tuned gains were refused, nothing written but the "
               f"report: {'; '.join(result.reasons)}", file=sys.stderr)
@@ -360,4 +361,4 @@ def tune_main(argv: list[str]) -> int:
         args.argv = list(argv)
         return _run(args)
 
-    return run_guarded(PROG, parser, argv, body)
+    return run_guarded(f"{PROG} {COMMAND}", parser, argv, body)
