@@ -259,3 +259,46 @@ def test_only_a_rate_below_the_design_minimum_is_refused(tmp_path, capsys):
     assert main([str(sc)]) == 2
     err = capsys.readouterr().err
     assert "too slow" in err and f"{low:.4g} Hz" in err
+
+
+# ------------------------------------------------------------------ a user's robot, its own limits
+
+CAR = Path(__file__).parent / "data" / "car" / "car.xml"
+CAR_CIRCLE = CAR.parent / "car_circle.toml"
+
+
+def test_a_user_robots_verdict_bounds_scale_with_its_size():
+    from ddwmr_twin.cli.robot import robot_option
+
+    paper = load_scenario("circle")
+    assert paper.metrics.max_final_error_m == 0.1            # the paper's, W = 0.2 m
+    for sc in (load_scenario(CAR_CIRCLE), load_scenario("circle", robot=robot_option(str(CAR)))):
+        w = sc.params.half_track_m                           # the car's 0.06 m
+        assert sc.robot is not None and w < paper.params.half_track_m
+        assert sc.metrics.max_final_error_m == pytest.approx(0.5 * w)
+    d = tomllib.loads(CAR_CIRCLE.read_text(encoding="utf-8"))
+    d["robot"]["model"] = str(CAR)
+    d["metrics"]["max_final_error_m"] = 0.2                  # a bound the user gives is kept
+    assert scenario_from_dict(d).metrics.max_final_error_m == 0.2
+
+
+def test_the_tipping_margin_counts_a_user_robots_wheel_damping():
+    """MuJoCo's car has 0.03 N·m·s/rad of damping on each wheel joint: the drive force
+    estimate must take it off the motors' torque, else it sees 61 m/s² (margin −2.91: the
+    caster 'lifts') where the car accelerates at 6 m/s² and MuJoCo's caster keeps its load."""
+    from ddwmr_twin.cli.robot import robot_option
+
+    sc = load_scenario("circle", robot=robot_option(str(CAR))).with_changes(duration_s=1.0)
+    assert sc.params.right.wheel_damping_nms > 0.0
+    r = run(sc, capture_rate_hz=500.0)
+    caster = r.trace.contact_names.index("caster")
+    loaded = r.trace.contact_normal_force_n[r.trace.time_s > 0.01, caster]
+    assert loaded.min() > 0.0                                # MuJoCo: it never lifts
+    figs = diagnostics.run_figures(sc, r)
+    assert figs["tipping"].value > 0.5                        # measured 0.648
+    dt = float(r.time_s[1] - r.time_s[0])
+    est = diagnostics._drive_acceleration(r, diagnostics._params(r, sc))
+    actual = diagnostics._smoothed(np.diff(r.nu_m_s) / dt, dt)
+    # the peak forward acceleration: 5.50 m/s² estimated, 6.04 m/s² in MuJoCo (contacts)
+    assert est.max() == pytest.approx(actual.max(), rel=0.3)
+    assert "tipping" not in {w["kind"] for w in scenario_metrics(sc, r)["warnings"]}

@@ -184,8 +184,9 @@ def _smoothed(x: np.ndarray, dt: float) -> np.ndarray:
 
 def _drive_acceleration(result: SimulationResult, p: RobotParams) -> np.ndarray:
     """The forward acceleration the drive wheels' ground forces give the robot [m/s²],
-    shape (N−1,): F_s = (η i_G (K_t i − B_m ω_m) − J_W ω̇_m / i_G) / r per side (the gearbox
-    and wheel balance of eq. (2)), (F_R + F_L) / m. Forces at the floor pitch the robot; a
+    shape (N−1,): F_s = (η i_G (K_t i − B_m ω_m − τ_c sgn ω_m) − (b_W ω_m + J_W ω̇_m) / i_G)
+    / r per side (the gearbox and wheel balance of eq. (2), with the motor's dry friction τ_c
+    and the wheel joint's own damping b_W of a user's MJCF robot), (F_R + F_L) / m. Forces at the floor pitch the robot; a
     push at the chassis does not, so it is left out (it is not in these forces)."""
     dt = float(result.time_s[1] - result.time_s[0])
     total = np.zeros(result.n_samples - 1)
@@ -193,10 +194,13 @@ def _drive_acceleration(result: SimulationResult, p: RobotParams) -> np.ndarray:
         wm = result.wheel_speed_rad_s[:, k] * s.gear_ratio
         i = 0.5 * (result.current_a[:-1, k] + result.current_a[1:, k])
         wmid = 0.5 * (wm[:-1] + wm[1:])
-        torque = s.gear_efficiency * s.gear_ratio * (s.torque_constant_nm_per_a * i
-                                                      - s.viscous_friction_nms * wmid)
-        total += (torque - s.wheel_inertia_kgm2 * np.diff(wm) / dt / s.gear_ratio) \
-            / s.wheel_radius_m
+        drive = s.torque_constant_nm_per_a * i - s.viscous_friction_nms * wmid
+        tc = s.coulomb_friction_nm       # dry friction: −τ_c sgn ω_m sliding, holds when stuck
+        dry = np.where(wmid != 0.0, tc * np.sign(wmid), np.clip(drive, -tc, tc))
+        torque = s.gear_efficiency * s.gear_ratio * (drive - dry)
+        loss = (s.wheel_damping_nms * wmid + s.wheel_inertia_kgm2 * np.diff(wm) / dt) \
+            / s.gear_ratio
+        total += (torque - loss) / s.wheel_radius_m
     return _smoothed(total / p.total_mass_kg, dt)
 
 
@@ -281,7 +285,8 @@ def _mismatch(result: SimulationResult, nominal: RobotParams) -> Figure | None:
                   f"with a {100 * rel:.0f} % error (RMS over the run; largest in the second "
                   f"from {result.time_s[k]:.2f} s): the plant does not move like the robot "
                   "the controller was designed on (another mass or motor: "
-                  "[controller_model], [parameters]; wheel slip; a push)")
+                  "[controller_model], [parameters]; a load the design model lacks, such as "
+                  "tyres that scrub in a turn or dry friction; wheel slip; a push)")
 
 
 def _reference(result: SimulationResult, scenario: Scenario, p: RobotParams) -> Figure | None:

@@ -94,7 +94,9 @@ class MetricsConfig:
         settling_time_s: start of the steady-state window of the steady-state RMSE [s].
         settle_band_m: position-error band for the settling time [m].
         max_final_error_m: a closed-loop run whose final position error exceeds this did not
-            track its reference (``"tracking": false``, exit code 1) [m].
+            track its reference (``"tracking": false``, exit code 1) [m]; default 0.1 m,
+            on a user's robot (``[robot]``, ``--robot``) half its half-track (the paper's
+            0.1 m at W = 0.2 m: the bound scales with the robot).
         max_tracking_error_m: nor did one whose position error exceeds this at any time
             after ``settling_time_s`` [m]; ``None``: 10 % of the path's size, at least
             ``max_final_error_m`` (:func:`ddwmr_twin.sim.metrics.default_max_tracking_error_m`).
@@ -310,15 +312,18 @@ def _plant(table: Any) -> PlantConfig:
                          ACTUATOR_NAMES))
 
 
-def _metrics(table: Any) -> MetricsConfig:
+def _metrics(table: Any, *, robot_params: RobotParams | None = None) -> MetricsConfig:
+    """The [metrics] table; ``robot_params``: a user's robot, whose default
+    ``max_final_error_m`` is half its half-track (the paper's 0.1 m at W = 0.2 m)."""
     t = _check_keys(table, ("settling_time_s", "settle_band_m", "max_final_error_m",
                             "max_tracking_error_m"), "metrics")
+    final = 0.1 if robot_params is None else 0.5 * robot_params.half_track_m
     return MetricsConfig(
         settling_time_s=_number(t.get("settling_time_s", 5.0), "metrics.settling_time_s",
                                 low=0.0),
         settle_band_m=_number(t.get("settle_band_m", 0.01), "metrics.settle_band_m",
                               low=0.0, low_open=True),
-        max_final_error_m=_number(t.get("max_final_error_m", 0.1),
+        max_final_error_m=_number(t.get("max_final_error_m", final),
                                   "metrics.max_final_error_m", low=0.0, high=1e4,
                                   low_open=True),
         max_tracking_error_m=(None if "max_tracking_error_m" not in t else
@@ -401,7 +406,7 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
     if robot is not None:
         check_robot_params(robot, params)
     controller_model = _controller_model(data.get("controller_model", {}), params)
-    metrics = _metrics(data.get("metrics", {}))
+    metrics = _metrics(data.get("metrics", {}), robot_params=None if robot is None else params)
     period = controller.period_s
     ticks = duration / period
     if abs(ticks - round(ticks)) > 1e-6:
