@@ -186,8 +186,9 @@ def _drive_acceleration(result: SimulationResult, p: RobotParams) -> np.ndarray:
     """The forward acceleration the drive wheels' ground forces give the robot [m/s²],
     shape (N−1,): F_s = (η i_G (K_t i − B_m ω_m − τ_c sgn ω_m) − (b_W ω_m + J_W ω̇_m) / i_G)
     / r per side (the gearbox and wheel balance of eq. (2), with the motor's dry friction τ_c
-    and the wheel joint's own damping b_W of a user's MJCF robot), (F_R + F_L) / m. Forces at the floor pitch the robot; a
-    push at the chassis does not, so it is left out (it is not in these forces)."""
+    and the wheel joint's own damping b_W of a user's MJCF robot), (F_R + F_L) / m. Forces
+    at the floor pitch the robot; a push at the chassis does not, so it is left out (it is
+    not in these forces)."""
     dt = float(result.time_s[1] - result.time_s[0])
     total = np.zeros(result.n_samples - 1)
     for k, s in enumerate((p.right, p.left)):
