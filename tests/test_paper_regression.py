@@ -5,7 +5,9 @@
 ``--compare``, the eight and the open-loop step through the command line, every metric as
 ``float.hex`` and each run's whole robot log as a SHA-256. Only a change meant to alter the
 physics (a new default timestep, a new integration of the motor current…) may regenerate it,
-and that change says so in its commit.
+and that change says so in its commit. (Issue 21 rewrote it to add the keys it introduced,
+``max_tracking_error_m``, ``verdict`` and ``warnings``: every value stored before and every
+log digest compared equal, bit for bit, before the rewrite.)
 
 Which library versions: the file records the mujoco, numpy, scipy and python-control it was
 made with (mujoco 4.2.0 at first). Bit-for-bit equality holds only under those versions: a

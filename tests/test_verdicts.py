@@ -168,6 +168,16 @@ def test_each_warning_fires_on_a_case_built_for_it(kind, tables):
     assert 0.0 <= w["time_s"] <= tables["duration_s"]
 
 
+def test_a_current_limit_above_the_runs_current_raises_nothing():
+    # the other way of the current-limit check (the paper's runs have no limit to judge):
+    # the launch draws 5.3 A, the limit is 8 A
+    sc = scenario_from_dict(_circle(duration_s=1.0, parameters={"current_limit_a": 8.0}))
+    r = run(sc)
+    m = scenario_metrics(sc, r)
+    assert 0.5 < diagnostics.run_figures(sc, r)["current_limit"].value < 0.999  # 0.66
+    assert m["warnings"] == []
+
+
 def test_the_reference_warning_names_the_top_speed_it_exceeds():
     w = _warnings(_circle(duration_s=1.0, reference={"type": "circle", "period_s": 3.0}))[
         "reference_too_fast"]
