@@ -55,8 +55,16 @@ CASES: dict[str, tuple[str, list[str]]] = {
                                             "--no-progress"]),
     "fit": ("fit", ["fit", "{log}", "--twin", "none"]),
     "replay": ("replay", ["replay", "{log}", "--params", "{toml}"]),
+    # a user's robot (issue 19): MuJoCo's car from its own MJCF file, and the heavy base
+    "car": ("run", [str(REPO / "tests" / "data" / "car" / "car_circle.toml")]),
+    "heavy_base": ("run", [str(REPO / "scenarios" / "heavy_base_eight.toml")]),
+    # a short tuning (issue 24): the starting and the tuned gains, the search's progress
+    "tune": ("tune", ["tune", "eight", "--out", "{tmp}/tuned.toml", "--samples", "2",
+                      "--validate-samples", "2", "--popsize", "3", "--generations", "1",
+                      "--tune", "inner_poles", "--seed", "5", "--no-progress"]),
 }
-"""name → (kind, CLI arguments; ``{log}``/``{toml}``: the excitation log and its fit)."""
+"""name → (kind, CLI arguments; ``{log}``/``{toml}``: the excitation log and its fit,
+``{tmp}``: the script's scratch folder)."""
 
 
 def _tool() -> str:
@@ -160,7 +168,17 @@ def _replay_caption(r: dict[str, Any]) -> list[str]:
     return out
 
 
-CAPTION = {"run": _run_caption, "study": _study_caption,
+def _tune_caption(t: dict[str, Any]) -> list[str]:
+    v, obj = t["validation"], t["objective"]
+    out = [f"tuning of {t.get('scenario', '?')}: {'accepted' if t['accepted'] else 'refused'}"
+           f"; objective {obj['name']} on {t['held_out']['samples']} held-out samples "
+           f"{_f(v['start']['summary']['objective'])} -> "
+           f"{_f(v['tuned']['summary']['objective'])} {obj['unit']}"]
+    out += [f"refused: {r}" for r in t.get("reasons") or ()]
+    return out
+
+
+CAPTION = {"run": _run_caption, "tune": _tune_caption, "study": _study_caption,
            "compare-controllers": _controllers_caption, "fit": _fit_caption,
            "replay": _replay_caption}
 
@@ -234,13 +252,16 @@ def main() -> int:
             _cli(["fit", str(log), "--twin", "none", "--toml", str(toml), "--quiet"])
         for name in names:
             kind, argv = CASES[name]
-            argv = [a.format(log=log, toml=toml) for a in argv]
+            argv = [a.format(log=log, toml=toml, tmp=tmp) for a in argv]
             rrd, js = tmp / f"{name}.rrd", tmp / f"{name}.json"
             print(f"{name}: python -m ddwmr_twin {' '.join(argv)}", flush=True)
             _cli([*argv, "--record", str(rrd), "--json", str(js), "--quiet"])
             caption = CAPTION[kind](json.loads(js.read_text(encoding="utf-8")))
             png = args.out / f"{args.prefix}{name}.png"
-            note = _shoot(tool, rrd, png, args.wait, args.tries, args.size)
+            if rrd.is_file():
+                note = _shoot(tool, rrd, png, args.wait, args.tries, args.size)
+            else:                          # a refused tuning writes no recording
+                note = "no recording was written (see the caption)"
             text = "\n".join([f"python -m ddwmr_twin {' '.join(argv)} --record {name}.rrd",
                               *caption, f"screenshot: {note}"])
             (args.out / f"{args.prefix}{name}.txt").write_text(text + "\n", encoding="utf-8")
