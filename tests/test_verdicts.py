@@ -286,10 +286,15 @@ def test_a_user_robots_verdict_bounds_scale_with_its_size():
         w = sc.params.half_track_m                           # the car's 0.06 m
         assert sc.robot is not None and w < paper.params.half_track_m
         assert sc.metrics.max_final_error_m == pytest.approx(0.5 * w)
+        # the resting goal's radius too: within its final bound (paper: 5 cm, bound 10 cm)
+        assert sc.controller.goal_radius_m == pytest.approx(0.25 * w)
+    assert paper.controller.goal_radius_m == 0.05
     d = tomllib.loads(CAR_CIRCLE.read_text(encoding="utf-8"))
     d["robot"]["model"] = str(CAR)
     d["metrics"]["max_final_error_m"] = 0.2                  # a bound the user gives is kept
-    assert scenario_from_dict(d).metrics.max_final_error_m == 0.2
+    d["controller"]["goal_radius_m"] = 0.07
+    sc = scenario_from_dict(d)
+    assert sc.metrics.max_final_error_m == 0.2 and sc.controller.goal_radius_m == 0.07
 
 
 def test_the_tipping_margin_counts_a_user_robots_wheel_damping():

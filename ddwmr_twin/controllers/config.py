@@ -163,7 +163,8 @@ class ControllerConfig:
             the goal (backwards only with ``allow_reverse``; without it a robot past the goal
             stops), and turns only to the reference's last heading (or, with
             ``allow_reverse``, to whichever of it and its opposite is nearer) [m]. Outside
-            twice this distance the tracking law resumes.
+            twice this distance the tracking law resumes. Default 0.05 m; a scenario with a
+            user's robot (``[robot]``) defaults to a quarter of its half-track.
         velocity_feedback: speed used for Ẋ = ν cos θ, Ẏ = ν sin θ in the outer loop:
             ``"model"`` (default: the dynamic-extension state ν passed through the nominal
             inner loop's dominant pole, i.e. the speed the robot is expected to have while

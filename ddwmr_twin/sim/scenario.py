@@ -312,6 +312,12 @@ def _plant(table: Any) -> PlantConfig:
                          ACTUATOR_NAMES))
 
 
+GOAL_RADIUS_HALF_TRACKS = 0.25
+"""A user's robot's default ``controller.goal_radius_m`` in half-tracks (the paper's 5 cm at
+W = 0.2 m), as its ``max_final_error_m`` is half a half-track (0.1 m): a small robot does not
+stop 5 cm past a goal it must end 3 cm from."""
+
+
 def _metrics(table: Any, *, robot_params: RobotParams | None = None) -> MetricsConfig:
     """The [metrics] table; ``robot_params``: a user's robot, whose default
     ``max_final_error_m`` is half its half-track (the paper's 0.1 m at W = 0.2 m)."""
@@ -405,6 +411,9 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
     params = _params(data.get("parameters", {}), PAPER_PARAMS if robot is None else robot.params)
     if robot is not None:
         check_robot_params(robot, params)
+        if "goal_radius_m" not in (data.get("controller") or {}):   # at the robot's scale
+            controller = dataclasses.replace(
+                controller, goal_radius_m=GOAL_RADIUS_HALF_TRACKS * params.half_track_m)
     controller_model = _controller_model(data.get("controller_model", {}), params)
     metrics = _metrics(data.get("metrics", {}), robot_params=None if robot is None else params)
     period = controller.period_s
