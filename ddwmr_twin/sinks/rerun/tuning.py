@@ -21,7 +21,12 @@ from ddwmr_twin.sinks.rerun.blueprint import build_blueprint
 from ddwmr_twin.sinks.rerun.documents import scenario_markdown
 from ddwmr_twin.sinks.rerun.record import send_to_sinks
 from ddwmr_twin.sinks.rerun.series import log_reference_series, log_series
-from ddwmr_twin.sinks.rerun.style import DEFAULT_LOG_RATE_HZ, decimation_indices
+from ddwmr_twin.sinks.rerun.style import (
+    DEFAULT_LOG_RATE_HZ,
+    decimation_indices,
+    plant_color,
+    stacked_widths,
+)
 from ddwmr_twin.sinks.rerun.world import log_events, log_paths, log_robot, log_world
 from ddwmr_twin.tuning.objective import UNSTABLE_SCORE
 
@@ -104,10 +109,13 @@ def record_tuning(results: Sequence[SimulationResult], *, scenario: Scenario,
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log("/top", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
         log_world(rec, scenario, runs, idx)
+        # each run in its own colour (the chassis, the path, the series), the lines of the
+        # one drawn first wider, so where the two coincide both stay visible
+        widths = stacked_widths([r.plant for r in runs])
         for k, r in enumerate(runs):
-            log_robot(rec, scenario, r, idx)
-            log_paths(rec, r, idx, k)
-            log_series(rec, r, idx, k, True)
+            log_robot(rec, scenario, r, idx, k=k, tint=plant_color(r.plant, k))
+            log_paths(rec, r, idx, k, multi=True)
+            log_series(rec, r, idx, k, True, width=widths[r.plant])
         log_reference_series(rec, r0, idx)
         log_events(rec, runs)
         _log_search(rec, report)
