@@ -12,6 +12,7 @@ one line on stderr and exit code 2, with nothing written.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -19,12 +20,14 @@ from ddwmr_twin.cli.logopts import (
     SubParser,
     add_log_options,
     bag_topics,
+    check_log_path,
     load_params,
     run_guarded,
 )
+from ddwmr_twin.cli.report import announce
 from ddwmr_twin.cli.robot import add_robot_option
 from ddwmr_twin.io.format import format_number
-from ddwmr_twin.io.outputs import check_output_file
+from ddwmr_twin.io.outputs import check_output_file, distinct_outputs
 
 __all__ = ["cli_fit", "build_fit_parser"]
 
@@ -166,27 +169,58 @@ def _read(specs: list[str], args: argparse.Namespace) -> tuple[list[Any], list[s
     return logs, notes, radius
 
 
-def _body(args: argparse.Namespace) -> int:
-    from ddwmr_twin.calibration.refine import fit_twin  # lazy: scipy only when fitting
-    from ddwmr_twin.calibration.report import fit_json, fitted_toml_table
-    from ddwmr_twin.calibration.validate import check_validation_runs, validate_runs
-    from ddwmr_twin.io.json_out import write_json
-    from ddwmr_twin.io.params_toml import write_parameters_toml
+def _check_log_spec(spec: str) -> None:
+    """``spec`` names a log that exists (a SysId ``PATH.json:TEST,…`` by its file)."""
+    head, sep, _ = spec.rpartition(":")
+    check_log_path(head if sep and head.lower().endswith(".json") else spec)
 
+
+def _check_inputs(args: argparse.Namespace) -> tuple[Any, Any, list[Any], list[str], Any,
+                                                      list[Any]]:
+    """Every output path, the parameters, the topics, ``--fix`` and the logs themselves,
+    checked before the fit's libraries (scipy, mujoco) load: bad input costs no more than
+    reading the logs (a ``--robot``'s design model needs mujoco: it comes last). Returns
+    (the robot or ``None``, the starting parameters, the training logs, the notes, the
+    SysId file's wheel radius or ``None``, the held-out logs)."""
+    distinct_outputs({"--json": args.json, "--toml": args.toml, "--record": args.record})
     if args.json:
         check_output_file(args.json, "--json")
     if args.toml:
         check_output_file(args.toml, "--toml", suffix=".toml")
     if args.record:
         check_output_file(args.record, "--record", suffix=".rrd")
-    from ddwmr_twin.cli.robot import announce_robot, robot_of_option
+    for spec in [*args.log, *args.validate]:
+        _check_log_spec(spec)
+    from ddwmr_twin.calibration.parameters import parse_fix  # lazy: start-up
+    from ddwmr_twin.cli.robot import announce_robot, robot_of_option, robot_option
 
-    robot = robot_of_option(args.robot)
-    announce_robot(robot, prog=PROG, quiet=args.quiet)
-    start = load_params(args.params, robot=robot)
+    robot_option(args.robot)             # the --robot file exists, before mujoco loads
+    start = load_params(args.params)     # the file read (a --robot's checks of it: below)
+    fixed_start, _ = parse_fix(list(args.fix), start)
+    from ddwmr_twin.calibration.logs import check_for_fit, check_runs  # lazy: numpy
+
     logs, notes, radius = _read(args.log, args)
     held_out, more, _ = _read(args.validate, args) if args.validate else ([], [], None)
     notes += more
+    if args.robot is None:               # a robot's supply is checked by the fit itself
+        for log in logs:
+            check_for_fit(log, supply_v=fixed_start.supply_voltage_v)
+        check_runs(logs)
+    robot = robot_of_option(args.robot)
+    announce_robot(robot, prog=PROG, quiet=args.quiet)
+    if robot is not None:
+        start = load_params(args.params, robot=robot)
+    return robot, start, logs, notes, radius, held_out
+
+
+def _body(args: argparse.Namespace) -> int:
+    robot, start, logs, notes, radius, held_out = _check_inputs(args)
+    from ddwmr_twin.calibration.refine import fit_twin  # lazy: scipy only when fitting
+    from ddwmr_twin.calibration.report import fit_json, fitted_toml_table
+    from ddwmr_twin.calibration.validate import check_validation_runs, validate_runs
+    from ddwmr_twin.io.json_out import write_json
+    from ddwmr_twin.io.params_toml import write_parameters_toml
+
     if held_out:
         check_validation_runs(logs, held_out)
     if radius is not None and args.params is None and not any(
@@ -202,19 +236,23 @@ def _body(args: argparse.Namespace) -> int:
                       validate=held_out, robot=robot)
     validation = validate_runs(result, held_out, plant=args.twin if plant else "analytic",
                                robot=robot) if held_out else []
+    if not args.quiet:
+        print_fit(result, tuple(notes), validation)
+        sys.stdout.flush()
     if args.json:
         write_json(args.json, fit_json(result, validation=validation, notes=tuple(notes)))
+        announce(args.json, "fit JSON", quiet=args.quiet)
     if args.toml:
         names = ", ".join(Path(a).name for a in args.log)
         write_parameters_toml(args.toml, fitted_toml_table(result), comments=(
             f"Fitted by ddwmr-twin fit from {names}: {len(logs)} run(s).",
             "Load it with --params FILE or paste it into a scenario; intervals in the JSON."))
+        announce(args.toml, "fitted [parameters] table", quiet=args.quiet)
     if args.record:
         from ddwmr_twin.sinks.rerun.calibration import record_fit  # lazy: rerun when asked
 
         record_fit(result, path=Path(args.record))
-    if not args.quiet:
-        print_fit(result, tuple(notes), validation)
+        announce(args.record, "Rerun recording of the fit", quiet=args.quiet)
     return 0
 
 

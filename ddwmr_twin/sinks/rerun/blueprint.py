@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import rerun.blueprint as rrb
 
 from ddwmr_twin.sim.result import SimulationResult
@@ -11,20 +12,43 @@ from ddwmr_twin.sinks.rerun.compare import COMPARE_ROOT, pair
 from ddwmr_twin.sinks.rerun.style import (
     GRID_SPACING_M,
     TIMELINE,
+    plant_color,
     plant_path,
     scene_center,
+    time_axis,
 )
 from ddwmr_twin.sinks.rerun.world import pose_source
 
 __all__ = ["build_blueprint"]
 
 
+_COLOUR_NAMES = {(31, 119, 180): "blue", (255, 127, 14): "orange", (148, 103, 189): "purple",
+                 (140, 86, 75): "brown", (227, 119, 194): "pink", (127, 127, 127): "grey",
+                 (188, 189, 34): "olive", (23, 190, 207): "cyan"}
+"""The names of :data:`~ddwmr_twin.sinks.rerun.style.RUN_COLORS`, for titles."""
+
+
 def view3d_name(results: Sequence[SimulationResult]) -> str:
-    """Title of the 3D view: what places each robot (MuJoCo's own state or a planar pose)."""
+    """Title of the 3D view: what places each robot (MuJoCo's own state, or the planar pose
+    x, y, θ of a plant that has no other)."""
     both = pair(results)
+    r0 = results[0]
+    ref = (" · reference: green pin" if r0.mode == "tracking"
+           and bool(np.all(np.isfinite(r0.x_ref_m))) else "")
     if both is not None:
-        return f"3D · {pose_source(both[0])} · analytic = orange ghost (planar pose)"
-    return "3D · " + " · ".join(pose_source(r) for r in results)
+        twin = both[0]
+        rate = ""
+        if twin.trace is not None and twin.trace.n_samples > 1:
+            dt = float(np.median(np.diff(twin.trace.time_s)))
+            rate = f" at {1.0 / dt:.3g} Hz" if dt > 0 else ""
+        placed = f"MuJoCo's own state{rate}" if twin.trace is not None else "its x, y, θ"
+        return f"3D · twin: {placed} · analytic: orange ghost at its x, y, θ{ref}"
+    if len(results) > 1:       # runs beside each other (a controller comparison): one line
+        names = ", ".join(f"{r.plant} ({_COLOUR_NAMES.get(plant_color(r.plant, k), 'tinted')})"
+                          for k, r in enumerate(results))
+        how = {pose_source(r).partition(": ")[2] for r in results}
+        return f"3D · {names}: {' / '.join(sorted(how))}{ref}"
+    return "3D · " + pose_source(r0) + ref
 
 
 def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | None = None,
@@ -78,24 +102,30 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
     view2d = rrb.Spatial2DView(
         name=f"Top view x–y (y up, grid {GRID_SPACING_M:g} m)", origin="/",
         contents=["+ /top/**"], overrides=grow2,
-        visual_bounds=rrb.VisualBounds2D(x_range=[cx - 1.15 * half, cx + 1.15 * half],
-                                         y_range=[-(cy + 1.15 * half), -(cy - 1.15 * half)]),
+        # room around the path for the event labels and the reference ring
+        visual_bounds=rrb.VisualBounds2D(x_range=[cx - 1.3 * half, cx + 1.3 * half],
+                                         y_range=[-(cy + 1.3 * half), -(cy - 1.3 * half)]),
         background=rrb.Background(color=[250, 250, 250]),
     )
 
-    def ts(name: str, keys: Sequence[str], ref: str | None = None) -> rrb.TimeSeriesView:
+    axis = time_axis(float(results[0].time_s[-1]))
+
+    def ts(name: str, keys: Sequence[str], ref: str | None = None, *,
+           corner: rrb.Corner2D = rrb.Corner2D.RightBottom) -> rrb.TimeSeriesView:
         contents = [f"+ {plant_path(p)}/series/{k}" for p in plants for k in keys]
         if ref is not None and tracking:
             contents.append(f"+ /reference/series/{ref}")
-        return rrb.TimeSeriesView(name=name, origin="/", contents=contents,
-                                  plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom))
+        return rrb.TimeSeriesView(name=name, origin="/", contents=contents, axis_x=axis,
+                                  plot_legend=rrb.PlotLegend(corner))
 
     if tracking:
         track = rrb.Vertical(
             ts("X vs reference [m]", ["x"], "x"), ts("Y vs reference [m]", ["y"], "y"),
             ts("θ vs reference [rad]", ["theta"], "theta"),
-            ts("Position errors e_x, e_y [m]", ["error_position"]),
-            ts("Heading error e_θ [rad]", ["error_heading"]),
+            # errors die out after the start: their legends at the top right cover nothing
+            ts("Position errors e_x, e_y [m]", ["error_position"],
+               corner=rrb.Corner2D.RightTop),
+            ts("Heading error e_θ [rad]", ["error_heading"], corner=rrb.Corner2D.RightTop),
             name="Tracking")
         speeds = rrb.Vertical(ts("Forward speed ν vs inner-loop reference [m/s]", ["nu"]),
                               ts("Yaw rate ω vs inner-loop reference [rad/s]", ["omega"]),
@@ -116,7 +146,7 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
         def tr(name: str, key: str) -> rrb.TimeSeriesView:
             return rrb.TimeSeriesView(
                 name=name, origin="/", contents=[f"+ {plant_path(p)}/series/{key}"
-                                                 for p in traced],
+                                                 for p in traced], axis_x=axis,
                 plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom))
 
         tabs.append(rrb.Vertical(
@@ -128,6 +158,7 @@ def build_blueprint(results: Sequence[SimulationResult], *, plots_tab: int | Non
     if pair(results) is not None:
         def cmp(name: str, key: str) -> rrb.TimeSeriesView:
             return rrb.TimeSeriesView(name=name, origin=f"{COMPARE_ROOT}/series/{key}",
+                                      axis_x=axis,
                                       plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom))
 
         tabs.insert(0, rrb.Vertical(
