@@ -96,12 +96,18 @@ class MetricsConfig:
         settling_time_s: start of the steady-state window of the steady-state RMSE [s].
         settle_band_m: position-error band for the settling time [m].
         max_final_error_m: a closed-loop run whose final position error exceeds this did not
-            track its reference (``"tracking": false``, exit code 1) [m].
+            track its reference (``"tracking": false``, exit code 1) [m]; default 0.1 m,
+            on a user's robot (``[robot]``, ``--robot``) half its half-track (the paper's
+            0.1 m at W = 0.2 m: the bound scales with the robot).
+        max_tracking_error_m: nor did one whose position error exceeds this at any time
+            after ``settling_time_s`` [m]; ``None``: 10 % of the path's size, at least
+            ``max_final_error_m`` (:func:`ddwmr_twin.sim.metrics.default_max_tracking_error_m`).
     """
 
     settling_time_s: float = 5.0
     settle_band_m: float = 0.01
     max_final_error_m: float = 0.1
+    max_tracking_error_m: float | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -308,17 +314,30 @@ def _plant(table: Any) -> PlantConfig:
                          ACTUATOR_NAMES))
 
 
-def _metrics(table: Any) -> MetricsConfig:
-    t = _check_keys(table, ("settling_time_s", "settle_band_m", "max_final_error_m"),
-                    "metrics")
+GOAL_RADIUS_HALF_TRACKS = 0.25
+"""A user's robot's default ``controller.goal_radius_m`` in half-tracks (the paper's 5 cm at
+W = 0.2 m), as its ``max_final_error_m`` is half a half-track (0.1 m): a small robot does not
+stop 5 cm past a goal it must end 3 cm from."""
+
+
+def _metrics(table: Any, *, robot_params: RobotParams | None = None) -> MetricsConfig:
+    """The [metrics] table; ``robot_params``: a user's robot, whose default
+    ``max_final_error_m`` is half its half-track (the paper's 0.1 m at W = 0.2 m)."""
+    t = _check_keys(table, ("settling_time_s", "settle_band_m", "max_final_error_m",
+                            "max_tracking_error_m"), "metrics")
+    final = 0.1 if robot_params is None else 0.5 * robot_params.half_track_m
     return MetricsConfig(
         settling_time_s=_number(t.get("settling_time_s", 5.0), "metrics.settling_time_s",
                                 low=0.0),
         settle_band_m=_number(t.get("settle_band_m", 0.01), "metrics.settle_band_m",
                               low=0.0, low_open=True),
-        max_final_error_m=_number(t.get("max_final_error_m", 0.1),
+        max_final_error_m=_number(t.get("max_final_error_m", final),
                                   "metrics.max_final_error_m", low=0.0, high=1e4,
-                                  low_open=True))
+                                  low_open=True),
+        max_tracking_error_m=(None if "max_tracking_error_m" not in t else
+                              _number(t["max_tracking_error_m"],
+                                      "metrics.max_tracking_error_m", low=0.0, high=1e4,
+                                      low_open=True)))
 
 
 def _params(table: Any, base: RobotParams) -> RobotParams:
@@ -394,8 +413,11 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
     params = _params(data.get("parameters", {}), PAPER_PARAMS if robot is None else robot.params)
     if robot is not None:
         check_robot_params(robot, params)
+        if "goal_radius_m" not in (data.get("controller") or {}):   # at the robot's scale
+            controller = dataclasses.replace(
+                controller, goal_radius_m=GOAL_RADIUS_HALF_TRACKS * params.half_track_m)
     controller_model = _controller_model(data.get("controller_model", {}), params)
-    metrics = _metrics(data.get("metrics", {}))
+    metrics = _metrics(data.get("metrics", {}), robot_params=None if robot is None else params)
     period = controller.period_s
     ticks = duration / period
     if abs(ticks - round(ticks)) > 1e-6:
