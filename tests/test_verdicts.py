@@ -17,6 +17,7 @@ from ddwmr_twin import load_scenario, run, scenario_metrics
 from ddwmr_twin.cli.main import main
 from ddwmr_twin.controllers.config import min_rate_hz
 from ddwmr_twin.io.resources import scenario_dir
+from ddwmr_twin.model.names import DEFAULT_TIMESTEP_S
 from ddwmr_twin.sim import diagnostics
 from ddwmr_twin.sim.metrics import TRACKING_ERROR_PATH_FRACTION, wrap_angle
 from ddwmr_twin.sim.scenario import physics_timestep_s, scenario_from_dict
@@ -251,9 +252,11 @@ def test_45_and_60_hz_circles_run_and_track(rate_hz, tmp_path):
     m = json.loads(js.read_text())
     period = 1.0 / rate_hz
     assert m["tracking"] is True and m["control_rate_hz"] == rate_hz
-    # the largest step not above the configured 0.25 ms that divides the period
-    assert m["physics_timestep_s"] == pytest.approx(period / math.ceil(period / 2.5e-4))
-    assert m["physics_timestep_s"] <= 2.5e-4 and "period/" in m["physics_timestep_note"]
+    # the largest step not above the default (2 ms) that divides the period: 22.2 ms / 12,
+    # 16.7 ms / 9
+    assert m["physics_timestep_s"] == pytest.approx(period / math.ceil(period / DEFAULT_TIMESTEP_S))
+    assert m["physics_timestep_s"] <= DEFAULT_TIMESTEP_S
+    assert "period/" in m["physics_timestep_note"]
 
 
 def test_a_step_that_divides_the_period_is_kept_as_given():
