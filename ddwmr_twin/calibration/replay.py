@@ -1,17 +1,17 @@
 """Replay a log against the twin: drive it with the logged voltages from the logged initial
 pose, with the nominal and (optionally) the fitted parameters, and compare signal by signal.
 
-The twin runs open loop (:class:`~ddwmr_twin.sim.voltage.VoltageSeries`, zero-order hold)
-at the log's sample rate: the control period is the median sample interval and the MuJoCo
-timestep the largest one ≤ 0.25 ms that divides it. The twin starts from the log's first
-row (:func:`initial_motion`): at the logged pose (the origin without a pose), the wheels at
-the logged speeds with the chassis rolling without slip, the armature currents at the logged
-ones (without currents, at the quasi-steady current (u⁻ − K_e i_G ω)/R_a with that run's
-parameters, u⁻ the voltage before the log: 0 V for a log that starts at rest, the first
-voltage for one that starts moving; a drive with an input delay acts on u⁻ until the first
-logged voltage arrives, :mod:`ddwmr_twin.sim.input_delay`). The comparison interpolates the
-twin's true signals to the log's times; for each signal the RMS and the largest
-|twin − log|, and for the wheel speeds also the RMS as a percentage of the log's peak |speed|.
+The twin runs open loop (:class:`~ddwmr_twin.sim.voltage.VoltageSeries`, zero-order hold) at
+the log's sample rate: the control period is the median sample interval and the MuJoCo timestep
+the largest one not above the plant's default (2 ms) that divides it. The twin starts from the
+log's first row (:func:`initial_motion`): at the logged pose (the origin without a pose), the
+wheels at the logged speeds with the chassis rolling without slip, the armature currents at the
+logged ones (without currents, at the quasi-steady current (u⁻ − K_e i_G ω)/R_a with that run's
+parameters, u⁻ the voltage before the log: 0 V for a log that starts at rest, the first voltage
+for one that starts moving; a drive with an input delay acts on u⁻ until the first logged
+voltage arrives, :mod:`ddwmr_twin.sim.input_delay`). The comparison interpolates the twin's
+true signals to the log's times; for each signal the RMS and the largest |twin − log|, and for
+the wheel speeds also the RMS as a percentage of the log's peak |speed|.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import numpy as np
 
 from ddwmr_twin.calibration.logs import REST_SPEED_RAD_S, check_supply, voltage_before
 from ddwmr_twin.io.robot_log import RobotLog
+from ddwmr_twin.model.names import DEFAULT_TIMESTEP_S
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.plants.base import Motion, Pose
 from ddwmr_twin.sim.loop import run
@@ -34,7 +35,7 @@ from ddwmr_twin.sim.voltage import VoltageSeries
 __all__ = ["ReplayResult", "replay_scenario", "replay_log", "replay_json", "differences",
            "initial_motion", "REST_SPEED_RAD_S"]
 
-_MAX_TIMESTEP_S = 2.5e-4
+_MAX_TIMESTEP_S = DEFAULT_TIMESTEP_S
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,14 +148,12 @@ def replay_log(log: RobotLog, *, nominal: RobotParams, fitted: RobotParams | Non
         SimulationError: the twin diverged.
     """
     sets = {"nominal": nominal} if fitted is None else {"nominal": nominal, "fitted": fitted}
-    runs: dict[str, SimulationResult] = {}
-    scenario = None
+    scenarios: dict[str, Scenario] = {}
     for label, params in sets.items():
         check_supply(log, params.supply_voltage_v)
-        sc = replay_scenario(log, params, plant=plant, robot=robot)
-        scenario = scenario or sc
-        runs[label] = run(sc)
-    assert scenario is not None
+        scenarios[label] = replay_scenario(log, params, plant=plant, robot=robot)
+    runs = _run_all(scenarios)
+    scenario = scenarios["nominal"]
     diffs = {label: differences(log, r) for label, r in runs.items()}
     peak = {k: float(np.max(np.abs(v))) for k, v in _log_signals(log).items()}
     rest = bool(np.all(np.abs(log.wheel_speed_rad_s[0]) < REST_SPEED_RAD_S))
@@ -163,6 +162,22 @@ def replay_log(log: RobotLog, *, nominal: RobotParams, fitted: RobotParams | Non
     src.update(sources or {})
     return ReplayResult(log=log, scenario=scenario, runs=runs, differences=diffs, peak=peak,
                         starts_at_rest=rest, params_source=src)
+
+
+def _run_all(scenarios: dict[str, Scenario]) -> dict[str, SimulationResult]:
+    """Each scenario's run; two or more on threads (they are independent, and the MuJoCo
+    plant's stepping releases the GIL), the results and any error as if run in order."""
+    if len(scenarios) < 2:
+        return {label: run(sc) for label, sc in scenarios.items()}
+    from concurrent.futures import ThreadPoolExecutor  # lazy: only with two runs
+
+    if any(sc.plant.type == "mujoco" for sc in scenarios.values()):
+        from ddwmr_twin.plants.mujoco.plugin.library import plugin_available
+
+        plugin_available()             # build and load the plugin once, before the threads
+    with ThreadPoolExecutor(max_workers=len(scenarios)) as pool:
+        futures = {label: pool.submit(run, sc) for label, sc in scenarios.items()}
+        return {label: f.result() for label, f in futures.items()}
 
 
 def replay_json(result: ReplayResult) -> dict[str, Any]:
