@@ -60,8 +60,6 @@ BAD_FILES = {
                    "MuJoCo cannot read"),
     "no_floor": ((('<geom type="plane" size="3 3 .01" material="grid"/>', ""),),
                  ("car", ("right", "left")), "there is no floor: add a plane"),
-    "frictionloss": ((('<joint name="left"/>', '<joint name="left" frictionloss="0.01"/>'),),
-                     ("car", ("right", "left")), "has frictionloss 0.01 N·m"),
     "swapped_wheels": ((), ("car", ("left", "right")),
                        "behind the axle with right = 'left', left = 'right'"),
 }

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import tomllib
 
+import mujoco
 import numpy as np
 import pytest
 from robot_files import (
@@ -92,6 +93,52 @@ def test_the_twin_stays_the_model_of_parameters_drawn_off_the_file(tmp_path):
         m = dt.run(sc, plant="mujoco", params=p)
         rms = np.sqrt(np.mean((m.wheel_speed_rad_s - a.wheel_speed_rad_s) ** 2, axis=0))
         assert np.all(rms / np.abs(a.wheel_speed_rad_s).max(axis=0) < 0.005), (seed, rms)
+
+
+def test_a_wheel_joints_frictionloss_is_the_motors_dry_friction_in_every_plant(tmp_path):
+    """The car (sphere tyres, as above) with frictionloss 0.02 / 0.03 N·m on its right / left
+    wheel joints: the derived ``coulomb_friction_nm`` is frictionloss / (η_G·i_G) through the
+    scenario's 50:1, η 0.8 gearbox (5e-4 / 7.5e-4 N·m, 12-19 % of the motor torque of 2 V),
+    unless ``[parameters]`` sets it; the plant writes the file's frictionloss back; and the
+    twin's wheel speeds on the excitation stay within 0.5 % RMS of the analytic model's exact
+    stick-slip (measured 0.19 %, 0.20 % without friction) while the wheels stick for a
+    fifth of the run."""
+    from ddwmr_twin.plants.mujoco.robot.build import build_robot_spec
+
+    edits = [('<geom type="cylinder" size=".03 .01" rgba=".5 .5 1 1"/>',
+              '<geom type="sphere" size=".03" rgba=".5 .5 1 1"/>')]
+    dry = car_variant(tmp_path, "car_dry", *edits,
+                      ('<joint name="right"/>', '<joint name="right" frictionloss="0.02"/>'),
+                      ('<joint name="left"/>', '<joint name="left" frictionloss="0.03"/>'))
+    data = tomllib.loads(CAR_EXCITATION.read_text())
+    data["robot"]["model"] = str(dry)
+    data["duration_s"] = 3.0
+    sc = dt.scenario_from_dict(data, name="car_dry_excitation")
+    drive = data["parameters"]["drive"]
+    through = drive["gear_efficiency"] * drive["gear_ratio"]
+    assert sc.params.right.coulomb_friction_nm == pytest.approx(0.02 / through, rel=1e-12)
+    assert sc.params.left.coulomb_friction_nm == pytest.approx(0.03 / through, rel=1e-12)
+    row = {d.key: d for d in sc.robot.derived}["left.coulomb_friction_nm"]
+    assert "frictionloss of joint left (0.03 N·m at the wheel)" in row.source
+    given = dict(data, parameters={**data["parameters"], "left": {"coulomb_friction_nm": 1e-3}})
+    own = dt.scenario_from_dict(given, name="given").params
+    assert (own.left.coulomb_friction_nm, own.right.coulomb_friction_nm) == \
+        (1e-3, sc.params.right.coulomb_friction_nm)
+    spec, names = build_robot_spec(sc.robot, sc.params, timestep_s=sc.plant.timestep_s,
+                                   integrator=sc.plant.integrator, wheel_actuators="torque")
+    m = spec.compile()
+    for joint, want in zip(names.wheel_joints, (0.02, 0.03), strict=True):
+        dof = int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint)])
+        assert float(m.dof_frictionloss[dof]) == pytest.approx(want, rel=1e-12), joint
+    a = dt.run(sc, plant="analytic")
+    m_run = dt.run(sc, plant="mujoco")
+    assert np.mean(a.wheel_speed_rad_s == 0.0) > 0.15        # measured 0.21: it sticks
+    rms = np.sqrt(np.mean((m_run.wheel_speed_rad_s - a.wheel_speed_rad_s) ** 2, axis=0))
+    assert np.all(rms / np.abs(a.wheel_speed_rad_s).max(axis=0) < 0.005), rms
+    free = dt.run(sc.with_changes(params=sc.params.with_overrides(
+        {"drive": {"coulomb_friction_nm": 0.0}})), plant="analytic")
+    moved = np.sqrt(np.mean((free.wheel_speed_rad_s - a.wheel_speed_rad_s) ** 2, axis=0))
+    assert np.all(moved > 10 * rms)                          # the friction is what is checked
 
 
 def test_fit_robot_recovers_the_cars_parameters_from_its_log(tmp_path):

@@ -105,12 +105,11 @@ def load_params(path: str | None, option: str = "--params", *, robot: Any = None
         return base
     table = read_parameters_file(path, option)
     try:
-        params = base.with_overrides(table)
-        if robot is not None:
-            from ddwmr_twin.sim.robot_table import check_robot_params  # lazy: mujoco
+        if robot is None:
+            return base.with_overrides(table)
+        from ddwmr_twin.sim.robot_table import robot_overrides  # lazy: mujoco
 
-            check_robot_params(robot, params)
-        return params
+        return robot_overrides(robot, base, table)
     except (ParameterError, ScenarioError) as exc:
         raise ParameterError(f"{option} {path!r}: {exc}") from None
 

@@ -203,11 +203,12 @@ def _scenario(args: argparse.Namespace, *, announce: bool = True):
 
         table = read_parameters_file(args.params)
         try:
-            changes["params"] = sc.params.with_overrides(table)
-            if sc.robot is not None:
-                from ddwmr_twin.sim.robot_table import check_robot_params  # lazy: mujoco
+            if sc.robot is None:
+                changes["params"] = sc.params.with_overrides(table)
+            else:
+                from ddwmr_twin.sim.robot_table import robot_overrides  # lazy: mujoco
 
-                check_robot_params(sc.robot, changes["params"])
+                changes["params"] = robot_overrides(sc.robot, sc.params, table)
         except (ParameterError, ScenarioError) as exc:
             raise ParameterError(f"--params {args.params!r}: {exc}") from None
     if args.actuator:

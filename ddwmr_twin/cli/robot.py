@@ -136,6 +136,15 @@ def _source(text: str) -> tuple[Any, Any, str]:
     return sc.robot, sc.params, f"the file and the [parameters] of scenario {sc.name}"
 
 
+def _follows_gearbox(robot: Any, params: Any, side: str, value: float) -> bool:
+    """Whether ``side``'s dry friction ``value`` is its wheel joint's frictionloss through
+    ``params``' gearbox (the file's friction, another gearbox)."""
+    from ddwmr_twin.plants.mujoco.robot.figures import motor_friction_nm  # lazy: mujoco
+
+    wheel = robot.wheels[0 if side == "right" else 1]
+    return value == motor_friction_nm(wheel.frictionloss_nm, params.side(side))
+
+
 def _rows(robot: Any, params: Any) -> list[tuple[str, float, str, str]]:
     from ddwmr_twin.calibration.parameters import value_of  # lazy: start-up
 
@@ -146,6 +155,9 @@ def _rows(robot: Any, params: Any) -> list[tuple[str, float, str, str]]:
         was = "Table 2" if d.source.startswith("Table 2") else "the file"
         src = d.source if now == d.value else \
             f"the scenario's [parameters] ({was}: {d.value:g})"
+        if key == "coulomb_friction_nm" and now != d.value and _follows_gearbox(
+                robot, params, head, now):
+            src = f"{d.source}, the gearbox of the scenario's [parameters]"
         out.append((d.key, float(now), d.unit, src))
     return out
 

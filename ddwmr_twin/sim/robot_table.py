@@ -12,6 +12,10 @@ body; the two horizontal, parallel hinges on it) and refuses an ambiguous file, 
 candidates. The design model is derived from the file
 (:mod:`ddwmr_twin.plants.mujoco.robot.derive`); a scenario's ``[parameters]`` then override
 it (the motors, gearbox and supply, which no MJCF file holds, are Table 2's until given).
+A wheel joint's ``frictionloss`` is the motor's dry friction through the gearbox
+(``coulomb_friction_nm`` = frictionloss / (η_G·i_G)): a ``[parameters]`` table that changes
+``gear_ratio`` or ``gear_efficiency`` but not ``coulomb_friction_nm`` keeps the file's
+frictionloss at the wheel (:func:`robot_overrides`).
 mujoco is imported only for a scenario that has this table.
 """
 
@@ -23,7 +27,8 @@ from typing import Any
 from ddwmr_twin import validation
 from ddwmr_twin.errors import ParameterError, ScenarioError
 
-__all__ = ["ROBOT_KEYS", "parse_robot", "robot_from_path", "check_robot_params"]
+__all__ = ["ROBOT_KEYS", "parse_robot", "robot_from_path", "check_robot_params",
+           "robot_overrides"]
 
 ROBOT_KEYS = ("model", "chassis", "wheels")
 """Keys of ``[robot]``."""
@@ -71,3 +76,31 @@ def check_robot_params(robot: Any, params: Any) -> None:
         check_fixed(robot, params)
     except ParameterError as exc:
         raise ScenarioError(f"parameters: {exc}") from None
+
+
+def robot_overrides(robot: Any, base: Any, table: dict[str, Any]) -> Any:
+    """``base`` (the robot's parameters so far) with the ``[parameters]`` ``table`` applied;
+    a side whose ``coulomb_friction_nm`` was still the file's (its wheel joint's
+    ``frictionloss`` through ``base``'s gearbox) and that ``table`` does not set follows a new
+    gearbox, so the dry friction at the wheel stays the file's.
+
+    Raises:
+        ParameterError: an unknown key or a bad value. ScenarioError: ``table`` changes what
+            the file fixes (:func:`check_robot_params`).
+    """
+    import dataclasses
+
+    from ddwmr_twin.plants.mujoco.robot.figures import motor_friction_nm
+
+    params = base.with_overrides(table)
+    changes = {}
+    for side, wheel in zip(("right", "left"), robot.wheels, strict=True):
+        given = {**table.get("drive", {}), **table.get(side, {})}
+        old, new = base.side(side), params.side(side)
+        if ("coulomb_friction_nm" not in given and old.coulomb_friction_nm
+                == motor_friction_nm(wheel.frictionloss_nm, old)):
+            changes[side] = dataclasses.replace(new, coulomb_friction_nm=motor_friction_nm(
+                wheel.frictionloss_nm, new))
+    params = dataclasses.replace(params, **changes)
+    check_robot_params(robot, params)
+    return params

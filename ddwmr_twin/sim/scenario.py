@@ -304,6 +304,17 @@ def _metrics(table: Any) -> MetricsConfig:
                                   low_open=True))
 
 
+def _robot_params(robot: Any, table: Any) -> RobotParams:
+    """A ``[robot]``'s parameters: its derived design model with ``[parameters]`` (a valid
+    table, :func:`_params` read it) applied, the file's dry friction following the gearbox."""
+    from ddwmr_twin.sim.robot_table import robot_overrides
+
+    try:
+        return robot_overrides(robot, robot.params, table)
+    except ParameterError as exc:
+        raise ScenarioError(f"parameters: {exc}") from None
+
+
 def _params(table: Any, base: RobotParams) -> RobotParams:
     if not isinstance(table, dict):
         raise ScenarioError(f"[parameters] must be a table, got {table!r}")
@@ -370,13 +381,13 @@ def scenario_from_dict(data: dict[str, Any], *, name: str | None = None,
     plant = _plant(data.get("plant", {}))
     robot = None
     if "robot" in data:
-        from ddwmr_twin.sim.robot_table import check_robot_params, parse_robot
+        from ddwmr_twin.sim.robot_table import parse_robot
 
         robot = parse_robot(data["robot"],
                             base_dir=Path(source).parent if source is not None else None)
     params = _params(data.get("parameters", {}), PAPER_PARAMS if robot is None else robot.params)
     if robot is not None:
-        check_robot_params(robot, params)
+        params = _robot_params(robot, data.get("parameters", {}))
     controller_model = _controller_model(data.get("controller_model", {}), params)
     metrics = _metrics(data.get("metrics", {}))
     period = controller.period_s

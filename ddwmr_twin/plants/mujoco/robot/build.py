@@ -18,7 +18,8 @@ From the file (read again, checked unchanged since it was derived) the builder
   the parameters'; the wheels' mass and axis inertia, the joint's armature kept; the other
   bodies as compiled), the half-track (the wheels moved along the axle), the wheel radii (the
   wheel's geoms scaled about the axis, the chassis lowered so that its casters stay on the
-  floor), the wheel joints' damping and, where it differs from the file's, the wheel–floor
+  floor), the wheel joints' damping and dry friction (``frictionloss`` η_G·i_G·τ_c with the
+  paper robot's solref and solimp) and, where it differs from the file's, the wheel–floor
   contact (the wheel geoms then take priority over the floor). The caster's place and size
   are the file's: a different ``caster_distance_m`` or ``caster_radius_m`` is refused;
 - adds a site at the robot frame and at each wheel centre and the sensors the plant reads
@@ -37,8 +38,13 @@ import numpy as np
 
 from ddwmr_twin.errors import ParameterError, RobotFileError
 from ddwmr_twin.model.names import SIDES
-from ddwmr_twin.model.params import RobotParams
-from ddwmr_twin.plants.mujoco.model import INTEGRATORS, SENSOR_KEYS, RobotNames
+from ddwmr_twin.model.params import DriveParams, RobotParams
+from ddwmr_twin.plants.mujoco.model import (
+    DRY_FRICTION_SOLIMP,
+    INTEGRATORS,
+    SENSOR_KEYS,
+    RobotNames,
+)
 from ddwmr_twin.plants.mujoco.plugin.config import PLUGIN_NAME, motor_config
 from ddwmr_twin.plants.mujoco.robot.records import RobotModel, WheelFrame
 from ddwmr_twin.plants.mujoco.robot.scaling import scale_wheel, write_inertial
@@ -196,10 +202,21 @@ def build_robot_spec(robot: RobotModel, params: RobotParams, *, timestep_s: floa
     for side, wf in zip(SIDES, robot.wheels, strict=True):
         joint = spec.joint(wf.joint)
         joint.damping = [params.side(side).wheel_damping_nms, *list(joint.damping)[1:]]
+        _dry_friction(joint, params.side(side), timestep_s)
     names = names_of(robot)
     _sensors(spec, robot, names)
     _actuators(spec, params, names, wheel_actuators)
     return spec, names
+
+
+def _dry_friction(joint: mujoco.MjsJoint, drive: DriveParams, timestep_s: float) -> None:
+    """The motor's dry friction on the wheel hinge as :func:`~ddwmr_twin.plants.mujoco.model.
+    build_spec` writes it: ``frictionloss`` η_G·i_G·τ_c [N·m at the wheel] (0: none, whatever
+    the file had), ``solref`` (2·timestep, 1), :data:`DRY_FRICTION_SOLIMP`."""
+    joint.frictionloss = drive.gear_efficiency * drive.gear_ratio * drive.coulomb_friction_nm
+    if joint.frictionloss > 0.0:
+        joint.solref_friction = [2.0 * float(timestep_s), 1.0]
+        joint.solimp_friction = list(DRY_FRICTION_SOLIMP)
 
 
 def _chassis_inertial(spec: mujoco.MjSpec, robot: RobotModel, params: RobotParams,

@@ -24,8 +24,11 @@ forward, y left, z up):
   from that, so the model's total yaw inertia is the file's exactly.
 - **wheels**: mass m_W and inertia about the axis J_W (bodies' inertia about the axis line
   plus the joint's ``armature``); joint ``damping`` becomes ``wheel_damping_nms`` (viscous
-  friction at the wheel); ``frictionloss`` > 0, a spring, a joint range or non-linear damping
-  are refused (the design model is linear and the wheels turn freely).
+  friction at the wheel); ``frictionloss`` becomes the motor's dry friction
+  ``coulomb_friction_nm`` = frictionloss / (η_G·i_G) (the gearbox's, Table 2's until
+  ``[parameters]`` gives it; the plant writes η_G·i_G·τ_c back, so the wheel's dry friction is
+  the file's); a spring, a joint range or non-linear damping are refused (the wheels turn
+  freely).
 - **casters**: the chassis' collision geoms that touch the floor where the wheels do;
   ``caster_distance_m`` is the nearest one ahead of the axle.
 - **contact**: the wheel–floor friction and solref as MuJoCo combines them (pair,

@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -21,7 +22,7 @@ from ddwmr_twin.plants.mujoco.robot.records import (
 )
 from ddwmr_twin.plants.mujoco.robot.source import AXIS_TOLERANCE, RobotSource, Structure, subtree
 
-__all__ = ["design", "CASTER_TOLERANCE_M", "MOTOR_KEYS"]
+__all__ = ["design", "CASTER_TOLERANCE_M", "MOTOR_KEYS", "motor_friction_nm"]
 
 CASTER_TOLERANCE_M = 1e-3
 """A chassis geom whose lowest point is within this of the wheels' lowest point (or 2 % of
@@ -34,6 +35,14 @@ MOTOR_KEYS = ("gear_ratio", "gear_efficiency", "viscous_friction_nms",
 
 _O = mujoco.mjtObj
 _UP = np.array([0.0, 0.0, 1.0])
+
+
+def motor_friction_nm(frictionloss_nm: float, drive: Any) -> float:
+    """The motor's dry friction ``coulomb_friction_nm`` [N·m at the motor shaft] of a wheel
+    joint's ``frictionloss_nm`` [N·m at the wheel] through ``drive``'s gearbox: τ_c =
+    frictionloss / (η_G·i_G), the inverse of what the plant writes (η_G·i_G·τ_c at the
+    wheel)."""
+    return float(frictionloss_nm) / (drive.gear_efficiency * drive.gear_ratio)
 
 
 def _name(model: mujoco.MjModel, kind: mujoco.mjtObj, i: int) -> str:
@@ -62,10 +71,6 @@ def _horizontal(v: np.ndarray) -> np.ndarray:
 def _joint_checks(model: mujoco.MjModel, file: str, j: int) -> None:
     n = _name(model, _O.mjOBJ_JOINT, j)
     dof = int(model.jnt_dofadr[j])
-    if float(model.dof_frictionloss[dof]) > 0.0:
-        raise _bad(file, f"wheel joint {n!r} has frictionloss "
-                   f"{float(model.dof_frictionloss[dof]):g} N·m; the design model has no dry "
-                   "friction yet: remove it (frictionloss=\"0\")")
     if float(model.jnt_stiffness[j]) != 0.0 or np.any(model.jnt_stiffnesspoly[j]):
         raise _bad(file, f"wheel joint {n!r} has a spring (stiffness); a drive wheel turns "
                    "freely: remove it")
@@ -166,7 +171,8 @@ def design(source: RobotSource, digest: str, model: mujoco.MjModel, data: mujoco
             body_pos_m=tuple(float(v) for v in frame.point(data.xpos[b])),
             body_quat=quat_of(rot), centre_m=tuple(float(v) for v in centre),
             masses=masses, armature_kgm2=armature,
-            geoms=tuple(_name(model, _O.mjOBJ_GEOM, g) for g in gs), radius_m=r))
+            geoms=tuple(_name(model, _O.mjOBJ_GEOM, g) for g in gs), radius_m=r,
+            frictionloss_nm=float(model.dof_frictionloss[dof])))
         contact, touching = _contact(model, data, file, gs, floor, jn[len(contacts)])
         contacts.append((contact, touching))
         wheel_rows.append((side, j, b, gs, r, sum(bm.mass_kg for bm in masses), j_axis,
@@ -203,6 +209,9 @@ def design(source: RobotSource, digest: str, model: mujoco.MjModel, data: mujoco
     for side, _, _, _, r, m_w, j_w, damping, _ in wheel_rows:
         overrides[side] = {"wheel_radius_m": r, "wheel_mass_kg": m_w, "wheel_inertia_kgm2": j_w,
                            "wheel_damping_nms": damping}
+    for side, wf in zip(("right", "left"), wheel_frames, strict=True):
+        overrides[side]["coulomb_friction_nm"] = motor_friction_nm(
+            wf.frictionloss_nm, PAPER_PARAMS.side(side))
     try:
         params = PAPER_PARAMS.with_overrides(overrides)
     except ParameterError as exc:
@@ -293,6 +302,9 @@ def _rows(names: dict, params: RobotParams, wheels: list[WheelFrame], rows: list
                     f"{wf.joint} ({armature:g})"),
             Derived(f"{side}.wheel_damping_nms", d.wheel_damping_nms, "N·m·s/rad",
                     f"damping of joint {wf.joint}"),
+            Derived(f"{side}.coulomb_friction_nm", d.coulomb_friction_nm, "N·m",
+                    f"frictionloss of joint {wf.joint} ({wf.frictionloss_nm:g} N·m at the "
+                    "wheel) / (gear_efficiency · gear_ratio)"),
         ]
     c = p.contact
     where = f"wheel geom {contact_geom} on floor {names['floor']} (as MuJoCo combines them)"

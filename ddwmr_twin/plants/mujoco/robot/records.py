@@ -76,6 +76,8 @@ class WheelFrame:
         armature_kgm2: the joint's armature [kg·m²].
         geoms: its collision geoms (names).
         radius_m: its rolling radius [m].
+        frictionloss_nm: the joint's ``frictionloss``, the wheel's dry friction [N·m at the
+            wheel] (``coulomb_friction_nm`` = it / (η_G·i_G): :func:`motor_friction_nm`).
     """
 
     joint: str
@@ -88,6 +90,7 @@ class WheelFrame:
     armature_kgm2: float
     geoms: tuple[str, ...]
     radius_m: float
+    frictionloss_nm: float = 0.0
 
 
 @dataclass(frozen=True)
