@@ -14,7 +14,11 @@ near its own values (a least-squares fit from a start 3× off can run to a bound
   (b_W the wheel's own damping, ``wheel_damping_nms``: known, held), so K_t = R J_c /(kA η
   i_G), τ_c = kS K_t / R, and what of kV is not the wheel's damping splits between back-EMF
   and viscous friction in the start's proportion (K_e from the currents, if logged, takes
-  precedence).
+  precedence). When back-EMF and the wheel's damping leave nothing of kV to the viscous
+  friction, it starts at its natural scale (0.1 % of the electrical damping K_t·K_e/R_a,
+  :func:`~ddwmr_twin.calibration.problem.natural_scale`), not at the start's value: that is
+  another robot's (Table 2's B_m on a car 20× less damped would otherwise be held there,
+  the log unable to tell it from 0, and bias K_t by 2×).
 
 - **Torque** (with currents): K_t, B_m, τ_c per side by linear least squares on the motor
   torque balance M ω̇ = η i_G (K_t i − B_m i_G ω − τ_c sgn ω) − b_W ω, the wheel accelerations ω̇ by
@@ -35,6 +39,7 @@ import numpy as np
 
 from ddwmr_twin.calibration.baseline import Baseline
 from ddwmr_twin.calibration.parameters import value_of
+from ddwmr_twin.calibration.problem import natural_scale
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.names import SIDES
 from ddwmr_twin.model.params import RobotParams
@@ -116,8 +121,13 @@ def mechanical_start(baseline: Baseline, params: RobotParams, free: set[str],
             _keep(out, ke_name, ke, params, free)
             ke = out.get(ke_name, d.ke_vs)
         bm = (kv / ig - ke) * kt / r
+        vis = f"{side}.viscous_friction_nms"
         if bm > 0.0:
-            _keep(out, f"{side}.viscous_friction_nms", bm, params, free)
+            _keep(out, vis, bm, params, free)
+        elif vis in free:        # kV holds no more than back-EMF and the wheel's damping
+            out[vis] = natural_scale(vis, (), params, {
+                f"{side}.torque_constant_nm_per_a": kt, f"{side}.back_emf_constant_vs": ke,
+                f"{side}.resistance_ohm": r})
         if ks > 0.0 and f"{side}.coulomb_friction_nm" in free:
             out[f"{side}.coulomb_friction_nm"] = float(ks * kt / r)
     return out
