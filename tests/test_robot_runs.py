@@ -141,7 +141,28 @@ def test_a_wheel_joints_frictionloss_is_the_motors_dry_friction_in_every_plant(t
     assert np.all(moved > 10 * rms)                          # the friction is what is checked
 
 
-def test_fit_robot_recovers_the_cars_parameters_from_its_log(tmp_path):
+@pytest.fixture(scope="module")
+def car_log(tmp_path_factory):
+    """(scenario, truth, its log, nominal.toml): a car drawn ±20 % off the nominal motors and
+    geometry logs the 2 kHz excitation on the MuJoCo twin."""
+    from ddwmr_twin.calibration.parameters import parameters_table
+    from ddwmr_twin.calibration.trials import drawn_robot
+    from ddwmr_twin.io.params_toml import write_parameters_toml
+
+    tmp = tmp_path_factory.mktemp("car_log")
+    sc = dt.load_scenario(CAR_EXCITATION)
+    truth = drawn_robot(21, spread=0.2, base=sc.params)
+    write_parameters_toml(tmp / "truth.toml", parameters_table(truth))
+    nominal = {"supply_voltage_v": 6.0, "drive": tomllib.loads(
+        CAR_EXCITATION.read_text())["parameters"]["drive"]}
+    write_parameters_toml(tmp / "nominal.toml", nominal)
+    log = tmp / "car.csv"
+    assert main([str(CAR_EXCITATION), "--params", str(tmp / "truth.toml"), "--log",
+                 str(log), "--quiet"]) == 0
+    return sc, truth, log, tmp / "nominal.toml"
+
+
+def test_fit_robot_recovers_the_cars_parameters_from_its_log(tmp_path, car_log):
     """A car drawn ±20 % off the nominal motors and geometry (unknown to the fit) logs the
     2 kHz excitation on the MuJoCo twin; ``fit LOG --robot car.xml --params nominal.toml``
     (the design model derived from the file, the motors as a datasheet gives them, the mass
@@ -150,23 +171,12 @@ def test_fit_robot_recovers_the_cars_parameters_from_its_log(tmp_path):
     cylinder tyres scrub, which the analytic model does not know: its own fit is off by up
     to 3 %; the refinement on the twin removes that)."""
     from ddwmr_twin.calibration.parameters import value_of
-    from ddwmr_twin.calibration.trials import drawn_robot, fit_target
-    from ddwmr_twin.io.params_toml import write_parameters_toml
+    from ddwmr_twin.calibration.trials import fit_target
 
-    sc = dt.load_scenario(CAR_EXCITATION)
-    truth = drawn_robot(21, spread=0.2, base=sc.params)
-    from ddwmr_twin.calibration.parameters import parameters_table
-
-    write_parameters_toml(tmp_path / "truth.toml", parameters_table(truth))
-    nominal = {"supply_voltage_v": 6.0, "drive": tomllib.loads(
-        CAR_EXCITATION.read_text())["parameters"]["drive"]}
-    write_parameters_toml(tmp_path / "nominal.toml", nominal)
-    log = tmp_path / "car.csv"
-    assert main([str(CAR_EXCITATION), "--params", str(tmp_path / "truth.toml"), "--log",
-                 str(log), "--quiet"]) == 0
+    sc, truth, log, nominal = car_log
     out = tmp_path / "fit.json"
-    assert main(["fit", str(log), "--robot", str(CAR), "--params",
-                 str(tmp_path / "nominal.toml"), "--json", str(out), "--quiet"]) == 0
+    assert main(["fit", str(log), "--robot", str(CAR), "--params", str(nominal),
+                 "--json", str(out), "--quiet"]) == 0
     fit = json.loads(out.read_text())
     assert fit["refinement"]["accepted"] is True
     fitted = sc.params.with_overrides(fit["parameters"])
@@ -180,6 +190,37 @@ def test_fit_robot_recovers_the_cars_parameters_from_its_log(tmp_path):
         checked += 1
     assert checked >= 12 and poor <= {"right.viscous_friction_nms", "left.viscous_friction_nms"}
     assert value_of(fitted, "chassis_mass_kg") == value_of(sc.params, "chassis_mass_kg")
+
+
+def test_fit_from_table_2_motors_finds_the_cars_own_far_off_them(tmp_path, car_log):
+    """The same log fitted with no --params: the motors start at Table 2's, 150× off the
+    car's (K_t 0.63 vs 0.004 N·m/A, i_G 2 vs 50, R 0.74 vs 2 Ω, L 17 vs 1 mH) and the wheels'
+    radius at the file's, 20 % off the truth. The gearbox is held (a log sees only what
+    passes through it), so the fit finds the wheel-side figures; nothing ends at a bound;
+    measured against the truth: R 0.35 %, K_e·i_G 0.9 %, L 2.5 %, wheel radius 0.02 %, and
+    K_t·η·i_G 5.4 % low: the car's viscous friction (6 % of its damping, the rest the wheel
+    joints') is below what this log resolves (±118 %) and held low (said so), and K_t takes
+    its share. Tolerances: 1 %, 3 %, 8 %, 0.1 %, 15 %. (Before the start estimated the radius from
+    the pose and put B_m at its natural scale when kV leaves it nothing, Table 2's B_m, 20×
+    the car's, was held and K_t came out 2.3× off on one side, R 9 % off.)"""
+    sc, truth, log, _ = car_log
+    out = tmp_path / "fit.json"
+    assert main(["fit", str(log), "--robot", str(CAR), "--json", str(out), "--quiet"]) == 0
+    fit = json.loads(out.read_text())
+    got = dt.PAPER_PARAMS.with_overrides(fit["parameters"])
+    assert not fit["at_bound"], fit["at_bound"]
+    for side in ("right", "left"):
+        g, t = got.side(side), truth.side(side)
+        assert "held" in fit["status"][side]["viscous_friction_nms"]
+        pairs = {"R": (g.resistance_ohm, t.resistance_ohm, 0.01),
+                 "K_e·i_G": (g.ke_vs * g.gear_ratio, t.ke_vs * t.gear_ratio, 0.03),
+                 "L": (g.inductance_h, t.inductance_h, 0.08),
+                 "r": (g.wheel_radius_m, t.wheel_radius_m, 1e-3),
+                 "K_t·η·i_G": (g.torque_constant_nm_per_a * g.gear_efficiency * g.gear_ratio,
+                               t.torque_constant_nm_per_a * t.gear_efficiency * t.gear_ratio,
+                               0.15)}
+        for what, (a, b, tol) in pairs.items():
+            assert a == pytest.approx(b, rel=tol), (side, what, a, b)
 
 
 def _flat(status: dict, prefix: str = ""):

@@ -62,7 +62,12 @@ from ddwmr_twin.calibration.parameters import (
     with_values,
 )
 from ddwmr_twin.calibration.problem import Problem, natural_scale
-from ddwmr_twin.calibration.start import electrical_start, mechanical_start, torque_start
+from ddwmr_twin.calibration.start import (
+    electrical_start,
+    kinematic_start,
+    mechanical_start,
+    torque_start,
+)
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.params import PAPER_PARAMS, RobotParams
@@ -215,10 +220,13 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
         free = [n for n in FIT_NAMES if n not in fixed and n not in held]
         start_values = {n: value_of(base, n) for n in free}
         if start_from_log:
-            elec = electrical_start(logs, base, set(free))
+            kin = kinematic_start(logs, base, set(free))
+            start_values.update(kin)
+            base_k = with_values(base, kin) if kin else base
+            elec = electrical_start(logs, base_k, set(free))
             start_values.update(elec)
-            start_values.update(mechanical_start(baseline, base, set(free), elec))
-            start_values.update(torque_start(logs, base, set(free)))
+            start_values.update(mechanical_start(baseline, base_k, set(free), elec))
+            start_values.update(torque_start(logs, base_k, set(free)))
         for n in ("input_delay_s", "right.coulomb_friction_nm", "left.coulomb_friction_nm"):
             if n in free and start_values[n] == 0.0:     # off its bound: its natural scale
                 start_values[n] = natural_scale(n, logs, base, start_values)

@@ -33,7 +33,10 @@ it, and a fit along such a direction only crawls."""
 def prehold(prob: Problem, start_values: dict[str, float],
              sigma: dict[str, float] | None) -> dict[str, tuple[str, float]]:
     """What the log clearly does not determine, judged at the start (:data:`PREHOLD_REL`):
-    a forward-difference Jacobian there, and the hold rule of :func:`_undetermined`."""
+    a forward-difference Jacobian there, and the hold rule of :func:`undetermined`. A viscous
+    friction is not judged there: its start may be its natural scale (a value the log shows
+    nothing of yet, :func:`~ddwmr_twin.calibration.start.mechanical_start`), whose relative
+    width says nothing; the converged fit judges it."""
     if sigma is not None:
         prob.sigma = {s: float(sigma[s]) for s in prob.names}
     lo, hi = prob.bounds()
@@ -54,7 +57,7 @@ def prehold(prob: Problem, start_values: dict[str, float],
     res = _Start()
     res.jac, res.fun = jac, f0
     out = undetermined(prob, theta, res, prob.design_factor(), start_values, zeros=False,
-                        threshold=PREHOLD_REL, bounds_too=False)
+                        threshold=PREHOLD_REL, bounds_too=False, natural_zero_too=False)
     return {n: (why.replace("95 % interval", "95 % interval at the start"), v)
             for n, (why, v) in out.items()}
 
@@ -84,8 +87,8 @@ def bound_state(prob: Problem, theta: np.ndarray) -> dict[str, str]:
 
 def undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
                   start_values: dict[str, float], *, zeros: bool,
-                  threshold: float = UNDETERMINED_REL,
-                  bounds_too: bool = True) -> dict[str, tuple[str, float]]:
+                  threshold: float = UNDETERMINED_REL, bounds_too: bool = True,
+                  natural_zero_too: bool = True) -> dict[str, tuple[str, float]]:
     """Free names the log does not determine → (why, the value to hold them at): those at an
     artificial bound, then, one at a time, the one with the widest relative 95 % interval
     while it is wider than ±:data:`UNDETERMINED_REL` (its covariance recomputed without the
@@ -94,8 +97,7 @@ def undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
     time constant of a tenth of a sample: any such gives the same signals). With ``zeros`` (the
     converged fit), also a dry friction or delay whose 95 % interval reaches 0, at 0 (an
     effect that may be absent, :data:`~ddwmr_twin.calibration.parameters.ABSENT_ZERO`; a
-    viscous friction, always there, is judged by the width like the rest: held at its start
-    when the log cannot tell it from 0)."""
+    viscous friction, always there, is judged by the width like the rest)."""
     out: dict[str, tuple[str, float]] = {}
     bounds = bound_state(prob, theta)
     nf = len(prob.free)
@@ -143,6 +145,8 @@ def undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
             if n.rpartition(".")[2] in ABSENT_ZERO or (
                     n.rpartition(".")[2] in NATURAL_ZERO and bounds.get(n) == "lower"):
                 continue                 # none, or at 0: judged by the rule above, or at 0
+            if not natural_zero_too and n.rpartition(".")[2] in NATURAL_ZERO:
+                continue                 # a start at its natural scale has no relative width
             var = cov[j, j]
             se = math.sqrt(var) * prob.scale[k] if np.isfinite(var) and var >= 0 else math.inf
             rel = Z95 * se / max(abs(theta[k] * prob.scale[k]), 1e-300)

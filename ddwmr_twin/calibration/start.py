@@ -1,6 +1,8 @@
 """Where a fit starts: linear estimates from the log, so that a robot far from Table 2 starts
 near its own values (a least-squares fit from a start 3× off can run to a bound).
 
+- **Kinematic** (with a pose): wheel radii and half-track by linear least squares on the
+  body speeds the pose shows (:func:`kinematic_start`); the starts below use them.
 - **Electrical** (with currents): R_a, L_a, K_e per side by linear least squares on
   u = R i + L di/dt + K_e ω_m (integrated over each sample interval).
 - **Mechanical** (always): the kS/kV/kA baseline of the runs
@@ -15,10 +17,11 @@ near its own values (a least-squares fit from a start 3× off can run to a bound
   i_G), τ_c = kS K_t / R, and what of kV is not the wheel's damping splits between back-EMF
   and viscous friction in the start's proportion (K_e from the currents, if logged, takes
   precedence). When back-EMF and the wheel's damping leave nothing of kV to the viscous
-  friction, it starts at its natural scale (0.1 % of the electrical damping K_t·K_e/R_a,
-  :func:`~ddwmr_twin.calibration.problem.natural_scale`), not at the start's value: that is
-  another robot's (Table 2's B_m on a car 20× less damped would otherwise be held there,
-  the log unable to tell it from 0, and bias K_t by 2×).
+  friction, it keeps the start's value unless the estimates' electrical damping
+  K_t·K_e/R_a is another motor's (:data:`OTHER_MOTOR`): then it starts in the start's
+  proportion to it, not at a value that is another robot's (Table 2's B_m on
+  a car with 150× smaller motors would otherwise be held there, the log unable to pin it,
+  and bias K_t by 2×).
 
 - **Torque** (with currents): K_t, B_m, τ_c per side by linear least squares on the motor
   torque balance M ω̇ = η i_G (K_t i − B_m i_G ω − τ_c sgn ω) − b_W ω, the wheel accelerations ω̇ by
@@ -39,15 +42,20 @@ import numpy as np
 
 from ddwmr_twin.calibration.baseline import Baseline
 from ddwmr_twin.calibration.parameters import value_of
-from ddwmr_twin.calibration.problem import natural_scale
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.names import SIDES
 from ddwmr_twin.model.params import RobotParams
 
-__all__ = ["electrical_start", "mechanical_start", "torque_start", "MAX_RATIO"]
+__all__ = ["kinematic_start", "electrical_start", "mechanical_start", "torque_start",
+           "MAX_RATIO", "OTHER_MOTOR"]
 
 MAX_RATIO = 50.0
 """A linear estimate further than this factor from the start value is not used."""
+
+OTHER_MOTOR = 2.0
+"""Estimates whose electrical damping K_t·K_e/R_a is further than this factor from the
+start's come from another motor than the start's: a B_m the log cannot estimate is scaled
+with it (within it, the start's B_m, e.g. a datasheet's, stays)."""
 
 
 def _keep(out: dict[str, float], name: str, v: float, params: RobotParams,
@@ -58,6 +66,41 @@ def _keep(out: dict[str, float], name: str, v: float, params: RobotParams,
     if v0 > 0.0 and not (v0 / MAX_RATIO < v < v0 * MAX_RATIO):
         return
     out[name] = float(v)
+
+
+def kinematic_start(logs: Sequence[RobotLog], params: RobotParams,
+                    free: set[str]) -> dict[str, float]:
+    """Wheel radii and half-track from the logged pose (empty without): linear least squares
+    on the body speeds v = (r_R ω_R + r_L ω_L)/2 and θ̇ = (r_R ω_R − r_L ω_L)/(2W), both by
+    differences of the pose over each sample interval against the mean wheel speeds over it.
+    The masses and motors of the other starts see the robot through r (kA ∝ r², the mass
+    matrix): a radius 20 % off would put K_t 40 % off."""
+    if logs[0].pose is None:
+        return {}
+    rows_v, rhs_v, rows_w, rhs_w = [], [], [], []
+    for log in logs:
+        h = np.diff(log.time_s)
+        x, y, th = log.pose[:, 0], log.pose[:, 1], np.unwrap(log.pose[:, 2])
+        mid = 0.5 * (th[1:] + th[:-1])
+        v = (np.diff(x) * np.cos(mid) + np.diff(y) * np.sin(mid)) / h
+        om = 0.5 * (log.wheel_speed_rad_s[1:] + log.wheel_speed_rad_s[:-1])
+        rows_v.append(0.5 * om)
+        rhs_v.append(v)
+        rows_w.append(np.column_stack([om[:, 0], -om[:, 1]]))
+        rhs_w.append(np.diff(th) / h)
+    out: dict[str, float] = {}
+    try:
+        radii, *_ = np.linalg.lstsq(np.vstack(rows_v), np.concatenate(rhs_v), rcond=None)
+        turn, *_ = np.linalg.lstsq(np.vstack(rows_w), np.concatenate(rhs_w), rcond=None)
+    except np.linalg.LinAlgError:
+        return out
+    for side, r in zip(SIDES, radii, strict=True):
+        _keep(out, f"{side}.wheel_radius_m", float(r), params, free)
+    # θ̇ = (r_R/2W) ω_R − (r_L/2W) ω_L: W from each side's coefficient and its radius
+    widths = [float(r) / (2.0 * c) for r, c in zip(radii, turn, strict=True) if c > 0.0]
+    if len(widths) == 2:
+        _keep(out, "half_track_m", 0.5 * (widths[0] + widths[1]), params, free)
+    return out
 
 
 def electrical_start(logs: Sequence[RobotLog], params: RobotParams,
@@ -108,9 +151,19 @@ def mechanical_start(baseline: Baseline, params: RobotParams, free: set[str],
         _keep(out, f"{side}.torque_constant_nm_per_a", kt, params, free)
         kt = out.get(f"{side}.torque_constant_nm_per_a", d.torque_constant_nm_per_a)
         kv = kv - r * d.wheel_damping_nms / (eta * ig * kt)     # the motor's share of kV
-        if not kv > 0.0:
-            continue
+        vis = f"{side}.viscous_friction_nms"
         ke_name = f"{side}.back_emf_constant_vs"
+
+        def proportional(ke: float) -> None:
+            """B_m in the start's proportion to the electrical damping K_t·K_e/R_a, when that
+            is another motor's (more than :data:`OTHER_MOTOR` off the estimates')."""
+            ratio = (kt * ke / r) / (d.torque_constant_nm_per_a * d.ke_vs / d.resistance_ohm)
+            if vis in free and not 1.0 / OTHER_MOTOR < ratio < OTHER_MOTOR:
+                out[vis] = d.viscous_friction_nms * ratio
+
+        if not kv > 0.0:         # the wheel's damping holds all of kV
+            proportional(electrical.get(ke_name, d.ke_vs))
+            continue
         if ke_name in electrical:
             ke = electrical[ke_name]
         else:
@@ -121,13 +174,10 @@ def mechanical_start(baseline: Baseline, params: RobotParams, free: set[str],
             _keep(out, ke_name, ke, params, free)
             ke = out.get(ke_name, d.ke_vs)
         bm = (kv / ig - ke) * kt / r
-        vis = f"{side}.viscous_friction_nms"
         if bm > 0.0:
             _keep(out, vis, bm, params, free)
-        elif vis in free:        # kV holds no more than back-EMF and the wheel's damping
-            out[vis] = natural_scale(vis, (), params, {
-                f"{side}.torque_constant_nm_per_a": kt, f"{side}.back_emf_constant_vs": ke,
-                f"{side}.resistance_ohm": r})
+        else:                    # kV holds no more than back-EMF and the wheel's damping
+            proportional(ke)
         if ks > 0.0 and f"{side}.coulomb_friction_nm" in free:
             out[f"{side}.coulomb_friction_nm"] = float(ks * kt / r)
     return out
