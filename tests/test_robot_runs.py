@@ -203,7 +203,7 @@ def test_fit_from_table_2_motors_finds_the_cars_own_far_off_them(tmp_path, car_l
     its share. Tolerances: 1 %, 3 %, 8 %, 0.1 %, 15 %. (Before the start estimated the radius from
     the pose and put B_m at its natural scale when kV leaves it nothing, Table 2's B_m, 20×
     the car's, was held and K_t came out 2.3× off on one side, R 9 % off.)"""
-    sc, truth, log, _ = car_log
+    _, truth, log, _ = car_log
     out = tmp_path / "fit.json"
     assert main(["fit", str(log), "--robot", str(CAR), "--json", str(out), "--quiet"]) == 0
     fit = json.loads(out.read_text())

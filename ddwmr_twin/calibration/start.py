@@ -44,7 +44,7 @@ from ddwmr_twin.calibration.baseline import Baseline
 from ddwmr_twin.calibration.parameters import value_of
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.names import SIDES
-from ddwmr_twin.model.params import RobotParams
+from ddwmr_twin.model.params import DriveParams, RobotParams
 
 __all__ = ["kinematic_start", "electrical_start", "mechanical_start", "torque_start",
            "MAX_RATIO", "OTHER_MOTOR"]
@@ -132,6 +132,15 @@ def electrical_start(logs: Sequence[RobotLog], params: RobotParams,
     return out
 
 
+def _other_motor_viscous(out: dict[str, float], name: str, d: DriveParams, kt: float,
+                         ke: float, r: float, free: set[str]) -> None:
+    """B_m ``name`` in the start's proportion to the electrical damping K_t·K_e/R_a of the
+    estimates, when that is another motor's (more than :data:`OTHER_MOTOR` off the start's)."""
+    ratio = (kt * ke / r) / (d.torque_constant_nm_per_a * d.ke_vs / d.resistance_ohm)
+    if name in free and not 1.0 / OTHER_MOTOR < ratio < OTHER_MOTOR:
+        out[name] = d.viscous_friction_nms * ratio
+
+
 def mechanical_start(baseline: Baseline, params: RobotParams, free: set[str],
                      electrical: dict[str, float]) -> dict[str, float]:
     """K_t, K_e, B_m, τ_c per side from the baseline (module docstring), given R_a (the
@@ -154,15 +163,8 @@ def mechanical_start(baseline: Baseline, params: RobotParams, free: set[str],
         vis = f"{side}.viscous_friction_nms"
         ke_name = f"{side}.back_emf_constant_vs"
 
-        def proportional(ke: float) -> None:
-            """B_m in the start's proportion to the electrical damping K_t·K_e/R_a, when that
-            is another motor's (more than :data:`OTHER_MOTOR` off the estimates')."""
-            ratio = (kt * ke / r) / (d.torque_constant_nm_per_a * d.ke_vs / d.resistance_ohm)
-            if vis in free and not 1.0 / OTHER_MOTOR < ratio < OTHER_MOTOR:
-                out[vis] = d.viscous_friction_nms * ratio
-
         if not kv > 0.0:         # the wheel's damping holds all of kV
-            proportional(electrical.get(ke_name, d.ke_vs))
+            _other_motor_viscous(out, vis, d, kt, electrical.get(ke_name, d.ke_vs), r, free)
             continue
         if ke_name in electrical:
             ke = electrical[ke_name]
@@ -177,7 +179,7 @@ def mechanical_start(baseline: Baseline, params: RobotParams, free: set[str],
         if bm > 0.0:
             _keep(out, vis, bm, params, free)
         else:                    # kV holds no more than back-EMF and the wheel's damping
-            proportional(ke)
+            _other_motor_viscous(out, vis, d, kt, ke, r, free)
         if ks > 0.0 and f"{side}.coulomb_friction_nm" in free:
             out[f"{side}.coulomb_friction_nm"] = float(ks * kt / r)
     return out
