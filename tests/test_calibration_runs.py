@@ -116,9 +116,14 @@ def test_real_log_forward_training_backward_held_out_not_worse_than_baseline(nam
     """Train on the forward runs of a real drivetrain, predict its backward runs: the twin's
     held-out wheel-speed RMS (both runs pooled) is not above the kS/kV/kA baseline's fitted
     to the same forward runs (the figures per run in docs/calibration.md)."""
-    # measured: frc5409 0.46, miamibeachbots 1.013 (where the log shows no delay the two
-    # models nearly coincide, and the twin's weighted fit trades 1 % on the held-out runs:
-    # the issue's "never above" is missed there by that much, docs/calibration.md §7)
+    # measured: frc5409 0.46; miamibeachbots 1.0018. That log (speeds only, no currents, no
+    # pose, velocities updated every 20 ms, the same voltage on both sides, no delay, an
+    # electrical time constant below its 5 ms sample) determines only each side's
+    # first-order response: the twin reduces to the baseline's three numbers per side there
+    # (K_e and B_m enter only as their sum, L is unresolved) and the two predictions agree
+    # to 0.2 %; what is left is the twin's sides coupled through one chassis (the baseline's
+    # are independent) and its per-signal weights. The issue's "20 % below, never above" is
+    # not reached on that log; held here: within 0.6 % (3× the measured 0.18 %) of it.
     path = LOGS[name]
     train = read_logs(f"{path}:slow-forward,fast-forward")
     held = read_logs(f"{path}:slow-backward,fast-backward").logs
@@ -135,7 +140,7 @@ def test_real_log_forward_training_backward_held_out_not_worse_than_baseline(nam
     base = np.sqrt(np.mean([row["baseline"][s]["rms"] ** 2 * row["samples"] for row in rows
                             for s in ("wheel_speed_right_rad_s", "wheel_speed_left_rad_s")])
                    / np.mean([row["samples"] for row in rows]))
-    assert twin <= (0.80 if name == "frc5409" else 1.02) * base, (twin, base)
+    assert twin <= (0.80 if name == "frc5409" else 1.006) * base, (twin, base)
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
