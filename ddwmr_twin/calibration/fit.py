@@ -123,7 +123,8 @@ class FitResult:
         wall_time_s: time the fit took [s].
         prediction, prediction_start: model signals at the fit and at the start (first run);
             ``predictions``: at the fit, per run.
-        baseline: the kS/kV/kA baseline fitted to the same runs.
+        baseline: the kS/kV/kA baseline fitted to the same runs (``None`` for a fit from a
+            warm start, ``start_from_log=False``).
         warnings: misfit warnings (dicts, :mod:`ddwmr_twin.calibration.misfit`).
         refinement: how :func:`~ddwmr_twin.calibration.refine.refine_on_twin` moved the
             estimate (``None``: the analytic fit alone); ``prediction`` and
@@ -210,7 +211,9 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
                                                          and "turns" in why):
                 held[n] = why
     base0 = fit_internal(params0)
-    baseline = fit_baseline(logs)
+    # the baseline: the start's kV/kA and the comparison of a fit from the log (a warm
+    # start, the refinement's fits of its twin logs, needs neither)
+    baseline = fit_baseline(logs) if start_from_log else None
     held_values: dict[str, float] = {}
     first_start: dict[str, float] | None = None
     pre_done = False
@@ -225,6 +228,7 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
             base_k = with_values(base, kin) if kin else base
             elec = electrical_start(logs, base_k, set(free))
             start_values.update(elec)
+            assert baseline is not None
             start_values.update(mechanical_start(baseline, base_k, set(free), elec))
             start_values.update(torque_start(logs, base_k, set(free)))
         for n in ("input_delay_s", "right.coulomb_friction_nm", "left.coulomb_friction_nm"):
@@ -344,7 +348,7 @@ def _retry_friction(prob: Problem, start_values: dict[str, float],
 
 def _result(prob: Problem, theta: np.ndarray, cov: np.ndarray, lag: int, sv: np.ndarray,
             res: Any, nfev: int, params0: RobotParams, fixed: set[str], held: dict[str, str],
-            degs: list[ident.Degeneracy], t_start: float, baseline: Baseline) -> FitResult:
+            degs: list[ident.Degeneracy], t_start: float, baseline: Baseline | None) -> FitResult:
     from ddwmr_twin.calibration.misfit import misfit_warnings  # the residuals' checks
 
     nf = len(prob.free)

@@ -46,6 +46,20 @@ def andrews_bandwidth(scores: np.ndarray) -> int:
     return int(min(math.floor(best), n // 4))
 
 
+def _long_run(scores: np.ndarray, lag: int) -> np.ndarray:
+    """Σ_{|k| ≤ lag} (1 − |k|/(lag + 1)) Σ_t g_{t+k} g_tᵀ of the scores (N, p): each column
+    filtered with the Bartlett weights (zeros beyond the ends), then one product: exactly the
+    sum over lags, in O(N·p·lag) instead of O(N·p²·lag)."""
+    if lag == 0 or scores.shape[1] == 0:
+        return scores.T @ scores
+    k = np.arange(-lag, lag + 1)
+    weights = 1.0 - np.abs(k) / (lag + 1.0)
+    n = scores.shape[0]
+    filtered = np.column_stack([np.convolve(col, weights)[lag:lag + n] for col in scores.T])
+    s = filtered.T @ scores
+    return 0.5 * (s + s.T)
+
+
 def sandwich_covariance(jac: np.ndarray, resid: np.ndarray, rows: np.ndarray,
                         n_rows: int, *, design: np.ndarray | None = None
                         ) -> tuple[np.ndarray, int, np.ndarray]:
@@ -65,13 +79,11 @@ def sandwich_covariance(jac: np.ndarray, resid: np.ndarray, rows: np.ndarray,
             to judge what the log sees; default ``jac``.
     """
     p = jac.shape[1]
-    scores = np.zeros((n_rows, p))
-    np.add.at(scores, rows, jac * resid[:, None])
+    g = jac * resid[:, None]
+    scores = np.column_stack([np.bincount(rows, weights=g[:, j], minlength=n_rows)
+                              for j in range(p)]) if p else np.zeros((n_rows, 0))
     lag = andrews_bandwidth(scores)
-    s = scores.T @ scores
-    for k in range(1, lag + 1):
-        gk = scores[k:].T @ scores[:-k]
-        s += (1.0 - k / (lag + 1.0)) * (gk + gk.T)
+    s = _long_run(scores, lag)
     h = jac.T @ jac
     norms = np.sqrt(np.diag(h))
     norms[norms == 0.0] = 1.0

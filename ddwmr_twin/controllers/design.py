@@ -27,7 +27,6 @@ import math
 import warnings
 from dataclasses import dataclass
 
-import control
 import numpy as np
 
 from ddwmr_twin.controllers.config import ControllerConfig, check_rate
@@ -50,6 +49,8 @@ def place(a: np.ndarray, b: np.ndarray, poles: tuple[complex, ...] | list[comple
         ParameterError: the poles cannot be placed (e.g. a pole repeated more often than
             there are inputs).
     """
+    import control  # lazy: python-control (and matplotlib) when a design runs
+
     try:
         if b.shape[1] == 1:
             k = np.asarray(control.acker(a, b, list(poles)), dtype=float).reshape(1, -1)
@@ -71,6 +72,8 @@ def place(a: np.ndarray, b: np.ndarray, poles: tuple[complex, ...] | list[comple
 def discrete_double_integrator(period_s: float) -> tuple[np.ndarray, np.ndarray]:
     """(Φ, Γ) of ẍ = u sampled with a zero-order hold at ``period_s`` [s] (python-control
     ``c2d``)."""
+    import control  # lazy: python-control (and matplotlib) when a design runs
+
     sys = control.c2d(control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]], 0.0),
                       period_s, method="zoh")
     return np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
@@ -134,6 +137,8 @@ def inner_design(config: ControllerConfig, params: RobotParams) -> InnerDesign:
             (:func:`~ddwmr_twin.controllers.config.check_rate`; for ``place`` the settings
             check it themselves).
     """
+    import control  # lazy: python-control (and matplotlib) when a design runs
+
     ts = config.period_s
     a, b, c = state_matrices(params)
     sysd = control.c2d(control.ss(a, b, c, np.zeros((2, 2))), ts, method="zoh")

@@ -19,11 +19,14 @@ the entries of the resulting A, B, C.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from ddwmr_twin.model.params import RobotParams
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["DerivedConstants", "derived_constants", "state_matrices", "shaft_torque_gain",
            "motor_chassis_ss",
@@ -152,6 +155,8 @@ def motor_chassis_ss(params: RobotParams) -> control.StateSpace:
     ``omega`` [rad/s].
     """
     a, b, c = state_matrices(params)
+    import control  # lazy: python-control (and matplotlib) only for this state space
+
     return control.ss(a, b, c, np.zeros((2, 2)), states=list(STATE_NAMES),
                       inputs=list(INPUT_NAMES), outputs=list(OUTPUT_NAMES),
                       name="motor_chassis")
