@@ -4,7 +4,8 @@ solve_ivp, exact stick-slip dry friction, an input delay, PWM and encoder quanti
 
 Run from the repository root::
 
-    PYTHONPATH=. python benchmarks/calibration_independent.py [--robots 20] [--seconds 10]
+    PYTHONPATH=. python benchmarks/calibration_independent.py [--robots 20] [--seconds 10] \
+        [--workers 2]
 
 Each robot: drawn ±20 % off Table 2 (``calibration.trials.drawn_robot``, seed 100 + k), dry
 friction 0.03–0.05 N·m per motor and a delay of 2–20 ms drawn from the same seed; driven
@@ -46,44 +47,73 @@ def robot(seed: int):
         input_delay_s=rng.uniform(0.002, 0.02))
 
 
+def one_robot(k: int, seconds: float) -> dict:
+    """Robot k's log fitted: per free parameter its error and whether its 95 % interval
+    covers the truth (``None``: no interval, a degenerate standard error), the fit's time
+    [s], its misfit warnings and what it held of the motors, friction and delay."""
+    seed = 100 + k
+    truth = robot(seed)
+    t, u = multisine(seconds, 250.0, amplitude_v=6.0, seed=seed)
+    log = simulate(truth, t, u, extras=Extras(current_noise_a=0.01, pose_noise_m=0.001,
+                                              seed=seed))
+    t0 = time.perf_counter()
+    f = fit_log(log)
+    out = {"time_s": time.perf_counter() - t0, "warnings": len(f.warnings), "rows": [],
+           "held": []}
+    for n in f.free:
+        v = fit_target(truth, n)
+        key = n.rpartition(".")[2]
+        err = abs(f.estimate[n] - v) if key == "input_delay_s" else abs(f.estimate[n] / v - 1)
+        iv = f.interval_95.get(n)
+        out["rows"].append((key, err, None if iv is None else bool(iv[0] <= v <= iv[1])))
+    for n in f.held:
+        if n.rpartition(".")[2] in (*MOTOR, "coulomb_friction_nm", "input_delay_s"):
+            out["held"].append(f"robot {k}: {n} held ({f.held[n]})")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--robots", type=int, default=20)
     ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--workers", type=int, default=1,
+                    help="processes fitting robots side by side (results in robot order)")
     args = ap.parse_args()
+    t0 = time.perf_counter()
+    if args.workers > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            results = list(pool.map(one_robot, range(args.robots),
+                                    [args.seconds] * args.robots))
+    else:
+        results = [one_robot(k, args.seconds) for k in range(args.robots)]
     errors: dict[str, list[float]] = {}
     covered: dict[str, list[bool]] = {}
-    times, warnings = [], 0
-    for k in range(args.robots):
-        seed = 100 + k
-        truth = robot(seed)
-        t, u = multisine(args.seconds, 250.0, amplitude_v=6.0, seed=seed)
-        log = simulate(truth, t, u, extras=Extras(current_noise_a=0.01, pose_noise_m=0.001,
-                                                  seed=seed))
-        t0 = time.perf_counter()
-        f = fit_log(log)
-        times.append(time.perf_counter() - t0)
-        warnings += len(f.warnings)
-        for n in f.free:
-            v = fit_target(truth, n)
-            key = n.rpartition(".")[2]
-            err = abs(f.estimate[n] - v) if key == "input_delay_s" else abs(f.estimate[n] / v - 1)
+    no_interval = 0
+    for r in results:
+        for line in r["held"]:
+            print(line)
+        for key, err, cov in r["rows"]:
             errors.setdefault(key, []).append(err)
-            lo, hi = f.interval_95[n]
-            covered.setdefault(key, []).append(lo <= v <= hi)
-        for n in f.held:
-            if n.rpartition(".")[2] in (*MOTOR, "coulomb_friction_nm", "input_delay_s"):
-                print(f"robot {k}: {n} held ({f.held[n]})")
+            covered.setdefault(key, []).append(bool(cov))
+            no_interval += cov is None
+    times = [r["time_s"] for r in results]
+    warnings = sum(r["warnings"] for r in results)
     print(f"{args.robots} robots, {args.seconds:g} s at 250 Hz each; fit {min(times):.1f}–"
-          f"{max(times):.1f} s per log; misfit warnings on these clean logs: {warnings}")
-    print(f"{'parameter':<28}{'largest error':>16}{'coverage':>12}")
+          f"{max(times):.1f} s per log; misfit warnings on these clean logs: {warnings}; "
+          f"{time.perf_counter() - t0:.0f} s in all with {args.workers} worker(s)")
+    print(f"{'parameter':<28}{'largest error':>16}{'median':>12}{'coverage':>12}")
     for key in errors:
         e = max(errors[key])
+        m = float(np.median(errors[key]))
         text = f"{1e3 * e:.3f} ms" if key == "input_delay_s" else f"{100 * e:.2f} %"
+        med = f"{1e3 * m:.3f} ms" if key == "input_delay_s" else f"{100 * m:.2f} %"
         c = covered[key]
-        print(f"{key:<28}{text:>16}{sum(c):>6}/{len(c):<5}")
+        print(f"{key:<28}{text:>16}{med:>12}{sum(c):>6}/{len(c):<5}")
     allc = [x for c in covered.values() for x in c]
-    print(f"pooled coverage of the 95 % intervals: {100 * np.mean(allc):.1f} % of {len(allc)}")
+    print(f"pooled coverage of the 95 % intervals: {100 * np.mean(allc):.1f} % of {len(allc)}"
+          f" ({no_interval} without an interval, counted as not covering)")
 
 
 if __name__ == "__main__":
