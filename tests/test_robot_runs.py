@@ -101,9 +101,13 @@ def test_a_wheel_joints_frictionloss_is_the_motors_dry_friction_in_every_plant(t
     wheel joints: the derived ``coulomb_friction_nm`` is frictionloss / (η_G·i_G) through the
     scenario's 50:1, η 0.8 gearbox (5e-4 / 7.5e-4 N·m, 12-19 % of the motor torque of 2 V),
     unless ``[parameters]`` sets it; the plant writes the file's frictionloss back; and the
-    twin's wheel speeds on the excitation stay within 0.5 % RMS of the analytic model's exact
-    stick-slip (measured 0.19 %, 0.20 % without friction) while the wheels stick for a
-    fifth of the run."""
+    twin's wheel speeds on the excitation stay within 1 % RMS of the analytic model's exact
+    stick-slip while the wheels stick for a fifth of the run: measured 0.62 / 0.59 % of peak
+    (right / left) at the default RK4 (0.5 ms, dividing the 2 kHz period) and 0.62 / 0.59 %
+    at RK4 0.025 ms, the converged twin (default vs converged 0.006 / 0.018 %), 0.57 / 0.68 %
+    without friction: the small car's contact compliance, as in the test above, not the
+    step nor the friction (implicitfast at 0.25 ms gave 0.19 %, its first-order error
+    cancelling part of that compliance)."""
     from ddwmr_twin.plants.mujoco.robot.build import build_robot_spec
 
     edits = [('<geom type="cylinder" size=".03 .01" rgba=".5 .5 1 1"/>',
@@ -135,7 +139,7 @@ def test_a_wheel_joints_frictionloss_is_the_motors_dry_friction_in_every_plant(t
     m_run = dt.run(sc, plant="mujoco")
     assert np.mean(a.wheel_speed_rad_s == 0.0) > 0.15        # measured 0.21: it sticks
     rms = np.sqrt(np.mean((m_run.wheel_speed_rad_s - a.wheel_speed_rad_s) ** 2, axis=0))
-    assert np.all(rms / np.abs(a.wheel_speed_rad_s).max(axis=0) < 0.005), rms
+    assert np.all(rms / np.abs(a.wheel_speed_rad_s).max(axis=0) < 0.01), rms
     free = dt.run(sc.with_changes(params=sc.params.with_overrides(
         {"drive": {"coulomb_friction_nm": 0.0}})), plant="analytic")
     moved = np.sqrt(np.mean((free.wheel_speed_rad_s - a.wheel_speed_rad_s) ** 2, axis=0))
