@@ -92,7 +92,8 @@ def undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
     """Free names the log does not determine → (why, the value to hold them at): those at an
     artificial bound, then, one at a time, the one with the widest relative 95 % interval
     while it is wider than ±:data:`UNDETERMINED_REL` (its covariance recomputed without the
-    ones already taken: of a degenerate pair, one is held and the other then determined).
+    ones already taken: of a degenerate pair, one is held and the other then determined; a
+    friction or delay at its lower bound 0 is left out of it, as out of the fit's final one).
     Held at their start, but an inductance the log cannot resolve at L = R·h/10 (an electrical
     time constant of a tenth of a sample: any such gives the same signals). With ``zeros`` (the
     converged fit), also a dry friction or delay whose 95 % interval reaches 0, at 0 (an
@@ -133,7 +134,13 @@ def undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
                         "input_delay_s": "input delay"}[key]
                 out[n] = (f"the log shows no {what} (its 95 % interval reaches 0); held at 0",
                           0.0)
-    keep = [k for k, n in enumerate(prob.free) if n not in out]
+    # a friction or delay at 0 (its lower bound) stays out of the covariance the widths are
+    # judged by, as the fit's final covariance leaves it out: an active bound is no interior
+    # optimum for the sandwich, and its spurious width spreads to what it is confounded with
+    # (a delay at 0 gave the car's inductance ±131 % instead of ±3 %: both lag the current)
+    at_zero = {n for n in prob.free
+               if n.rpartition(".")[2] in NATURAL_ZERO and bounds.get(n) == "lower"}
+    keep = [k for k, n in enumerate(prob.free) if n not in out and n not in at_zero]
     while keep:
         cols = keep + nuisance
         jac = res.jac[:, cols]
@@ -142,9 +149,8 @@ def undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
         worst, worst_rel = None, threshold
         for j, k in enumerate(keep):
             n = prob.free[k]
-            if n.rpartition(".")[2] in ABSENT_ZERO or (
-                    n.rpartition(".")[2] in NATURAL_ZERO and bounds.get(n) == "lower"):
-                continue                 # none, or at 0: judged by the rule above, or at 0
+            if n.rpartition(".")[2] in ABSENT_ZERO:
+                continue                 # none: judged by the rule above
             if not natural_zero_too and n.rpartition(".")[2] in NATURAL_ZERO:
                 continue                 # a start at its natural scale has no relative width
             var = cov[j, j]
