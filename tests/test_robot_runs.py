@@ -172,7 +172,9 @@ def test_fit_robot_recovers_the_cars_parameters_from_its_log(tmp_path, car_log):
     2 kHz excitation on the MuJoCo twin; ``fit LOG --robot car.xml --params nominal.toml``
     (the design model derived from the file, the motors as a datasheet gives them, the mass
     held at the file's) refines on the car's twin and finds every parameter the log
-    determines within 2 % (measured 0.21 %), like the paper robot's 0.00 % (the car's
+    determines within 2 % (measured at most 1.1 %: the right K_t·η and L, the right viscous
+    friction being held at the datasheet's, 5 % off; the yaw inertia 0.43 %), like the paper
+    robot's 0.00 % (the car's
     cylinder tyres scrub, which the analytic model does not know: its own fit is off by up
     to 3 %; the refinement on the twin removes that)."""
     from ddwmr_twin.calibration.parameters import value_of
@@ -202,28 +204,40 @@ def test_fit_from_table_2_motors_finds_the_cars_own_far_off_them(tmp_path, car_l
     car's (K_t 0.63 vs 0.004 N·m/A, i_G 2 vs 50, R 0.74 vs 2 Ω, L 17 vs 1 mH) and the wheels'
     radius at the file's, 20 % off the truth. The gearbox is held (a log sees only what
     passes through it), so the fit finds the wheel-side figures; nothing ends at a bound;
-    measured against the truth: R 0.35 %, K_e·i_G 0.9 %, L 2.5 %, wheel radius 0.02 %, and
-    K_t·η·i_G 5.4 % low: the car's viscous friction (6 % of its damping, the rest the wheel
-    joints') is below what this log resolves (±118 %) and held low (said so), and K_t takes
-    its share. Tolerances: 1 %, 3 %, 8 %, 0.1 %, 15 %. (Before the start estimated the radius from
-    the pose and put B_m at its natural scale when kV leaves it nothing, Table 2's B_m, 20×
-    the car's, was held and K_t came out 2.3× off on one side, R 9 % off.)"""
+    measured against the truth (right / left): R 0.17 / 0.01 %, K_e·i_G 0.45 / 0.20 %,
+    L 1.0 / 0.17 %, wheel radius 0.013 / 0.005 %, K_t·η·i_G 1.1 / 0.01 %. The car's viscous
+    friction (6 % of its damping, the rest the wheel joints') is at the edge of what this log
+    resolves, and the fit says so: held where its interval is wider than ±100 % (the right,
+    ±105 %), else reported poorly determined with an interval that holds the truth (the left,
+    ±58 %); the right K_t takes the held friction's share. Tolerances: 1 %, 1.5 %, 3 %,
+    0.1 %, 3 %. (Before the start estimated the radius from the pose and put B_m at its
+    natural scale when kV leaves it nothing, Table 2's B_m, 20× the car's, was held and K_t
+    came out 2.3× off on one side, R 9 % off. Before a delay at 0 was left out of the
+    covariance the holds are judged by, its spurious width spread to the right inductance,
+    held at R·h/10 = 0.11 mH, 10× off.)"""
     _, truth, log, _ = car_log
     out = tmp_path / "fit.json"
     assert main(["fit", str(log), "--robot", str(CAR), "--json", str(out), "--quiet"]) == 0
     fit = json.loads(out.read_text())
     got = dt.PAPER_PARAMS.with_overrides(fit["parameters"])
     assert not fit["at_bound"], fit["at_bound"]
+    poor = set(fit["identifiability"]["poorly_determined"])
     for side in ("right", "left"):
         g, t = got.side(side), truth.side(side)
-        assert "held" in fit["status"][side]["viscous_friction_nms"]
+        assert f"{side}.inductance_h" not in fit["identifiability"]["held"]
+        viscous = f"{side}.viscous_friction_nms"
+        if "held" not in fit["status"][side]["viscous_friction_nms"]:
+            assert viscous in poor          # said so; at the wheel side (B_m·η·i_G²):
+            lo, hi = fit["intervals_95"][side]["viscous_friction_nms"]
+            wheel_side = t.viscous_friction_nms * t.gear_efficiency * t.gear_ratio ** 2
+            assert lo <= wheel_side / (g.gear_efficiency * g.gear_ratio ** 2) <= hi, side
         pairs = {"R": (g.resistance_ohm, t.resistance_ohm, 0.01),
-                 "K_e·i_G": (g.ke_vs * g.gear_ratio, t.ke_vs * t.gear_ratio, 0.03),
-                 "L": (g.inductance_h, t.inductance_h, 0.08),
+                 "K_e·i_G": (g.ke_vs * g.gear_ratio, t.ke_vs * t.gear_ratio, 0.015),
+                 "L": (g.inductance_h, t.inductance_h, 0.03),
                  "r": (g.wheel_radius_m, t.wheel_radius_m, 1e-3),
                  "K_t·η·i_G": (g.torque_constant_nm_per_a * g.gear_efficiency * g.gear_ratio,
                                t.torque_constant_nm_per_a * t.gear_efficiency * t.gear_ratio,
-                               0.15)}
+                               0.03)}
         for what, (a, b, tol) in pairs.items():
             assert a == pytest.approx(b, rel=tol), (side, what, a, b)
 
