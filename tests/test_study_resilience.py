@@ -345,25 +345,75 @@ def test_cli_study_survives_a_killed_worker_and_reports_a_failed_sample(tmp_path
     assert not jn.journal_path(out).exists()            # outputs complete: journal removed
 
 
+def _alone_on(address: str, key: str, *, dask_scheduler) -> bool:
+    """Whether the scheduler counts only ``key`` as processing on worker ``address`` (the
+    tasks it charges when that worker dies) and has no task left to hand out (none waiting,
+    queued or unrunnable, so none can be sent to that worker before it dies)."""
+    ws = dask_scheduler.workers.get(address)
+    if ws is None or [str(ts.key) for ts in ws.processing] != [key]:
+        return False
+    return not any(ts.state in ("waiting", "queued", "no-worker")
+                   for ts in dask_scheduler.tasks.values())
+
+
+DASK_EVENT_DEADLINE_S = 600.0
+"""How long a unit waits for the scheduler's state it needs before it fails the test [s]: no
+timing, a guard against a hang (the wait ends on the event, normally within a second)."""
+
+
+def _die_alone_on(marker_dir: str, target: int, deaths: int, scenario, spec, k, **kwargs):
+    """:func:`_die_on` for a Dask worker, killing it only once the scheduler counts this run
+    alone as processing on it: Dask charges a death to *every* task assigned to the dead
+    worker, and which ones are assigned at a given moment depends on the load (tasks of a
+    small group are sent to the workers as they are submitted). Waiting for that event, not
+    for a time, makes the charged runs exactly the target's, on a loaded machine too (the
+    worker's second thread drains the runs queued behind this one)."""
+    if k == target:
+        import distributed
+
+        worker = distributed.get_worker()
+        key = str(worker.get_current_task())
+        client = distributed.get_client()
+        deadline = time.monotonic() + DASK_EVENT_DEADLINE_S
+        while not client.run_on_scheduler(_alone_on, worker.address, key):
+            if time.monotonic() > deadline:
+                raise AssertionError(f"sample {k} never ran alone on its Dask worker")
+            time.sleep(0.05)      # a poll: the wait ends on the scheduler's state
+    return _die_on(marker_dir, target, deaths, scenario, spec, k, **kwargs)
+
+
 def test_dask_survives_a_killed_worker(eight2, clean, tmp_path, monkeypatch):
+    """A Dask worker killed running a sample: the sample is rerun on a new worker and the
+    study equals the clean one; a sample that kills every worker it runs on fails with
+    KilledWorker after 3 deaths (allowed-failures 2, as the process pool gives up), and only
+    it. The deaths happen when the sample is alone on its worker and each study starts with
+    both workers connected (events, not times), so the outcome does not depend on the load."""
     distributed = pytest.importorskip("distributed")
     import dask
 
     # allowed-failures 2: Dask gives up after 3 deaths, as the process pool does; worker
-    # saturation 1.0: a worker holds only the task it runs, so only that task is charged
+    # saturation 1.0: a worker holds only the tasks it runs; no work stealing: a task moves
+    # to another worker only when its own dies; the connect timeouts are deadlines far
+    # beyond a loaded start-up (a worker's import of numpy, MuJoCo)
     with dask.config.set({"distributed.scheduler.allowed-failures": 2,
-                          "distributed.scheduler.worker-saturation": 1.0}), \
-            distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
-                                     dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
+                          "distributed.scheduler.worker-saturation": 1.0,
+                          "distributed.scheduler.work-stealing": False,
+                          "distributed.comm.timeouts.connect": "300s",
+                          "distributed.comm.timeouts.tcp": "300s"}), \
+            distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=2,
+                                     dashboard_address=None, timeout="300s") as cluster, \
+            distributed.Client(cluster, timeout="300s") as client:
         once, always = tmp_path / "once", tmp_path / "always"
         once.mkdir(), always.mkdir()
-        monkeypatch.setattr(mc, "run_sample", functools.partial(_die_on, str(once), 2, 1))
+        client.wait_for_workers(2, timeout=DASK_EVENT_DEADLINE_S)
+        monkeypatch.setattr(mc, "run_sample", functools.partial(_die_alone_on, str(once), 2, 1))
         study = mc.run_study(eight2, samples=N, seed=SEED, executor=client.get_executor(),
                              series_rate_hz=50.0)
         _same_study(study, clean)  # sample 2 rerun by Dask on a new worker
         assert _attempts(once) == 2
-        monkeypatch.setattr(mc, "run_sample", functools.partial(_die_on, str(always), 4, 99))
+        client.wait_for_workers(2, timeout=DASK_EVENT_DEADLINE_S)   # the replaced one is back
+        monkeypatch.setattr(mc, "run_sample",
+                            functools.partial(_die_alone_on, str(always), 4, 99))
         study = mc.run_study(eight2, samples=N, seed=SEED, executor=client.get_executor(),
                              series_rate_hz=None)
     assert _attempts(always) == 3
