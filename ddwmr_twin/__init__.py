@@ -9,7 +9,47 @@ The layers (docs/architecture.md): ``model`` → ``plants`` and ``controllers`` 
 below are loaded when first used, so ``import ddwmr_twin`` is cheap.
 """
 
+from typing import TYPE_CHECKING
+
 from ddwmr_twin._lazy import exports
+
+if TYPE_CHECKING:  # pragma: no cover - for editors; the map below is what runs
+    from ddwmr_twin.api import compare_plants as compare_plants
+    from ddwmr_twin.calibration.fit import FitResult as FitResult
+    from ddwmr_twin.calibration.fit import fit_log as fit_log
+    from ddwmr_twin.calibration.logs import log_from_result as log_from_result
+    from ddwmr_twin.calibration.replay import replay_log as replay_log
+    from ddwmr_twin.controllers.cascaded import CascadedController as CascadedController
+    from ddwmr_twin.controllers.config import ControllerConfig as ControllerConfig
+    from ddwmr_twin.errors import ControllerError as ControllerError
+    from ddwmr_twin.errors import JournalError as JournalError
+    from ddwmr_twin.errors import LogError as LogError
+    from ddwmr_twin.errors import ModelError as ModelError
+    from ddwmr_twin.errors import OutputError as OutputError
+    from ddwmr_twin.errors import ParameterError as ParameterError
+    from ddwmr_twin.errors import ScenarioError as ScenarioError
+    from ddwmr_twin.errors import SimulationError as SimulationError
+    from ddwmr_twin.errors import StudyError as StudyError
+    from ddwmr_twin.errors import TwinError as TwinError
+    from ddwmr_twin.io.log_files import read_log as read_log
+    from ddwmr_twin.io.robot_log import RobotLog as RobotLog
+    from ddwmr_twin.model.params import PAPER_PARAMS as PAPER_PARAMS
+    from ddwmr_twin.model.params import ContactParams as ContactParams
+    from ddwmr_twin.model.params import DriveParams as DriveParams
+    from ddwmr_twin.model.params import RobotParams as RobotParams
+    from ddwmr_twin.model.uncertainty import UncertaintySpec as UncertaintySpec
+    from ddwmr_twin.plants.base import Pose as Pose
+    from ddwmr_twin.sim.loop import run as run
+    from ddwmr_twin.sim.metrics import metrics as metrics
+    from ddwmr_twin.sim.metrics import rrmse_percent as rrmse_percent
+    from ddwmr_twin.sim.metrics import scenario_metrics as scenario_metrics
+    from ddwmr_twin.sim.result import SimulationResult as SimulationResult
+    from ddwmr_twin.sim.scenario import Scenario as Scenario
+    from ddwmr_twin.sim.scenario import load_scenario as load_scenario
+    from ddwmr_twin.sim.scenario import scenario_from_dict as scenario_from_dict
+    from ddwmr_twin.studies.compare import compare_controllers as compare_controllers
+    from ddwmr_twin.studies.runner import run_study as run_study
+
 
 __version__ = "0.1.0"
 

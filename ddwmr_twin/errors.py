@@ -28,6 +28,11 @@ class ModelError(TwinError):
     """The MuJoCo model lacks a named element the twin relies on, or does not compile."""
 
 
+class PluginUnavailable(TwinError):
+    """The DC-motor actuator plugin cannot be built or loaded here (the message says why, one
+    line). Also importable from :mod:`ddwmr_twin.plants.mujoco.plugin.build`, its old home."""
+
+
 class SimulationError(TwinError, RuntimeError):
     """The simulation diverged: a non-finite or runaway state.
 

@@ -6,6 +6,12 @@ May import: everything. Heavy modules are imported where a command first needs t
 ``--help`` answers at once.
 """
 
+from typing import TYPE_CHECKING
+
 from ddwmr_twin._lazy import exports
 
-__all__, __getattr__, __dir__ = exports(__name__, {"main": ("main", "entry", "build_parser")})
+if TYPE_CHECKING:  # pragma: no cover - for editors; the map below is what runs
+    from ddwmr_twin.cli.main import build_parser as build_parser
+    from ddwmr_twin.cli.main import entry as entry
+
+__all__, __getattr__, __dir__ = exports(__name__, {"main": ("entry", "build_parser")})

@@ -8,7 +8,21 @@ May import: ``model``, ``plants.base`` (the Reading it is given), python-control
 numpy, scipy. Never mujoco, the simulation loop or the sinks.
 """
 
+from typing import TYPE_CHECKING
+
 from ddwmr_twin._lazy import exports
+
+if TYPE_CHECKING:  # pragma: no cover - for editors; the map below is what runs
+    from ddwmr_twin.controllers.base import Controller as Controller
+    from ddwmr_twin.controllers.cascaded import CascadedController as CascadedController
+    from ddwmr_twin.controllers.cascaded import InnerLoop as InnerLoop
+    from ddwmr_twin.controllers.cascaded import OuterLoop as OuterLoop
+    from ddwmr_twin.controllers.config import ControllerConfig as ControllerConfig
+    from ddwmr_twin.controllers.kanayama import KanayamaController as KanayamaController
+    from ddwmr_twin.controllers.mpc import MpcController as MpcController
+    from ddwmr_twin.controllers.registry import build as build
+    from ddwmr_twin.controllers.registry import design_params as design_params
+    from ddwmr_twin.controllers.registry import resolve as resolve
 
 __all__, __getattr__, __dir__ = exports(__name__, {
     "config": ("ControllerConfig",),

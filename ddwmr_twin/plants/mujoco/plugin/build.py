@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
-from ddwmr_twin.errors import TwinError
+from ddwmr_twin.errors import PluginUnavailable
 
 __all__ = ["PluginUnavailable", "Manifest", "SOURCE", "source_sha256", "cache_dir", "mujoco_module",
            "entry_paths", "find_compiler", "mujoco_files", "build", "MANIFEST_FORMAT"]
@@ -64,10 +64,6 @@ def mujoco_module() -> ModuleType:
     import mujoco  # lazy: see the docstring (import order with mujoco's entry point)
 
     return mujoco
-
-
-class PluginUnavailable(TwinError):
-    """The DC-motor plugin cannot be built or loaded here (the message says why, one line)."""
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -63,7 +63,7 @@ def load_spec(path: Path) -> mujoco.MjSpec:
     except OSError as exc:
         raise RobotFileError(f"cannot read robot model {str(path)!r}: {exc}") from None
     if "ddwmr.dcmotor" in text:
-        from ddwmr_twin.plants.mujoco.plugin.build import PluginUnavailable
+        from ddwmr_twin.errors import PluginUnavailable
         from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin
 
         try:
