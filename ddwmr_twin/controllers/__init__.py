@@ -4,7 +4,7 @@ settings, readable without python-control; ``design``: the sampled-time gains; `
 the bounds on the commanded ν̇, ω̇; ``cascaded``: the paper's dual-loop controller;
 ``kanayama``: Kanayama's law over the same inner loop; ``mpc``: the nonlinear MPC (casadi).
 
-May import: ``model``, ``plants.base`` (the Reading it is given), python-control, casadi,
+May import: ``model`` (the Reading it is given: ``model.reading``), python-control, casadi,
 numpy, scipy. Never mujoco, the simulation loop or the sinks.
 """
 

@@ -13,7 +13,7 @@ A controller is a class constructed with keyword arguments only::
 - ``options``: the scenario's ``[controller.options]`` table as a ``dict`` (empty if none).
 
 Each period the loop calls ``update(t_s, reading)`` with the time [s] and a
-:class:`~ddwmr_twin.plants.base.Reading` — what the sensor chain measured (with a
+:class:`~ddwmr_twin.model.reading.Reading` — what the sensor chain measured (with a
 ``realistic`` chain: quantised encoders, pose fixes, noisy currents; under faults: dropouts):
 ``x_m, y_m, theta_rad, wheel_speed_right_rad_s, wheel_speed_left_rad_s, current_right_a,
 current_left_a`` (SI; wheel, not motor, speeds; the heading unwrapped). It returns the
@@ -34,8 +34,8 @@ from __future__ import annotations
 from typing import Any, Protocol, runtime_checkable
 
 from ddwmr_twin.model.params import RobotParams
+from ddwmr_twin.model.reading import Reading
 from ddwmr_twin.model.references import Reference
-from ddwmr_twin.plants.base import Reading
 
 __all__ = ["Controller", "Reading", "Reference"]
 

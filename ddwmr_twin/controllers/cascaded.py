@@ -42,8 +42,8 @@ from ddwmr_twin.controllers.tunables import Tunable, TuningSpace, pole_tunables
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.model.linear_model import state_matrices
 from ddwmr_twin.model.params import RobotParams
+from ddwmr_twin.model.reading import Reading
 from ddwmr_twin.model.references import Reference
-from ddwmr_twin.plants.base import Reading
 
 __all__ = ["ControllerConfig", "OuterLoop", "InnerLoop", "CascadedController",
            "REST_SPEED_M_S"]

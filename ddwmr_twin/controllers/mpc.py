@@ -51,8 +51,8 @@ from ddwmr_twin.controllers.options import OptionReader
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.model.linear_model import state_matrices
 from ddwmr_twin.model.params import RobotParams
+from ddwmr_twin.model.reading import Reading
 from ddwmr_twin.model.references import Reference
-from ddwmr_twin.plants.base import Reading
 
 __all__ = ["MpcSettings", "MpcController", "SOLVERS"]
 

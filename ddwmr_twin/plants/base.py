@@ -1,12 +1,15 @@
 """The interface shared by the MuJoCo twin and the analytic model: voltages in, measurements out.
 
 One simulation loop (:mod:`ddwmr_twin.sim.loop`) drives either plant through
-:class:`Plant`.
+:class:`Plant`. The :class:`~ddwmr_twin.model.reading.Reading` a plant reports lives in
+``model`` (below the plants and the controllers); it is re-exported here.
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple, Protocol
+
+from ddwmr_twin.model.reading import Reading
 
 __all__ = ["Pose", "Motion", "Reading", "Plant", "rolling_velocity"]
 
@@ -37,25 +40,6 @@ def rolling_velocity(motion: Motion, *, radius_m: tuple[float, float],
     vr = radius_m[0] * motion.wheel_speed_right_rad_s
     vl = radius_m[1] * motion.wheel_speed_left_rad_s
     return 0.5 * (vr + vl), (vr - vl) / (2.0 * half_track_m)
-
-
-class Reading(NamedTuple):
-    """What the plant's sensors report at one instant.
-
-    Attributes:
-        x_m, y_m: position of the axle midpoint in the world frame [m].
-        theta_rad: heading, unwrapped (continuous, starting at the initial heading) [rad].
-        wheel_speed_right_rad_s, wheel_speed_left_rad_s: wheel (not motor) speeds [rad/s].
-        current_right_a, current_left_a: armature currents [A].
-    """
-
-    x_m: float
-    y_m: float
-    theta_rad: float
-    wheel_speed_right_rad_s: float
-    wheel_speed_left_rad_s: float
-    current_right_a: float
-    current_left_a: float
 
 
 class Plant(Protocol):
