@@ -193,3 +193,9 @@ def test_spline_accepts_waypoints_less_than_a_second_apart_and_names_bad_ones():
     with pytest.raises(ScenarioError, match=r"^spline times and waypoints must be finite "
                                             r"numbers$"):
         WaypointSpline(np.array([0.0, 1.0]), np.array([[0.0, 0.0], [math.inf, 0.0]]))
+
+
+def test_spline_keeps_integer_waypoints_as_floats():
+    ref = WaypointSpline([0, 1, 3], [[0, 0], [1, 0], [2, 1]])
+    assert ref.times_s.dtype == float and ref.points_m.dtype == float
+    assert ref.sample(3).x == 2.0 and isinstance(ref.sample(3).x, float)
