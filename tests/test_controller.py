@@ -10,6 +10,7 @@ import control
 import numpy as np
 import pytest
 import scipy.linalg
+from steady_voltage import steady_voltage
 
 from ddwmr_twin.controllers import cascaded
 from ddwmr_twin.controllers.cascaded import (
@@ -237,6 +238,11 @@ def test_bound_keeps_commands_within_traction_and_supply():
         for sign in (1.0, -1.0):
             force = 0.5 * (m * a2 + sign * j * al2 / w)
             assert abs(force) <= max(n, 0.0) + 1e-9
+        # the supply: the steady voltage (the linear model's) within f_v·U, or no worse
+        # than at λ = 0 where (ν, ω) alone exceeds it
+        u, u0 = steady_voltage(p, a2, al2, nu, om), steady_voltage(p, 0.0, 0.0, nu, om)
+        for k in range(2):
+            assert abs(u[k]) <= max(0.9 * p.supply_voltage_v, abs(u0[k])) * (1 + 1e-9)
 
 
 # ------------------------------------------------------------------------- design model
