@@ -6,7 +6,6 @@ import concurrent.futures as cf
 import dataclasses
 import json
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -51,24 +50,30 @@ def test_one_and_two_workers_give_identical_statistics(eight5, sequential):
 
 
 class _ReverseExecutor(cf.Executor):
-    """Runs every job on a thread, the last submitted finishing first."""
+    """Holds the jobs until ``total`` are submitted, then runs them on one thread, the last
+    submitted first: the completion order is reversed by construction (an event: the last
+    submission), not by delays that a loaded machine could reorder."""
 
-    def __init__(self) -> None:
+    def __init__(self, total: int) -> None:
         self._jobs: list[tuple[cf.Future, object, tuple, dict]] = []
         self._lock = threading.Lock()
+        self._total = total
 
     def submit(self, fn, /, *args, **kwargs):
         fut: cf.Future = cf.Future()
         with self._lock:
             self._jobs.append((fut, fn, args, kwargs))
-            n = len(self._jobs)
-
-        def work(delay: float) -> None:
-            time.sleep(delay)
-            fut.set_result(fn(*args, **kwargs))
-
-        threading.Thread(target=work, args=(0.4 / n,), daemon=True).start()
+            ready = len(self._jobs) == self._total
+        if ready:
+            threading.Thread(target=self._run_reversed, daemon=True).start()
         return fut
+
+    def _run_reversed(self) -> None:
+        for fut, fn, args, kwargs in reversed(self._jobs):
+            try:
+                fut.set_result(fn(*args, **kwargs))
+            except BaseException as exc:     # handed to the study, as any executor does
+                fut.set_exception(exc)
 
 
 @pytest.mark.filterwarnings("ignore:Convergence was not reached")  # control.place, benign
@@ -82,9 +87,9 @@ def test_sample_k_does_not_depend_on_completion_order(eight5, sequential, monkey
         return out
 
     monkeypatch.setattr(mc, "run_sample", spy)
-    study = mc.run_study(eight5, samples=4, seed=11, executor=_ReverseExecutor())
+    study = mc.run_study(eight5, samples=4, seed=11, executor=_ReverseExecutor(total=5))
     monkeypatch.undo()
-    assert order != [None, 0, 1, 2, 3]  # they did finish out of order
+    assert order == [3, 2, 1, 0, None]  # they did finish in reverse order
     assert without_wall_clock(study.summary()) == without_wall_clock(sequential.summary())
     # and a lone work unit gives the same sample
     alone = mc_sample.run_sample(eight5, study.spec, 2)

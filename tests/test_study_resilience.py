@@ -266,8 +266,10 @@ def test_a_worker_killed_while_idle_is_replaced_before_the_next_run(eight2, clea
 
     with mc.process_executor(2) as pool:
         os.kill(pool.submit(os.getpid).result(timeout=60), signal.SIGKILL)  # an idle worker
+        # a run that ends only when the pool notices the death (an event, on any load; the
+        # broken pool terminates the sleeping worker), within a generous deadline
         with pytest.raises(BrokenProcessPool):
-            pool.submit(time.sleep, 5.0).result(timeout=60)
+            pool.submit(time.sleep, 3600.0).result(timeout=600)
         study = mc.run_study(eight2, samples=N, seed=SEED, executor=pool, series_rate_hz=50.0)
         assert pool.replacements == 1
     _same_study(study, clean)
