@@ -63,12 +63,18 @@ ROBOTS = {
     "no com offset": dataclasses.replace(PAPER_PARAMS, com_offset_m=0.0),
     "drawn, asymmetric": drawn_robot(5, spread=0.3),
     "slippery": PAPER_PARAMS.with_overrides({"contact": {"wheel_friction": 0.15}}),
+    # braking lifts the drive wheels before they slide: the lift bound binds
+    "short caster": dataclasses.replace(PAPER_PARAMS, caster_distance_m=0.07),
+    # the sides carry different loads: each side's traction is its own
+    "uneven wheels": PAPER_PARAMS.with_overrides({"right": {"wheel_mass_kg": 0.3},
+                                                  "left": {"wheel_mass_kg": 1.5}}),
 }
 
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 @pytest.mark.parametrize("tf, vf, cap, yaw_cap", [(0.8, 0.9, None, None),
                                                   (0.5, 0.3, None, None),
+                                                  (1.0, 0.05, None, None),
                                                   (1.0, 1.0, 0.7, 4.0)])
 def test_bounds_at_rest_are_the_largest_feasible_accelerations(name, tf, vf, cap, yaw_cap):
     p = ROBOTS[name]
@@ -120,12 +126,20 @@ def test_scale_honours_a_part_already_granted():
     assert 0.0 < lam * big < 0.5 * free.accel_forward_max_m_s2     # the supply binds
     u = steady_voltage(p, lam * big, 0.5, nu, 0.0)
     assert max(abs(u)) == pytest.approx(p.supply_voltage_v, rel=1e-9)
-    # and the traction of the total on each side, with α0 and a request of both
-    lam = lim.scale(0.0, big, 0.0, 0.0, a0=0.3, alpha0=0.2)
-    assert _feasible(p, 0.3, 0.2 + lam * big * (1 - 1e-9), tf=1.0, vf=1.0, cap=2.0,
-                     yaw_cap=3.0)
-    assert not _feasible(p, 0.3, 0.2 + lam * big * (1 + 1e-6), tf=1.0, vf=1.0, cap=2.0,
-                         yaw_cap=3.0)
+    # and the traction of the total on each side, with α0 and a request of both, on a robot
+    # whose sides carry different loads (no caps: the traction binds)
+    q = ROBOTS["uneven wheels"]
+    uneven = DriveLimits(q, traction_fraction=1.0, voltage_fraction=1.0)
+    for a0, al0 in ((0.3, 0.2), (0.3, -0.4), (-0.5, 0.6)):
+        lam = uneven.scale(0.0, big, 0.0, 0.0, a0=a0, alpha0=al0)
+        grant = al0 + lam * big
+        assert _feasible(q, a0, grant * (1 - 1e-9), tf=1.0, vf=1.0)
+        assert not _feasible(q, a0, grant * (1 + 1e-6), tf=1.0, vf=1.0)
+        # a forward and a yaw request together: the total stays within, one bound reached
+        lam = uneven.scale(big, big / 10, 0.0, 0.0, a0=a0, alpha0=al0)
+        total = (a0 + lam * big, al0 + lam * big / 10)
+        assert _feasible(q, *(v - 1e-9 * abs(v) for v in total), tf=1.0, vf=1.0)
+        assert not _feasible(q, *(v + 1e-6 * abs(v) for v in total), tf=1.0, vf=1.0)
 
 
 def test_cap_limits_bound_only_by_their_caps():
@@ -140,6 +154,8 @@ def test_cap_limits_bound_only_by_their_caps():
     assert caps.scale(0.0, 8.0, 0.0, 0.0, alpha0=2.0) == pytest.approx(0.5)
     assert caps.scale(0.0, -8.0, 0.0, 0.0, alpha0=2.0) == pytest.approx(1.0)
     assert caps.scale(0.0, 8.0, 0.0, 0.0, alpha0=7.0) == 0.0       # over the cap already
+    tight_yaw = CapLimits(accel_max_m_s2=1.5, yaw_accel_max_rad_s2=0.5)
+    assert tight_yaw.bound(0.2, 0.0, 0.0, 0.0) == (0.2, 0.0)       # the yaw cap: yaw only
     only_a = CapLimits(accel_max_m_s2=1.0)
     assert only_a.bound(2.0, 1e6, 0.0, 0.0) == (1.0, 1e6)
     only_yaw = CapLimits(yaw_accel_max_rad_s2=1.0)
