@@ -63,8 +63,10 @@ ROBOTS = {
     "no com offset": dataclasses.replace(PAPER_PARAMS, com_offset_m=0.0),
     "drawn, asymmetric": drawn_robot(5, spread=0.3),
     "slippery": PAPER_PARAMS.with_overrides({"contact": {"wheel_friction": 0.15}}),
-    # braking lifts the drive wheels before they slide: the lift bound binds
-    "short caster": dataclasses.replace(PAPER_PARAMS, caster_distance_m=0.07),
+    # braking lifts the drive wheels before they slide (μ = 8: the unloading wheels keep
+    # their grip): the lift bound binds
+    "short caster": dataclasses.replace(PAPER_PARAMS, caster_distance_m=0.07).with_overrides(
+        {"contact": {"wheel_friction": 8.0}}),
     # the sides carry different loads: each side's traction is its own
     "uneven wheels": PAPER_PARAMS.with_overrides({"right": {"wheel_mass_kg": 0.3},
                                                   "left": {"wheel_mass_kg": 1.5}}),
@@ -80,6 +82,10 @@ def test_bounds_at_rest_are_the_largest_feasible_accelerations(name, tf, vf, cap
     p = ROBOTS[name]
     lim = DriveLimits(p, traction_fraction=tf, voltage_fraction=vf, accel_max_m_s2=cap,
                       yaw_accel_max_rad_s2=yaw_cap)
+    if name == "short caster" and (tf, vf) == (1.0, 1.0):      # the case is what it says
+        h = p.right.wheel_radius_m
+        lift = G * (p.caster_distance_m - p.com_offset_m) / h
+        assert lim.accel_brake_max_m_s2 == pytest.approx(min(lift, cap or math.inf), rel=1e-12)
 
     def ok(a=0.0, alpha=0.0):
         return _feasible(p, a, alpha, tf=tf, vf=vf, cap=cap, yaw_cap=yaw_cap)
@@ -120,12 +126,15 @@ def test_scale_honours_a_part_already_granted():
     assert lim.scale(0.0, -big, 0.0, 0.0, alpha0=1.0) * big == pytest.approx(4.0, rel=1e-12)
     # a supply-bound grant on top of α0: near the top speed the yaw share of the voltage
     # counts (the oracle: the steady voltage of the total)
-    free = DriveLimits(p, traction_fraction=1.0, voltage_fraction=1.0)     # no caps
-    nu = 0.97 * free.top_speed_m_s
-    lam = free.scale(big, 0.0, nu, 0.0, alpha0=0.5)
-    assert 0.0 < lam * big < 0.5 * free.accel_forward_max_m_s2     # the supply binds
-    u = steady_voltage(p, lam * big, 0.5, nu, 0.0)
-    assert max(abs(u)) == pytest.approx(p.supply_voltage_v, rel=1e-9)
+    # (on a robot whose sides differ: the yaw share goes to the side it loads)
+    for q in (p, ROBOTS["drawn, asymmetric"]):
+        free = DriveLimits(q, traction_fraction=1.0, voltage_fraction=1.0)     # no caps
+        nu = 0.97 * free.top_speed_m_s
+        for al0 in (0.5, -0.5):
+            lam = free.scale(big, 0.0, nu, 0.0, alpha0=al0)
+            assert 0.0 < lam * big < 0.5 * free.accel_forward_max_m_s2     # the supply binds
+            u = steady_voltage(q, lam * big, al0, nu, 0.0)
+            assert max(abs(u)) == pytest.approx(q.supply_voltage_v, rel=1e-9)
     # and the traction of the total on each side, with α0 and a request of both, on a robot
     # whose sides carry different loads (no caps: the traction binds)
     q = ROBOTS["uneven wheels"]
