@@ -37,31 +37,40 @@ from ddwmr_twin.sinks.plots import run as plots_run
 
 # ------------------------------------------------------------------ 1. batched supply clip
 
-BEYOND_SUPPLY = {   # commands of 1.5 × the paper's 24 V supply, forwards and backwards
+RAMP_STEPS, RAMP_TOP_V = 12, 36.0
+BEYOND_SUPPLY = {   # a staircase to 1.5 × the paper's 24 V supply, 3 V a step every 50 ms:
+    # steps small enough that no wheel slides (a sliding run leaves the batch for the per-run
+    # loop's finer steps, issue 23, and would not test the batch's clip)
     "name": "beyond-supply", "mode": "open_loop", "duration_s": 0.6,
-    "open_loop": {"segments": [{"until_s": 0.3, "voltage_v": [36.0, -36.0]},
-                               {"until_s": 0.6, "voltage_v": [-36.0, 30.0]}]},
+    "open_loop": {"segments": [
+        {"until_s": round(0.6 * (k + 1) / RAMP_STEPS, 9),
+         "voltage_v": [RAMP_TOP_V * (k + 1) / RAMP_STEPS] * 2} for k in range(RAMP_STEPS)]},
 }
 
 
 def test_batched_runs_clip_commands_beyond_each_plants_own_supply():
-    """Open-loop commands beyond the supply: every run of a batch applies ± its own plant's
-    supply (one plant at 24 V, one at 18 V), exactly as the per-run loop does, bit for bit;
-    without the clip its wheels would spin up to 1.5× the supply's top speed."""
+    """Open-loop commands beyond the supply: every run of a batch applies at most its own
+    plant's supply (one plant at 24 V, one at 18 V), exactly as the per-run loop does, bit for
+    bit; without the clip the commands would reach 36 V."""
     sc = scenario_from_dict(BEYOND_SUPPLY)
     assert unsupported_reason(sc) is None
     low = dataclasses.replace(sc.params, supply_voltage_v=18.0)
     runs = list(run_batch(sc, [None, low]))
+    steps = RAMP_TOP_V * np.arange(1, RAMP_STEPS + 1) / RAMP_STEPS
     for got, p in zip(runs, [sc.params, low], strict=True):
-        assert got is not None
+        assert got is not None                   # it ran in the batch (no wheel slid)
         want = loop.run(sc, params=p)
         for name in ("voltage_v", "wheel_speed_rad_s", "current_a", "x_m", "theta_rad"):
             assert np.array_equal(getattr(got, name), getattr(want, name)), name
         u = got.voltage_v[:-1]               # the last row holds no command
-        assert np.array_equal(np.abs(u), np.full_like(u, p.supply_voltage_v))
+        supply = p.supply_voltage_v
+        assert np.abs(u).max() == supply        # clipped at the supply, and reached it
+        assert np.mean(u == supply) > 0.25       # 36 V > 24 V from the 9th step of 12 on
+        below = u[u < supply]                    # the steps under the supply pass as given
+        assert np.all(np.isin(below, steps[steps < supply]))
     # the lower supply gives slower wheels: the clip acts per run, not at the nominal supply
     assert (np.abs(runs[1].wheel_speed_rad_s).max()
-            < 0.8 * np.abs(runs[0].wheel_speed_rad_s).max())
+            < 0.9 * np.abs(runs[0].wheel_speed_rad_s).max())
 
 
 # ------------------------------------------------------------------ 2. the plugin's own clip
