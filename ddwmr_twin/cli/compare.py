@@ -125,17 +125,9 @@ def _spec(args: argparse.Namespace, scenario):
             if getattr(args, flag) is not None:
                 raise ScenarioError(f"--{flag} needs --samples N")
         return None
-    from ddwmr_twin.studies.sample import spec_for  # lazy: start-up
+    from ddwmr_twin.cli.study import cli_spec  # lazy: start-up
 
-    try:
-        return spec_for(scenario).with_overrides(
-            spread=args.spread, distribution=args.distribution, sampler=args.sampler,
-            samples=args.samples, seed=args.seed)
-    except ScenarioError as exc:
-        msg = str(exc)
-        for key in ("spread", "distribution", "sampler", "samples", "seed"):
-            msg = msg.replace(f"uncertainty.{key}", f"--{key}")
-        raise ScenarioError(msg) from None
+    return cli_spec(args, scenario)
 
 
 def _cell(metrics: dict[str, Any] | None, key: str, scale: float, digits: int) -> str:

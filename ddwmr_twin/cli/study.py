@@ -40,7 +40,10 @@ from ddwmr_twin.studies.sample import (
 __all__ = ["cli_study"]
 
 
-def _cli_spec(args: argparse.Namespace, scenario: Scenario) -> UncertaintySpec:
+def cli_spec(args: argparse.Namespace, scenario: Scenario) -> UncertaintySpec:
+    """The scenario's uncertainty with the command line's ``--spread``, ``--distribution``,
+    ``--sampler``, ``--samples``, ``--seed`` over it (``None``: the scenario's); a bad value
+    is named by its option (``study``, ``compare-controllers``, ``tune``)."""
     base = spec_for(scenario)
     try:
         return base.with_overrides(spread=args.spread, distribution=args.distribution,
@@ -263,7 +266,7 @@ def cli_study(args: argparse.Namespace, scenario: Scenario, *, print_summary: bo
     if resume and args.sample is not None:
         raise ScenarioError("--resume continues a whole study; --sample replays one sample "
                             "(drop one of them)")
-    spec = _cli_spec(args, scenario)
+    spec = cli_spec(args, scenario)
     if args.sample is not None:
         return _replay(args, scenario, spec, print_summary=print_summary)
     jpath = _journal_of(args)

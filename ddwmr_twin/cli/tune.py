@@ -133,20 +133,12 @@ def _scenario(args: argparse.Namespace):
 
 
 def _settings(args: argparse.Namespace, scenario) -> Any:
-    from ddwmr_twin.studies.sample import spec_for
+    from ddwmr_twin.cli.study import cli_spec
     from ddwmr_twin.tuning.objective import Objective
     from ddwmr_twin.tuning.search import SearchSettings
     from ddwmr_twin.tuning.tune import TuneSettings
 
-    try:
-        spec = spec_for(scenario).with_overrides(
-            spread=args.spread, distribution=args.distribution, sampler=args.sampler,
-            samples=args.samples, seed=args.seed)
-    except ScenarioError as exc:
-        msg = str(exc)
-        for key in ("spread", "distribution", "sampler", "samples", "seed"):
-            msg = msg.replace(f"uncertainty.{key}", f"--{key}")
-        raise ScenarioError(msg) from None
+    spec = cli_spec(args, scenario)
     if args.energy_weight > 1.0:
         raise ScenarioError(f"--energy-weight {args.energy_weight:g} must be within [0, 1]")
     if args.popsize is not None and args.popsize < 2:
