@@ -418,10 +418,15 @@ def test_dask_survives_a_killed_worker(eight2, clean, tmp_path, monkeypatch):
                             functools.partial(_die_alone_on, str(always), 4, 99))
         study = mc.run_study(eight2, samples=N, seed=SEED, executor=client.get_executor(),
                              series_rate_hz=None)
-    assert _attempts(always) == 3
     s = study.summary()
     assert s["failed_samples"] == [4]
+    # Dask gave up after the 3 deaths it charged to this sample (allowed-failures 2): its own
+    # count, in the error. The runs of it that started are 2 or 3: Dask also charges a death to
+    # the task when it is queued on a worker that dies before starting it (a CI run saw 2 runs
+    # and "3 workers died"), and whether it is queued there is the scheduler's, not the test's
     assert "KilledWorker" in s["per_sample"][4]["error"]
+    assert "on 3 different workers" in s["per_sample"][4]["error"]
+    assert 2 <= _attempts(always) <= 3
     for k in set(range(N)) - {4}:
         assert study.outcomes[k].metrics == clean.outcomes[k].metrics
 
