@@ -296,3 +296,23 @@ def test_latency_must_be_a_whole_number():
         InnerLoop(ControllerConfig(), PAPER_PARAMS, latency_periods=-1)
     with pytest.raises(ParameterError, match="latency_periods"):
         InnerLoop(ControllerConfig(), dataclasses.replace(PAPER_PARAMS), latency_periods=1.5)
+
+
+def test_a_gain_placed_again_is_the_fresh_placement_and_the_callers_own_copy():
+    """design.place returns the gain it placed before for the same (a, b, poles) (a study or
+    a fuzz run designs the same inner loop again and again): bit for bit the fresh
+    placement's, and a copy the caller may change without changing the next one."""
+    from ddwmr_twin.controllers import design
+
+    config = ControllerConfig()
+    inner = design.inner_design(config, PAPER_PARAMS)
+    poles = [math.exp(p * config.period_s) for p in config.inner_poles]
+    first = design.place(inner.phi, inner.gamma, poles)
+    first[:] = 0.0
+    again = design.place(inner.phi, inner.gamma, poles)
+    np.testing.assert_array_equal(again, design._place(inner.phi, inner.gamma, poles))
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(inner.phi - inner.gamma @ again)),
+                               np.sort_complex(np.asarray(poles, dtype=complex)), atol=1e-9)
+    ad, _bd = design._zoh(*state_matrices(PAPER_PARAMS), config.period_s)
+    ad[:] = 0.0
+    np.testing.assert_array_equal(design.inner_design(config, PAPER_PARAMS).k2, inner.k2)

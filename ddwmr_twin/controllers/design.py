@@ -38,17 +38,42 @@ __all__ = ["place", "discrete_double_integrator", "outer_gains", "InnerDesign",
            "inner_design"]
 
 
+_PLACED: dict[tuple, np.ndarray] = {}
+"""Gains already placed in this process, by (a, b, poles) bytes: ``control.place`` (scipy's
+``place_poles``, Tits–Yang) runs its 30 robustness iterations for the 6-state inner loop,
+≈ 0.2 s, and a study or a fuzz run designs the same loop over and over."""
+_CACHE_MAX = 256
+
+
 def place(a: np.ndarray, b: np.ndarray, poles: tuple[complex, ...] | list[complex]) -> np.ndarray:
     """State-feedback gain K with eig(a − b K) = ``poles`` (continuous s or discrete z alike).
 
     python-control: ``acker`` for one input (it also takes repeated poles), else ``place``;
     place's occasional 'Convergence was not reached' warning is replaced by a check of the
-    closed-loop eigenvalues (the poles are then placed exactly all the same).
+    closed-loop eigenvalues (the poles are then placed exactly all the same). The placement
+    is deterministic, so a gain placed before for the same (a, b, poles), bit for bit, is
+    returned again (a copy) without placing it anew.
 
     Raises:
         ParameterError: the poles cannot be placed (e.g. a pole repeated more often than
             there are inputs).
     """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    try:
+        key = (a.shape, a.tobytes(), b.shape, b.tobytes(), tuple(complex(p) for p in poles))
+    except (TypeError, ValueError):
+        return _place(a, b, poles)          # not numbers: placement names the problem
+    hit = _PLACED.get(key)
+    if hit is None:
+        hit = _place(a, b, poles)
+        if len(_PLACED) >= _CACHE_MAX:
+            _PLACED.pop(next(iter(_PLACED)))
+        _PLACED[key] = hit
+    return hit.copy()
+
+
+def _place(a: np.ndarray, b: np.ndarray, poles: tuple[complex, ...] | list[complex]) -> np.ndarray:
     import control  # lazy: python-control (and matplotlib) when a design runs
 
     try:
@@ -128,6 +153,28 @@ def _b_aug(b: np.ndarray) -> np.ndarray:
     return ba
 
 
+_SAMPLED: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+"""(A_d, B_d) already sampled in this process, by (a, b, c, T) bytes (``c2d``'s matrix
+exponential, ≈ 10 ms, is the rest of a design's cost once its placement is cached)."""
+
+
+def _zoh(a: np.ndarray, b: np.ndarray, c: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A_d, B_d) of (a, b, c) sampled with a zero-order hold at ``ts`` [s] (python-control
+    ``c2d``), copies of the ones sampled before for the same arguments, bit for bit."""
+    import control  # lazy: python-control (and matplotlib) when a design runs
+
+    key = (a.shape, a.tobytes(), b.shape, b.tobytes(), c.shape, c.tobytes(), float(ts))
+    hit = _SAMPLED.get(key)
+    if hit is None:
+        sysd = control.c2d(control.ss(a, b, c, np.zeros((c.shape[0], b.shape[1]))), ts,
+                           method="zoh")
+        hit = (np.asarray(sysd.A, dtype=float), np.asarray(sysd.B, dtype=float))
+        if len(_SAMPLED) >= _CACHE_MAX:
+            _SAMPLED.pop(next(iter(_SAMPLED)))
+        _SAMPLED[key] = hit
+    return hit[0].copy(), hit[1].copy()
+
+
 def inner_design(config: ControllerConfig, params: RobotParams) -> InnerDesign:
     """[K1 K2] of the sampled eq. (21)–(23) for the design model ``params``.
 
@@ -141,8 +188,7 @@ def inner_design(config: ControllerConfig, params: RobotParams) -> InnerDesign:
 
     ts = config.period_s
     a, b, c = state_matrices(params)
-    sysd = control.c2d(control.ss(a, b, c, np.zeros((2, 2))), ts, method="zoh")
-    ad, bd = np.asarray(sysd.A, dtype=float), np.asarray(sysd.B, dtype=float)
+    ad, bd = _zoh(a, b, c, ts)
     phi = np.zeros((6, 6))
     phi[:2, :2] = np.eye(2)
     phi[:2, 2:] = -ts * c
