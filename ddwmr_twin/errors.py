@@ -33,6 +33,17 @@ class PluginUnavailable(TwinError):
     line). Also importable from :mod:`ddwmr_twin.plants.mujoco.plugin.build`, its old home."""
 
 
+class TwinWarning(UserWarning):
+    """Base class of the warnings ddwmr-twin emits (through :func:`warnings.warn`; the command
+    line prints each as one line ``ddwmr-twin: …`` on stderr)."""
+
+
+class PluginWarning(TwinWarning):
+    """The DC-motor plugin path: the plugin is unavailable and the Python layer (the same
+    model) runs instead, or the library named by ``DDWMR_TWIN_PLUGIN_LIBRARY`` was refused and
+    the plugin is built instead."""
+
+
 class SimulationError(TwinError, RuntimeError):
     """The simulation diverged: a non-finite or runaway state.
 

@@ -444,5 +444,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def entry() -> None:
-    """Console-script entry point."""
+    """Console-script entry point (the twin's warnings shown as one line each)."""
+    from ddwmr_twin.cli.warnlines import install
+
+    install()
     sys.exit(main())

@@ -1,5 +1,7 @@
 """``python -m ddwmr_twin plugin``: build (if needed) and load the DC-motor actuator plugin,
 say where the library is and how to open ``models/ddwmr.xml`` in MuJoCo's own viewer with it.
+The library is found as the twin finds it (:mod:`ddwmr_twin.plants.mujoco.plugin.library`:
+``$DDWMR_TWIN_PLUGIN_LIBRARY``, else the cache, built with a C compiler or prebuilt without).
 
 Exit codes: 0 the plugin is built and loads; 1 it cannot be built or loaded here (one line
 says why); 2 bad arguments.
@@ -36,11 +38,14 @@ def main(argv: list[str]) -> int:
 
     from ddwmr_twin.io.resources import model_path
     from ddwmr_twin.plants.mujoco.plugin.build import PluginUnavailable, build
-    from ddwmr_twin.plants.mujoco.plugin.library import load_library
+    from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin, load_library, read_version
 
     try:
-        lib, manifest = build(force=args.rebuild)
-        load_library(lib)
+        if args.rebuild:
+            lib, _ = build(force=True)
+            load_library(lib)
+        else:
+            lib = ensure_plugin()     # $DDWMR_TWIN_PLUGIN_LIBRARY, the cache, or a build
     except PluginUnavailable as exc:
         print(f"ddwmr-twin plugin: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
@@ -48,8 +53,10 @@ def main(argv: list[str]) -> int:
         print(lib)
         return 0
     model = model_path()
-    print(f"ddwmr.dcmotor actuator plugin for MuJoCo {manifest.mujoco_version} "
-          f"({' '.join(manifest.compiler)}):")
+    version = read_version(lib)
+    assert version is not None          # load_library checked it
+    print(f"ddwmr.dcmotor actuator plugin version {version.plugin_version} for MuJoCo "
+          f"{version.mujoco_version}:")
     print(f"  {lib}")
     print(f"loaded and registered in MuJoCo {mujoco.mj_versionString()}.")
     print("Open the robot (with its DC motors) in MuJoCo's viewer:")
@@ -58,5 +65,5 @@ def main(argv: list[str]) -> int:
     print(f"  python -c \"import mujoco, mujoco.viewer; mujoco.mj_loadPluginLibrary('{lib}'); "
           f"mujoco.viewer.launch_from_path('{model}')\"")
     print("or copy the library into the plugin/ folder of MuJoCo's `simulate` "
-          f"{manifest.mujoco_version} and open the file there.")
+          f"{version.mujoco_version} and open the file there.")
     return 0

@@ -3,7 +3,8 @@
 Three backends sit behind one small interface (:class:`ActuatorBackend`) and are chosen by
 name (:data:`ACTUATORS`). Our motor model, per wheel and physics step of length h: the motor
 speed over the step is taken at its middle, w = ω_m + (ω_m − ω_prev)/2 (ω_m at the start of
-the step, ω_prev at the start of the previous one; ω_m alone on the first step), the armature
+the step, ω_prev at the start of the previous one; ω_m alone on the first step, after a reset
+or a time jump), the armature
 current is integrated exactly over the step under w (L di/dt = u − R i − K_e w), held at the
 optional current limit once it reaches it, and the wheel torque over the step is
 τ = η i_G (K_t ī − B_m w) with ī the step's mean current: the exact torque impulse of the
@@ -169,6 +170,7 @@ class PythonDCMotor:
         self._i = [0.0, 0.0]
         # motor speeds at the last step's start and that step's timestep (dcmotor.c's [4], [6])
         self._w_prev: tuple[float, float, float] | None = None
+        self._t_end = 0.0      # data.time the last advance ended at (dcmotor.c's [3])
         self._bound = False
 
     def configure_spec(self, spec: mujoco.MjSpec) -> None:  # torque motors as in the XML
@@ -199,6 +201,7 @@ class PythonDCMotor:
         self._i = [0.0, 0.0]
         self._w_prev = None
         if self._bound:
+            self._t_end = float(self._data.time)
             self._data.ctrl[self._act[0]] = 0.0
             self._data.ctrl[self._act[1]] = 0.0
 
@@ -225,7 +228,9 @@ class PythonDCMotor:
         gr, gl = mr.ratio, ml.ratio
         ur, ul = self._u
         ir, il = self._i
-        prev = self._w_prev
+        # a time jump since the last advance (d.time set, a state of another time) starts a
+        # new trajectory from the present currents, as in dcmotor.c
+        prev = self._w_prev if data.time == self._t_end else None
         for k in range(nstep):
             wr = gr * qvel[jr]
             wl = gl * qvel[jl]
@@ -239,6 +244,7 @@ class PythonDCMotor:
             prev = (wr, wl, dt)
             (first if k == 0 else step)(model, data)
         mujoco.mj_step1(model, data)
+        self._t_end = data.time
         self._i = [float(ir), float(il)]
         self._w_prev = None if prev is None else (float(prev[0]), float(prev[1]), dt)
 

@@ -17,6 +17,10 @@ where ``<key>`` hashes the C source, the compiler command and the mujoco version
 records what the library was built for; :mod:`.library` checks it before loading. Writes go to
 a temporary name and are renamed, so concurrent builds (pool workers, test runs) are safe.
 
+The library carries a version string (``ddwmr_dcmotor_abi`` in ``dcmotor.c``: the plugin's
+interface version, the MuJoCo it was compiled against, the source's SHA-256), which
+:mod:`.library` reads before loading any library, built here or prebuilt.
+
 The compiler is ``$CC`` when set (it may carry arguments, e.g. ``"ccache gcc"``), else the
 first of ``cc``, ``gcc``, ``clang`` on ``PATH``. Any failure to build raises
 :class:`PluginUnavailable` with a one-line reason; the caller falls back to the Python layer.
@@ -190,7 +194,9 @@ def _command(compiler: tuple[str, ...], include: Path, lib: Path, out: Path,
         link = ["-dynamiclib", str(lib), f"-Wl,-rpath,{lib.parent}"]
     else:
         link = ["-shared", str(lib), f"-Wl,-rpath,{lib.parent}", "-lm"]
-    return [*compiler, *_FLAGS, *extra, "-I", str(include), str(SOURCE), "-o", str(out), *link]
+    sha = f'-DDDWMR_SOURCE_SHA256="{source_sha256()}"'    # into the library's version string
+    return [*compiler, *_FLAGS, sha, *extra, "-I", str(include), str(SOURCE), "-o", str(out),
+            *link]
 
 
 def build(*, force: bool = False, extra_flags: tuple[str, ...] = (),

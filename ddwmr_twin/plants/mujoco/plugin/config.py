@@ -10,10 +10,16 @@ from __future__ import annotations
 
 from ddwmr_twin.model.params import RobotParams
 
-__all__ = ["PLUGIN_NAME", "ATTRIBUTES", "NSTATE", "motor_config"]
+__all__ = ["PLUGIN_NAME", "PLUGIN_VERSION", "ATTRIBUTES", "NSTATE", "motor_config"]
 
 PLUGIN_NAME = "ddwmr.dcmotor"
 """The registered name of the actuator plugin (the MJCF ``plugin`` attribute)."""
+
+PLUGIN_VERSION = 1
+"""The interface version of ``dcmotor.c`` this Python side expects: its
+``DDWMR_PLUGIN_VERSION``, compiled into the library's version string and compared before a
+library is loaded (:mod:`.library`). It changes with anything the Python side relies on: the
+attributes, the state layout, the exported functions, the arithmetic."""
 
 ATTRIBUTES = ("resistance_ohm", "inductance_h", "torque_constant_nm_per_a",
               "back_emf_constant_vs", "gear_ratio", "gear_efficiency", "viscous_friction_nms",

@@ -24,8 +24,9 @@
  * in h (the previous design, the torque from the end-of-step current under omega_m, was first
  * order: docs/model.md §3). This is, operation for operation,
  * ddwmr_twin.plants.mujoco.actuators.PythonDCMotor, so both give the same numbers.
- * The actuator's MJCF gear should be 1: the gearbox is i_G here, and the output is the wheel
- * torque.
+ * The actuator must drive a hinge joint with gear 1 (the gearbox is i_G here, and the output
+ * is the wheel torque): init() refuses anything else in one line naming the actuator, its
+ * joint and the accepted value, so the model does not compile (and mj_makeData fails).
  *
  * Plugin state (7 mjtNum per instance; MuJoCo's physics state, so mj_getState / mj_setState,
  * mujoco.rollout and mujoco.batch carry it):
@@ -39,9 +40,16 @@
  * compute() evaluates the motor from [0], [4], [6] and the present velocity and writes [1],
  * [2], [5] and the actuator force; it reads nothing it writes, so mj_forward may run any
  * number of times. advance() (after MuJoCo's integration) commits [1] into [0] and [5] into
- * [4]. Under RK4, compute() runs at every stage of a step; a stage (data.time != [3]) applies
- * the torque of the step's start, which holds the torque over the step, as a torque motor
- * whose ctrl is set before mj_step.
+ * [4]. Under RK4, compute() runs at every stage of a step; a stage (data.time one of the
+ * step's stage times [3] + h/2, [3] + h) applies the torque of the step's start, which holds
+ * the torque over the step, as a torque motor whose ctrl is set before mj_step.
+ *
+ * Time jumps: a compute() at a data.time that is neither [3] nor (under RK4) one of its stage
+ * times is the start of a new trajectory (d->time set backwards or forwards, mj_setState of
+ * another time without this state, mj_resetDataKeyframe to a keyframe whose time is not 0):
+ * the step's memory is dropped ([3] := data.time, [6] := 0, so the motor speed is taken at
+ * the step's start, as after mj_resetData) and the step is computed afresh from the current
+ * [0], which is physical state and kept. mj_resetData zeroes all 7 (reset()).
  *
  * Config attributes (SI, strings): resistance_ohm, inductance_h, torque_constant_nm_per_a,
  * back_emf_constant_vs, gear_ratio, gear_efficiency, viscous_friction_nms, supply_voltage_v,
@@ -49,12 +57,20 @@
  * mjData is stepped with a model whose config text differs (mujoco.batch with per-simulation
  * models), and the step constants are recomputed only when the timestep changes.
  *
- * Version check: the library registers the plugin only if the libmujoco it is loaded into
+ * Version check: the library carries the version string ddwmr_dcmotor_abi[] (the plugin's
+ * interface version DDWMR_PLUGIN_VERSION, the MuJoCo header version it was compiled against,
+ * the number of state values, the source's SHA-256 when the builder passed it), which the
+ * Python loader reads from the file before loading it (library.py) and compares with its own
+ * expectation (config.PLUGIN_VERSION). DDWMR_PLUGIN_VERSION changes with anything the Python
+ * side relies on: the attributes, the state layout, the exported functions, the arithmetic.
+ * When loaded, the library registers the plugin only if the libmujoco it is loaded into
  * reports the version of the headers it was compiled against; otherwise it registers nothing,
- * prints one line on stderr and ddwmr_dcmotor_status() says why.
+ * prints one line on stderr (unless DDWMR_TWIN_QUIET_LOAD is set: the Python loader reports
+ * it itself) and ddwmr_dcmotor_status() says why.
  */
 
 #include <errno.h>
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -67,8 +83,26 @@
 #define DDWMR_BUILT_FOR_MJVERSION mjVERSION_HEADER
 #endif
 
+#ifndef DDWMR_PLUGIN_VERSION
+#define DDWMR_PLUGIN_VERSION 1
+#endif
+
+#ifndef DDWMR_SOURCE_SHA256
+#define DDWMR_SOURCE_SHA256 "unknown"
+#endif
+
 #define DDWMR_PLUGIN_NAME "ddwmr.dcmotor"
 #define DDWMR_NSTATE 7
+
+#define DDWMR_STR_(x) #x
+#define DDWMR_STR(x) DDWMR_STR_(x)
+
+/* The version string, read from the file by the Python loader without loading the library
+ * (the "@(#)" marker makes it findable; "used" keeps it in the file). */
+__attribute__((used)) const char ddwmr_dcmotor_abi[] =
+    "@(#)ddwmr.dcmotor plugin_version=" DDWMR_STR(DDWMR_PLUGIN_VERSION)
+    " mujoco=" DDWMR_STR(DDWMR_BUILT_FOR_MJVERSION) " nstate=" DDWMR_STR(DDWMR_NSTATE)
+    " source_sha256=" DDWMR_SOURCE_SHA256 ";";
 
 enum {
   ATTR_R, ATTR_L, ATTR_KT, ATTR_KE, ATTR_GEAR, ATTR_ETA, ATTR_BM, ATTR_SUPPLY, ATTR_ILIM,
@@ -189,6 +223,47 @@ static int load(const mjModel* m, int instance, Motor* mo, char* err, size_t ner
   return 0;
 }
 
+/* a name for element id of type type: its name, else "#id" */
+static const char* name_of(const mjModel* m, int type, int id, char* buf, size_t nbuf) {
+  const char* name = mj_id2name(m, type, id);
+  if (name && name[0]) return name;
+  snprintf(buf, nbuf, "#%d", id);
+  return buf;
+}
+
+/* 0 if the actuator drives a hinge joint with gear 1, else -1 with a one-line message */
+static int check_transmission(const mjModel* m, int actuator, char* err, size_t nerr) {
+  char abuf[32], jbuf[32];
+  const char* act = name_of(m, mjOBJ_ACTUATOR, actuator, abuf, sizeof(abuf));
+  int trn = m->actuator_trntype[actuator];
+  int target = m->actuator_trnid[2 * actuator];
+  if (trn != mjTRN_JOINT && trn != mjTRN_JOINTINPARENT) {
+    static const char* const kTrn[] = {"joint", "jointinparent", "slider-crank", "tendon",
+                                       "site", "body"};
+    const char* kind = trn >= 0 && trn < 6 ? kTrn[trn] : "unknown";
+    snprintf(err, nerr, "%s: actuator '%s' has a %s transmission; accepted: a hinge joint "
+             "(joint=\"...\")", DDWMR_PLUGIN_NAME, act, kind);
+    return -1;
+  }
+  const char* joint = name_of(m, mjOBJ_JOINT, target, jbuf, sizeof(jbuf));
+  int type = m->jnt_type[target];
+  if (type != mjJNT_HINGE) {
+    static const char* const kJnt[] = {"free", "ball", "slide", "hinge"};
+    const char* kind = type >= 0 && type < 4 ? kJnt[type] : "unknown";
+    snprintf(err, nerr, "%s: actuator '%s' drives joint '%s', a %s joint; accepted: a hinge "
+             "joint", DDWMR_PLUGIN_NAME, act, joint, kind);
+    return -1;
+  }
+  mjtNum gear = m->actuator_gear[6 * actuator];
+  if (gear != 1.0) {
+    snprintf(err, nerr, "%s: actuator '%s' on joint '%s' has gear %.17g; accepted: gear 1 "
+             "(the gearbox is the config attribute gear_ratio)", DDWMR_PLUGIN_NAME, act, joint,
+             gear);
+    return -1;
+  }
+  return 0;
+}
+
 static int nstate(const mjModel* m, int instance) {
   (void)m;
   (void)instance;
@@ -218,6 +293,11 @@ static int init(const mjModel* m, mjData* d, int instance) {
   if (m->actuator_actnum[actuator] != 0) {
     mju_warning("%s: actuator %d has actdim %d; it must be 0 (the current is plugin state)",
                 DDWMR_PLUGIN_NAME, actuator, m->actuator_actnum[actuator]);
+    return -1;
+  }
+  char why[400];
+  if (check_transmission(m, actuator, why, sizeof(why))) {
+    mju_warning("%s", why);
     return -1;
   }
   Motor* mo = (Motor*)calloc(1, sizeof(Motor));
@@ -310,14 +390,26 @@ static mjtNum step_motor(const Motor* mo, mjtNum i0, mjtNum u, mjtNum w, mjtNum*
   return mo->eta_ratio * (mo->kt * mean - mo->bm * w);
 }
 
+/* whether time is a stage time of the RK4 step of length h from start (mj_RungeKutta's
+ * start + C h with C = 1/2, 1/2, 1; to within a few ulps, whatever MuJoCo's build contracts) */
+static int rk4_stage(mjtNum time, mjtNum start, mjtNum h) {
+  mjtNum tol = 8.0 * DBL_EPSILON * (fabs(start) + h);
+  return fabs(time - (start + 0.5 * h)) <= tol || fabs(time - (start + h)) <= tol;
+}
+
 static void compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
   (void)capability_bit;
   Motor* mo = (Motor*)d->plugin_data[instance];
   mjtNum* s = d->plugin_state + m->plugin_stateadr[instance];
   mjtNum tau;
-  if (m->opt.integrator == mjINT_RK4 && d->time != s[3]) {
+  if (d->time != s[3] && m->opt.integrator == mjINT_RK4
+      && rk4_stage(d->time, s[3], m->opt.timestep)) {
     tau = s[2];                         /* an RK4 stage: the torque is held over the step */
   } else {
+    if (d->time != s[3]) {              /* a time jump: a new trajectory from the current */
+      s[3] = d->time;
+      s[6] = 0.0;
+    }
     refresh(m, instance, mo);
     mjtNum u = d->ctrl[mo->actuator];
     u = u < -mo->supply ? -mo->supply : (u > mo->supply ? mo->supply : u);
@@ -403,7 +495,8 @@ mjPLUGIN_LIB_INIT(ddwmr_dcmotor) {
              "rebuild it against this MuJoCo", DDWMR_PLUGIN_NAME,
              DDWMR_BUILT_FOR_MJVERSION / 1000000, DDWMR_BUILT_FOR_MJVERSION / 1000 % 1000,
              DDWMR_BUILT_FOR_MJVERSION % 1000, mj_versionString());
-    fprintf(stderr, "%s\n", g_status);
+    const char* quiet = getenv("DDWMR_TWIN_QUIET_LOAD");
+    if (!quiet || !quiet[0]) fprintf(stderr, "%s\n", g_status);
     return;
   }
   if (mjp_getPlugin(DDWMR_PLUGIN_NAME, NULL)) {
