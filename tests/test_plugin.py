@@ -2,9 +2,9 @@
 thread-safe, per-model in a batch, and what happens without a compiler or against another
 MuJoCo.
 
-Equality is asserted to 1e-9 relative to each signal's peak (the plugin repeats the Python
-layer's arithmetic operation for operation, so the runs agree bit for bit in practice; the
-tolerance is the issue's).
+Equality is asserted bit for bit (``np.array_equal``): the plugin repeats the Python layer's
+arithmetic operation for operation (compiled without contraction or fast-math, docs/model.md
+§3.1), and both drive the same MuJoCo steps.
 """
 
 from __future__ import annotations
@@ -48,12 +48,9 @@ def _with_actuator(sc, actuator: str, **plant):
     return sc.with_changes(plant=dataclasses.replace(sc.plant, actuator=actuator, **plant))
 
 
-def _assert_same(a, b, rel: float = 1e-9) -> None:
+def _assert_same(a, b) -> None:
     for name in SIGNALS:
-        x, y = getattr(a, name), getattr(b, name)
-        scale = max(float(np.max(np.abs(y))), 1e-12)
-        err = float(np.max(np.abs(x - y)))
-        assert err <= rel * scale, (name, err, scale)
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 
 def _env(**extra: str) -> dict[str, str]:
@@ -248,26 +245,40 @@ def test_plugin_command_prints_the_library(tmp_path: Path) -> None:
         mujoco.mj_versionString()
 
 
-def test_library_built_for_another_mujoco_refuses_to_register(tmp_path: Path) -> None:
+def test_library_built_for_another_mujoco_is_refused_before_loading_and_refuses_itself(
+        tmp_path: Path) -> None:
+    """Our loader reads the version string and refuses the library without loading it; loaded
+    by MuJoCo itself (its viewer, ``mj_loadPluginLibrary``), the library's own check refuses
+    to register, in one line on stderr."""
     lib = tmp_path / "old.so"
     plugin_build.build(extra_flags=("-DDDWMR_BUILT_FOR_MJVERSION=4000001",), destination=lib)
-    lib.with_suffix(".json").unlink()          # no manifest: the library's own check decides
+    lib.with_suffix(".json").unlink()          # no manifest: the version string decides
     code = (
         "import mujoco\n"
         "from ddwmr_twin.io.resources import model_path\n"
         "from ddwmr_twin.plants.mujoco.plugin.build import PluginUnavailable\n"
         "from ddwmr_twin.plants.mujoco.plugin.library import load_library\n"
         f"try:\n    load_library({str(lib)!r})\n"
-        "except PluginUnavailable as exc:\n    print('REFUSED', exc)\n"
+        "except PluginUnavailable as exc:\n    print('REFUSED', exc, flush=True)\n"
+        "import sys\nif sys.argv[1:] == ['direct']:\n"
+        f"    mujoco.mj_loadPluginLibrary({str(lib)!r})\n"
         "try:\n    mujoco.MjSpec.from_file(str(model_path()))\n    print('LOADED')\n"
         "except ValueError as exc:\n    print('NOT REGISTERED', str(exc).splitlines()[0])\n")
-    proc = _python(code, DDWMR_TWIN_CACHE_DIR=str(tmp_path / "cache"))
-    assert proc.returncode == 0, proc.stderr
     v = mujoco.mj_versionString()
-    assert f"built for MuJoCo 4.0.1 but is loaded into MuJoCo {v}" in proc.stdout
-    assert "REFUSED" in proc.stdout and "NOT REGISTERED" in proc.stdout
-    assert "LOADED" not in proc.stdout
-    assert proc.stderr.count("built for MuJoCo 4.0.1") == 1   # the library's own line
+    for how in ("loader", "direct"):
+        proc = subprocess.run([sys.executable, "-c", code, how], capture_output=True,
+                              text=True, cwd=REPO, timeout=300,
+                              env=_env(DDWMR_TWIN_CACHE_DIR=str(tmp_path / "cache")))
+        assert proc.returncode == 0, proc.stderr
+        assert f"REFUSED plugin library {lib} was built for MuJoCo 4.0.1 but this is MuJoCo " \
+               f"{v}: refused" in proc.stdout
+        assert "NOT REGISTERED" in proc.stdout and "LOADED" not in proc.stdout
+        if how == "loader":
+            assert proc.stderr == ""               # not loaded: none of its code ran
+        else:
+            assert proc.stderr.splitlines() == [
+                f"ddwmr.dcmotor was built for MuJoCo 4.0.1 but is loaded into MuJoCo {v}: not "
+                "registered; rebuild it against this MuJoCo"]
 
 
 def test_manifest_of_another_mujoco_is_refused_before_loading(tmp_path: Path) -> None:

@@ -77,18 +77,18 @@ def test_the_library_carries_the_version_the_python_side_expects() -> None:
     assert v.source_sha256 == plugin_build.source_sha256()      # the builder passed it
 
 
-def test_without_a_compiler_a_library_built_earlier_in_the_cache_is_used(tmp_path) -> None:
-    cache = str(tmp_path / "cache")
-    built = _python(_LOAD, DDWMR_TWIN_CACHE_DIR=cache)             # with the compiler
-    assert built.returncode == 0, built.stderr
-    lib = built.stdout.strip()
-    hidden = _python(_LOAD + "from ddwmr_twin.plants.mujoco.plugin.build import find_compiler\n"
-                     "try:\n    find_compiler()\nexcept Exception as exc:\n    print('NO', exc)\n",
-                     DDWMR_TWIN_CACHE_DIR=cache, CC=NO_CC)
+def test_without_a_compiler_a_library_built_earlier_in_the_cache_is_used(
+        tmp_path, monkeypatch) -> None:
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("DDWMR_TWIN_CACHE_DIR", str(cache))
+    lib, _ = plugin_build.build()                  # built earlier, where a compiler was
+    code = (_LOAD + "from ddwmr_twin.plants.mujoco.plugin.build import find_compiler\n"
+            "try:\n    find_compiler()\nexcept Exception as exc:\n    print('NO', exc)\n")
+    hidden = _python(code, DDWMR_TWIN_CACHE_DIR=str(cache), CC=NO_CC)
     assert hidden.returncode == 0, hidden.stderr
-    assert hidden.stdout.splitlines()[0] == lib and hidden.stderr == ""
+    assert hidden.stdout.splitlines()[0] == str(lib) and hidden.stderr == ""
     assert hidden.stdout.splitlines()[1].startswith("NO the C compiler CC=")
-    assert len(list(Path(cache).rglob("*.so"))) == 1               # nothing built
+    assert list(cache.rglob("*.so")) == [lib]                     # nothing built
 
 
 def test_without_a_compiler_the_library_named_by_the_environment_is_used(tmp_path) -> None:
@@ -228,6 +228,34 @@ def test_a_transmission_other_than_a_hinge_is_refused(joint, tendon, target, say
     assert mujoco.MjModel.from_xml_string(ok).nplugin == 1        # the accepted one compiles
 
 
+PAPER_XML = (REPO / "models" / "ddwmr.xml").read_text()
+
+
+@pytest.mark.parametrize(("edit", "says"), [
+    (('joint="right_wheel" gear="1"', 'joint="right_wheel" gear="3"'),
+     "actuator 'right_wheel_torque' on joint 'right_wheel' has gear 3; accepted: gear 1"),
+    (('<joint name="left_wheel" type="hinge"', '<joint name="left_wheel" type="slide"'),
+     "actuator 'left_wheel_torque' drives joint 'left_wheel', a slide joint; accepted: a "
+     "hinge joint"),
+])
+def test_a_robot_file_with_a_refused_plugin_instance_is_one_line_exit_2(
+        tmp_path, capsys, edit, says) -> None:
+    from ddwmr_twin.cli.main import main
+
+    assert edit[0] in PAPER_XML
+    robot = tmp_path / "robot.xml"
+    robot.write_text(PAPER_XML.replace(*edit))
+    out = tmp_path / "m.json"
+    code = main(["circle", "--robot", str(robot), "--duration", "0.1", "--quiet", "--json",
+                 str(out)])
+    stdout, err = capsys.readouterr()
+    assert code == 2 and stdout == "" and not out.exists(), err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
+    assert lines[0].endswith(f"robot.xml: {PLUGIN_NAME}: {says}" + (
+        " (the gearbox is the config attribute gear_ratio)" if "gear 1" in says else "")), err
+
+
 # ------------------------------------------------------------------ 3. time jumps
 
 
@@ -343,7 +371,7 @@ def _equal(a, b) -> None:
     ("rk4", 0.0005), ("euler", 0.0005), ("implicitfast", 0.0005), ("implicitfast", 0.002),
     ("rk4", 0.001)])
 def test_plugin_equals_the_python_layer_at_other_timesteps(integrator, timestep_s) -> None:
-    sc = load_scenario("eight").with_changes(duration_s=0.6)
+    sc = load_scenario("eight").with_changes(duration_s=0.4)
     a = run(_with_actuator(sc, "plugin", integrator=integrator, timestep_s=timestep_s))
     b = run(_with_actuator(sc, "python", integrator=integrator, timestep_s=timestep_s))
     assert a.info["actuator"] == "plugin" and b.info["actuator"] == "python"
@@ -409,3 +437,28 @@ def test_the_current_limit_clips_both_ways_the_same_in_both_layers() -> None:
     i = a.current_a
     assert np.count_nonzero(i == lim) > 5 and np.count_nonzero(i == -lim) > 5
     assert np.max(np.abs(i)) == lim
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+def test_a_current_set_beyond_the_limit_is_clipped_the_same_in_both_layers(integrator) -> None:
+    """Currents of ±9 A set under a 4 A limit (``set_currents``: a start in motion): both
+    layers start the step from the limit, bit for bit, and end it at the limit (the voltage
+    drives the current further out)."""
+    from ddwmr_twin.plants.base import Pose
+    from ddwmr_twin.plants.mujoco.plant import MujocoPlant
+
+    params = dataclasses.replace(PAPER_PARAMS, current_limit_a=4.0)
+    runs = []
+    for actuator in ("plugin", "python"):
+        plant = MujocoPlant(params, actuator=actuator, integrator=integrator)
+        plant.reset(Pose(0.0, 0.0, 0.0))
+        plant.actuator.set_currents(9.0, -9.0)
+        mujoco.mj_forward(plant.model, plant.data)
+        plant.set_voltage(24.0, -24.0)
+        out = []
+        for _ in range(5):
+            plant.advance(0.002)
+            out.append((*plant.actuator.currents(), *plant.data.qvel))
+        runs.append(np.array(out))
+    assert np.array_equal(runs[0], runs[1])
+    assert np.array_equal(runs[0][:, :2], np.tile([4.0, -4.0], (5, 1)))

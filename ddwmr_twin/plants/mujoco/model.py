@@ -30,7 +30,7 @@ from ddwmr_twin.errors import ModelError, ParameterError
 from ddwmr_twin.io.resources import model_path
 from ddwmr_twin.model.names import DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP_S, INTEGRATOR_NAMES, SIDES
 from ddwmr_twin.model.params import RobotParams
-from ddwmr_twin.plants.mujoco.plugin.config import PLUGIN_NAME, motor_config
+from ddwmr_twin.plants.mujoco.plugin.config import PLUGIN_NAME, motor_config, plugin_message
 from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin
 
 __all__ = ["SIDES", "CHASSIS_INERTIA_RATIO", "DRY_FRICTION_SOLIMP", "INTEGRATORS",
@@ -246,8 +246,9 @@ def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
     try:
         return spec.compile()
     except ValueError as exc:  # mujoco reports compile errors as ValueError
+        text = plugin_message(str(exc)) or str(exc)     # the plugin's line alone, if it refused
         raise ModelError(
-            f"MuJoCo could not compile the robot model: {exc}".replace("\n", " ")) from None
+            f"MuJoCo could not compile the robot model: {text}".replace("\n", " ")) from None
 
 
 def build_model(params: RobotParams, *, timestep_s: float = DEFAULT_TIMESTEP_S,

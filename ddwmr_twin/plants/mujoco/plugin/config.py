@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from ddwmr_twin.model.params import RobotParams
 
-__all__ = ["PLUGIN_NAME", "PLUGIN_VERSION", "ATTRIBUTES", "NSTATE", "motor_config"]
+__all__ = ["PLUGIN_NAME", "PLUGIN_VERSION", "ATTRIBUTES", "NSTATE", "motor_config",
+           "plugin_message"]
 
 PLUGIN_NAME = "ddwmr.dcmotor"
 """The registered name of the actuator plugin (the MJCF ``plugin`` attribute)."""
@@ -49,3 +50,14 @@ def motor_config(params: RobotParams, side: str) -> dict[str, str]:
     out = {k: repr(float(v)) for k, v in values.items()}
     out["current_limit_a"] = "none" if ilim is None else repr(float(ilim))
     return out
+
+
+def plugin_message(error_text: str) -> str | None:
+    """The plugin's own line in a MuJoCo compile error (``dcmotor.c``'s init refused an
+    instance: a bad config attribute, a transmission other than a hinge with gear 1), or
+    ``None``. MuJoCo wraps it in "plugin->init failed for plugin id N" and repeats it."""
+    for line in str(error_text).splitlines():
+        at = line.find(f"{PLUGIN_NAME}: ")
+        if at >= 0:
+            return line[at:].strip()
+    return None

@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from ddwmr_twin.errors import RobotFileError
+from ddwmr_twin.plants.mujoco.plugin.config import plugin_message
 
 __all__ = ["RobotSource", "load_spec", "name_unnamed", "prepare", "compile_named", "Structure",
            "find_structure", "strip_drives", "subtree", "AXIS_TOLERANCE"]
@@ -124,6 +125,9 @@ def compile_named(spec: mujoco.MjSpec, path: Path) -> tuple[mujoco.MjModel, mujo
                 f"{path.name}: body {where!r} has no mass (MuJoCo: the mass and inertia of a "
                 "moving body must be positive); give it an <inertial> or geoms with mass") \
                 from None
+        mine = plugin_message(text)       # our DC-motor plugin refused one of its instances
+        if mine is not None:
+            raise RobotFileError(f"{path.name}: {mine}") from None
         raise RobotFileError(f"MuJoCo cannot compile {path.name}: {_short(exc)}") from None
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
