@@ -3,9 +3,9 @@
 Three backends sit behind one small interface (:class:`ActuatorBackend`) and are chosen by
 name (:data:`ACTUATORS`). Our motor model, per wheel and physics step of length h: the motor
 speed over the step is taken at its middle, w = ω_m + (ω_m − ω_prev)/2 (ω_m at the start of
-the step, ω_prev at the start of the previous one; ω_m alone on the first step, after a reset
-or a time jump), the armature
-current is integrated exactly over the step under w (L di/dt = u − R i − K_e w), held at the
+the step, ω_prev at the start of the previous one; ω_m alone on the first step, after a reset,
+a change of step or a time jump), the armature current is integrated exactly over the step
+under w (L di/dt = u − R i − K_e w), held at the
 optional current limit once it reaches it, and the wheel torque over the step is
 τ = η i_G (K_t ī − B_m w) with ī the step's mean current: the exact torque impulse of the
 step for w (second order in h; docs/model.md §3).
@@ -13,8 +13,8 @@ step for w (second order in h; docs/model.md §3).
 - ``"plugin"`` (default), :class:`PluginDCMotor`: that model as the MuJoCo actuator plugin
   ``ddwmr.dcmotor`` (C, :mod:`ddwmr_twin.plants.mujoco.plugin`): the voltage is the
   actuator's ``ctrl``, the current its plugin state, and MuJoCo steps the whole control period
-  in C. Where the plugin cannot be built (no C compiler), :func:`make_actuator` says so in one
-  line and returns the Python layer.
+  in C. Where the plugin cannot be had (no C compiler and no prebuilt library),
+  :func:`make_actuator` says so in one line and returns the Python layer.
 - ``"python"``, :class:`PythonDCMotor`: the same model in Python around MuJoCo's step, one
   Python iteration per physics step, driving a torque motor: the reference implementation and
   the fallback. Both give the same numbers, operation for operation.
@@ -476,7 +476,8 @@ def make_actuator(name: str, params: RobotParams, *,
     wheel actuators, for the native layer that rewrites them).
 
     ``"plugin"`` where the plugin cannot be built or loaded gives the Python layer (the same
-    model), after one line on stderr saying why (once per process tree).
+    model), after a one-line :class:`~ddwmr_twin.errors.PluginWarning` saying why (once per
+    process tree).
     """
     try:
         cls = ACTUATORS[name]

@@ -7,7 +7,8 @@
  * is taken at its middle, extrapolated from the speed at the start of the previous step:
  *
  *   w = omega_m + (omega_m - omega_prev) / 2     (omega_m alone on the first step after a
- *                                                 reset or a change of timestep)
+ *                                                 reset, a change of timestep or a time
+ *                                                 jump)
  *
  * and with w held the armature current is integrated exactly over the step:
  *
