@@ -84,10 +84,15 @@ def test_without_a_compiler_a_library_built_earlier_in_the_cache_is_used(
     lib, _ = plugin_build.build()                  # built earlier, where a compiler was
     code = (_LOAD + "from ddwmr_twin.plants.mujoco.plugin.build import find_compiler\n"
             "try:\n    find_compiler()\nexcept Exception as exc:\n    print('NO', exc)\n")
-    hidden = _python(code, DDWMR_TWIN_CACHE_DIR=str(cache), CC=NO_CC)
-    assert hidden.returncode == 0, hidden.stderr
-    assert hidden.stdout.splitlines()[0] == str(lib) and hidden.stderr == ""
-    assert hidden.stdout.splitlines()[1].startswith("NO the C compiler CC=")
+    bindir = str(Path(sys.executable).parent)
+    hide = [({"CC": NO_CC}, "NO the C compiler CC=")]
+    if not any((Path(bindir) / c).exists() for c in ("cc", "gcc", "clang")):
+        hide.append(({"CC": "", "PATH": bindir}, "NO no C compiler found"))   # none on PATH
+    for env, says in hide:
+        hidden = _python(code, DDWMR_TWIN_CACHE_DIR=str(cache), **env)
+        assert hidden.returncode == 0, hidden.stderr
+        assert hidden.stdout.splitlines()[0] == str(lib) and hidden.stderr == ""
+        assert hidden.stdout.splitlines()[1].startswith(says)
     assert list(cache.rglob("*.so")) == [lib]                     # nothing built
 
 

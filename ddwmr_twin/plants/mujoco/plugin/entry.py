@@ -1,7 +1,9 @@
 """The ``mujoco.plugins`` entry point: ``import mujoco`` calls :func:`load_for_mujoco`.
 
-It loads the DC-motor plugin if it is already built (``python -m ddwmr_twin plugin``), so that
-MuJoCo's own viewer opens ``models/ddwmr.xml`` with its motors. This module imports nothing of
+It loads the DC-motor plugin if it is already built (``python -m ddwmr_twin plugin``; or the
+prebuilt library of ``$DDWMR_TWIN_PLUGIN_LIBRARY``, or one built earlier in the cache: see
+:func:`~.library.load_cached`), so that MuJoCo's own viewer opens ``models/ddwmr.xml`` with
+its motors. This module imports nothing of
 the twin at import time: ``import mujoco`` may be running because one of the twin's modules
 is being imported, and the loader is then imported on demand or skipped (our own code loads
 the plugin when it needs it). It never compiles, never raises and prints nothing.
