@@ -407,19 +407,20 @@ def _limited_mean(i0: float, ss: float, lim: float, tau: float, h: float) -> tup
 ])
 def test_the_current_limit_is_the_clipped_exponential(i0, u, w) -> None:
     """One step of the motor with a 4 A limit against quadrature of the clipped current; the
-    step is 10 ms (τ_e = 23 ms), long enough for the crossing to fall inside it. Agreement
-    within 1e-12 A (measured 1e-15; the oracle's quadrature error bound is 1e-13)."""
+    step is 10 ms (τ_e = 23 ms), long enough for the crossing to fall inside it. Measured: the
+    end current exact (0 A: the limit, or the same exponential), the torque within 4.2e-14
+    N·m (the quadrature's rounding, on a torque of 3.6 N·m); asserted within a few ulps of
+    4 A (4e-15 A) and 1.5e-13 N·m (3.5×)."""
     d = PAPER_PARAMS.side("right")
     lim, h = 4.0, 0.010
     step = MotorStep(d, current_limit_a=lim, supply_voltage_v=24.0, timestep_s=h)
     end, tau = step.step(i0, u, w)
     ss = (u - d.ke_vs * w) / d.resistance_ohm
     want_end, want_mean = _limited_mean(i0, ss, lim, step.tau_e, h)
-    assert abs(end - want_end) <= 1e-12
+    assert abs(end - want_end) <= 4e-15
     want_tau = d.gear_efficiency * d.gear_ratio * (d.torque_constant_nm_per_a * want_mean
                                                    - d.viscous_friction_nms * w)
-    assert abs(tau - want_tau) <= 1e-12 * d.gear_efficiency * d.gear_ratio \
-        * d.torque_constant_nm_per_a * (1.0 + abs(want_mean))
+    assert abs(tau - want_tau) <= 1.5e-13
 
 
 OPEN_LOOP_REVERSAL = {   # launch, full reverse, coast: the current crosses both limits

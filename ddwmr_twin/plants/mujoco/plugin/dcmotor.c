@@ -239,9 +239,11 @@ static int check_transmission(const mjModel* m, int actuator, char* err, size_t 
   int trn = m->actuator_trntype[actuator];
   int target = m->actuator_trnid[2 * actuator];
   if (trn != mjTRN_JOINT && trn != mjTRN_JOINTINPARENT) {
-    static const char* const kTrn[] = {"joint", "jointinparent", "slider-crank", "tendon",
-                                       "site", "body"};
-    const char* kind = trn >= 0 && trn < 6 ? kTrn[trn] : "unknown";
+    const char* kind = trn == mjTRN_SLIDERCRANK ? "slider-crank"
+                       : trn == mjTRN_TENDON    ? "tendon"
+                       : trn == mjTRN_SITE      ? "site"
+                       : trn == mjTRN_BODY      ? "body"
+                                                : "non-joint";
     snprintf(err, nerr, "%s: actuator '%s' has a %s transmission; accepted: a hinge joint "
              "(joint=\"...\")", DDWMR_PLUGIN_NAME, act, kind);
     return -1;
@@ -249,8 +251,8 @@ static int check_transmission(const mjModel* m, int actuator, char* err, size_t 
   const char* joint = name_of(m, mjOBJ_JOINT, target, jbuf, sizeof(jbuf));
   int type = m->jnt_type[target];
   if (type != mjJNT_HINGE) {
-    static const char* const kJnt[] = {"free", "ball", "slide", "hinge"};
-    const char* kind = type >= 0 && type < 4 ? kJnt[type] : "unknown";
+    const char* kind = type == mjJNT_FREE ? "free" : type == mjJNT_BALL ? "ball"
+                       : type == mjJNT_SLIDE ? "slide" : "non-hinge";
     snprintf(err, nerr, "%s: actuator '%s' drives joint '%s', a %s joint; accepted: a hinge "
              "joint", DDWMR_PLUGIN_NAME, act, joint, kind);
     return -1;
