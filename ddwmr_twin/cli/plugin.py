@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import NoReturn
 
 __all__ = ["main"]
@@ -38,7 +39,7 @@ def main(argv: list[str]) -> int:
 
     from ddwmr_twin.io.resources import model_path
     from ddwmr_twin.plants.mujoco.plugin.build import PluginUnavailable, build
-    from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin, load_library, read_version
+    from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin, load_library
 
     try:
         if args.rebuild:
@@ -49,16 +50,29 @@ def main(argv: list[str]) -> int:
     except PluginUnavailable as exc:
         print(f"ddwmr-twin plugin: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
-    if args.path:
+    try:
+        _report(lib, path_only=args.path, model=model_path(),
+                mujoco_version=mujoco.mj_versionString())
+    except BrokenPipeError:     # `plugin | head`: the reader left
+        from ddwmr_twin.cli.report import silence_stdout
+
+        silence_stdout()
+    return 0
+
+
+def _report(lib: Path, *, path_only: bool, model: Path, mujoco_version: str) -> None:
+    """Print the library's path (alone with ``path_only``), and how to open the model."""
+    from ddwmr_twin.plants.mujoco.plugin.library import read_version
+
+    if path_only:
         print(lib)
-        return 0
-    model = model_path()
+        return
     version = read_version(lib)
     assert version is not None          # load_library checked it
     print(f"ddwmr.dcmotor actuator plugin version {version.plugin_version} for MuJoCo "
           f"{version.mujoco_version}:")
     print(f"  {lib}")
-    print(f"loaded and registered in MuJoCo {mujoco.mj_versionString()}.")
+    print(f"loaded and registered in MuJoCo {mujoco_version}.")
     print("Open the robot (with its DC motors) in MuJoCo's viewer:")
     print(f"  python -m mujoco.viewer --mjcf {model}"
           "      # after 'pip install': the plugin loads by itself")
@@ -66,4 +80,3 @@ def main(argv: list[str]) -> int:
           f"mujoco.viewer.launch_from_path('{model}')\"")
     print("or copy the library into the plugin/ folder of MuJoCo's `simulate` "
           f"{version.mujoco_version} and open the file there.")
-    return 0
