@@ -10,10 +10,17 @@ from __future__ import annotations
 
 from ddwmr_twin.model.params import RobotParams
 
-__all__ = ["PLUGIN_NAME", "ATTRIBUTES", "NSTATE", "motor_config"]
+__all__ = ["PLUGIN_NAME", "PLUGIN_VERSION", "ATTRIBUTES", "NSTATE", "motor_config",
+           "plugin_message"]
 
 PLUGIN_NAME = "ddwmr.dcmotor"
 """The registered name of the actuator plugin (the MJCF ``plugin`` attribute)."""
+
+PLUGIN_VERSION = 1
+"""The interface version of ``dcmotor.c`` this Python side expects: its
+``DDWMR_PLUGIN_VERSION``, compiled into the library's version string and compared before a
+library is loaded (:mod:`.library`). It changes with anything the Python side relies on: the
+attributes, the state layout, the exported functions, the arithmetic."""
 
 ATTRIBUTES = ("resistance_ohm", "inductance_h", "torque_constant_nm_per_a",
               "back_emf_constant_vs", "gear_ratio", "gear_efficiency", "viscous_friction_nms",
@@ -43,3 +50,14 @@ def motor_config(params: RobotParams, side: str) -> dict[str, str]:
     out = {k: repr(float(v)) for k, v in values.items()}
     out["current_limit_a"] = "none" if ilim is None else repr(float(ilim))
     return out
+
+
+def plugin_message(error_text: str) -> str | None:
+    """The plugin's own line in a MuJoCo compile error (``dcmotor.c``'s init refused an
+    instance: a bad config attribute, a transmission other than a hinge with gear 1), or
+    ``None``. MuJoCo wraps it in "plugin->init failed for plugin id N" and repeats it."""
+    for line in str(error_text).splitlines():
+        at = line.find(f"{PLUGIN_NAME}: ")
+        if at >= 0:
+            return line[at:].strip()
+    return None
