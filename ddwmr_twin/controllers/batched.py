@@ -11,7 +11,8 @@ robot gets the very voltages (bit for bit) the scalar controller would give it:
   computed for all robots, the chosen one kept), comparisons written as in the scalar code so
   that NaN takes the same branch;
 - the transcendental functions (cos, sin, remainder, ``**``) are Python's own applied per
-  element (:func:`math_map`; NumPy's SIMD versions may differ in the last bit);
+  element (:func:`math_map`, :mod:`ddwmr_twin.model.elementwise`; NumPy's SIMD versions may differ
+  in the last bit);
 - what depends only on time (the reference, its heading) is evaluated once per tick.
 
 The drive limits (:class:`~ddwmr_twin.controllers.limits.DriveLimits`) are vectorised in
@@ -23,28 +24,17 @@ equality against the scalar controller.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 
 from ddwmr_twin.controllers.batched_limits import BatchedDriveLimits
 from ddwmr_twin.controllers.cascaded import CascadedController
 from ddwmr_twin.controllers.limits import DriveLimits
+from ddwmr_twin.model.elementwise import math_map
 
 __all__ = ["BatchedCascaded", "math_map", "supports"]
 
 _TWO_PI = 2.0 * math.pi
-
-
-def math_map(func: Callable[..., float], *xs: np.ndarray) -> np.ndarray:
-    """``func`` (a Python function of floats, e.g. ``math.cos``) applied to every element of
-    the arrays ``xs`` (same shape): the scalar code's own arithmetic, element by element."""
-    first = xs[0]
-    if first.ndim == 1:
-        return np.fromiter(map(func, *[x.tolist() for x in xs]), dtype=float,
-                           count=first.size)
-    return np.fromiter(map(func, *[x.ravel().tolist() for x in xs]), dtype=float,
-                       count=first.size).reshape(first.shape)
 
 
 def _distance2(dx: float, dy: float) -> float:

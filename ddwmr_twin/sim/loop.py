@@ -31,11 +31,21 @@ from typing import Any
 import numpy as np
 
 from ddwmr_twin.controllers import registry
-from ddwmr_twin.errors import ControllerError, ScenarioError, SimulationError
+from ddwmr_twin.errors import ControllerError, ScenarioError
 from ddwmr_twin.model.params import RobotParams
 from ddwmr_twin.model.references import heading_of
 from ddwmr_twin.plants.analytic import AnalyticPlant
 from ddwmr_twin.plants.base import Plant, Reading
+from ddwmr_twin.sim.divergence import (
+    RUNAWAY_SPEED_M_S,
+    RUNAWAY_WHEEL_SPEED_RAD_S,
+    RUNAWAY_YAW_RATE_RAD_S,
+    body_ok,
+    check_body,
+    check_reading,
+    reading_ok,
+    voltages_ok,
+)
 from ddwmr_twin.sim.faults.schedule import FaultSchedule, faults_of
 from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import PLANTS, Scenario, physics_timestep_s
@@ -46,19 +56,8 @@ from ddwmr_twin.sim.voltage import VoltageSeries
 __all__ = ["make_plant", "run", "reference_series", "RUNAWAY_WHEEL_SPEED_RAD_S",
            "RUNAWAY_SPEED_M_S", "RUNAWAY_YAW_RATE_RAD_S"]
 
-RUNAWAY_WHEEL_SPEED_RAD_S = 500.0
-"""Wheel speed above which a run is declared diverged [rad/s] (≈ 34 m/s at r = 0.0675 m,
-far beyond what the supply voltage can reach)."""
-RUNAWAY_SPEED_M_S = 50.0
-"""Forward speed of the chassis above which a run is declared diverged [m/s]."""
-RUNAWAY_YAW_RATE_RAD_S = 200.0
-"""Yaw rate of the chassis above which a run is declared diverged [rad/s]."""
-
 _BLOCK = 4096
 """Control ticks between two looks at the observer (its own period when there is one)."""
-
-_READING_NAMES = ("x_m", "y_m", "theta_rad", "wheel_speed_right_rad_s",
-                  "wheel_speed_left_rad_s", "current_right_a", "current_left_a")
 
 
 def make_plant(scenario: Scenario, *, plant: str | None = None,
@@ -222,24 +221,6 @@ def run(scenario: Scenario, *, plant: str | None = None, params: RobotParams | N
                    tracer)
 
 
-def _diverged(t: float, name: str, value: float) -> SimulationError:
-    return SimulationError(f"simulation diverged at t = {t:.4f} s: {name} = {value!r}",
-                           time_s=t, state=name)
-
-
-def _check_reading(t: float, r: Reading, limit: float) -> None:
-    """Raise SimulationError naming the first non-finite or runaway value of ``r``."""
-    for name, value in zip(_READING_NAMES, r, strict=True):
-        if not math.isfinite(value):
-            raise _diverged(t, name, value)
-    for name, value in ((_READING_NAMES[3], r[3]), (_READING_NAMES[4], r[4])):
-        if abs(value) > limit:
-            raise SimulationError(
-                f"simulation diverged at t = {t:.4f} s: {name} = {value!r} (runaway: |value| > "
-                f"{limit:g})", time_s=t, state=name)
-    # all finite and within limits (only their sum overflowed): not a divergence
-
-
 def _controller_failed(name: str, t: float, exc: BaseException | None = None,
                        returned: Any = None) -> ControllerError:
     if exc is not None:
@@ -274,17 +255,6 @@ def _timed(update: Callable[[float, Reading], Any],
     return timed
 
 
-def _check_body(t: float, v: float, w: float) -> None:
-    for name, value, limit in (("nu_m_s", v, RUNAWAY_SPEED_M_S),
-                               ("omega_rad_s", w, RUNAWAY_YAW_RATE_RAD_S)):
-        if not math.isfinite(value):
-            raise _diverged(t, name, value)
-        if abs(value) > limit:
-            raise SimulationError(
-                f"simulation diverged at t = {t:.4f} s: {name} = {value!r} (runaway: |value| > "
-                f"{limit:g})", time_s=t, state=name)
-
-
 def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
           chain: SensorChain | None, schedule: FaultSchedule | None, n: int, ts: float,
           store: TickStore, block: int = _BLOCK,
@@ -302,9 +272,6 @@ def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
     # one call for the reading, the body velocity and the slip where nothing can change the
     # plant's state in between (faults can: a payload recomputes MuJoCo's forward pass)
     observe = getattr(plant, "observe", None) if step is None else None
-    lim = RUNAWAY_WHEEL_SPEED_RAD_S
-    vlim, wlim = RUNAWAY_SPEED_M_S, RUNAWAY_YAW_RATE_RAD_S
-    isfinite = math.isfinite
     nu_ref = om_ref = math.nan
     u = (0.0, 0.0)
     update = controller.update if controller is not None else None
@@ -332,9 +299,8 @@ def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
             else:
                 r = read()
             x, y, th, ws_r, ws_l, i_r, i_l = r
-            if not (-lim <= ws_r <= lim and -lim <= ws_l <= lim
-                    and isfinite(x + y + th + i_r + i_l)):
-                _check_reading(t, r, lim)
+            if not reading_ok(x, y, th, ws_r, ws_l, i_r, i_l):
+                check_reading(t, r)
             if k == next_capture:
                 next_capture = take(k)  # type: ignore[misc]
             if step is not None:
@@ -349,7 +315,7 @@ def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
                     except Exception as exc:
                         raise _controller_failed(name, t, exc) from exc
                     try:
-                        ok = len(u_cmd) == 2 and isfinite(u_cmd[0]) and isfinite(u_cmd[1])
+                        ok = len(u_cmd) == 2 and voltages_ok(u_cmd[0], u_cmd[1])
                     except (TypeError, ValueError):
                         ok = False
                     if not ok:
@@ -369,8 +335,8 @@ def _loop(scenario: Scenario, plant: Plant, controller: Any | None,
             if observe is None:
                 v, w = body_velocity()
                 slip_r, slip_l = wheel_slip()
-            if not (-vlim <= v <= vlim and -wlim <= w <= wlim):
-                _check_body(t, v, w)
+            if not body_ok(v, w):
+                check_body(t, v, w)
             if measured:
                 write(k * row_bytes, *r, v, w, nu_ref, om_ref, u[0], u[1], slip_r, slip_l, *m)
             else:

@@ -3,19 +3,27 @@
 MuJoCo's instability warnings (bad qpos / qvel / qacc / ctrl; MuJoCo then silently resets
 the data, so the warning is the only trace) and a chassis tipped over raise
 :class:`~ddwmr_twin.errors.SimulationError` with the time and the offending state.
+
+The predicates :func:`upright` and :func:`unstable` are the one implementation of the two
+checks: the per-run plant calls them on one run's state (:func:`raise_if_failed`), the batch
+of plants (:mod:`~ddwmr_twin.plants.mujoco.batch`) on every run's at once, so both decide
+alike (the plugin's own period call, ``ddwmr_period`` in ``dcmotor.c``, makes the same tilt
+test in C with :data:`COS_TIP`).
 """
 
 from __future__ import annotations
 
 import math
 import threading
+from typing import Any
 
 import mujoco
+import numpy as np
 
 from ddwmr_twin.errors import SimulationError
 
-__all__ = ["TIP_OVER_TILT_RAD", "COS_TIP", "INSTABILITY", "install_warning_handler",
-           "clear_last_warning", "raise_if_failed"]
+__all__ = ["TIP_OVER_TILT_RAD", "COS_TIP", "INSTABILITY", "upright", "unstable",
+           "install_warning_handler", "clear_last_warning", "raise_if_failed"]
 
 TIP_OVER_TILT_RAD = 0.5
 """Tilt of the chassis (angle between its z axis and the vertical) beyond which the robot is
@@ -28,6 +36,22 @@ quaternion's x, y."""
 INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL)
 """MuJoCo's warnings that mean the simulation went numerically unstable."""
+
+_INSTABILITY_IDS = [int(k) for k in INSTABILITY]
+
+
+def upright(qx: Any, qy: Any) -> Any:
+    """Whether the chassis stands within :data:`TIP_OVER_TILT_RAD` of the vertical, from the
+    x, y components of its unit quaternion (its z axis makes cos tilt = 1 − 2 (x² + y²) with
+    the vertical; NaN fails): floats give a bool, arrays (one entry per run) a bool array."""
+    return 1.0 - 2.0 * (qx * qx + qy * qy) >= COS_TIP
+
+
+def unstable(counts: np.ndarray) -> Any:
+    """Whether any of the :data:`INSTABILITY` warnings was counted: ``counts`` is MuJoCo's
+    warning counters, shape (mjNWARNING,) for one run (``data.warning.number``) or (runs,
+    mjNWARNING) for a batch; a bool, resp. one per run."""
+    return np.asarray(counts)[..., _INSTABILITY_IDS].any(axis=-1)
 
 _last = threading.local()
 """The last MuJoCo warning text of this thread (runs may step in threads, e.g. a replay)."""
@@ -63,7 +87,7 @@ def raise_if_failed(model: mujoco.MjModel, data: mujoco.MjData, *, t_start: floa
     actuator and the period [t_start, t_end] [s]) or a chassis tilted beyond
     :data:`TIP_OVER_TILT_RAD` (the quaternion x, y at ``qpos[tilt_adr]``; at ``data.time``)."""
     count = data.warning.number
-    for kind in INSTABILITY:
+    for kind in INSTABILITY if unstable(count) else ():
         if count[int(kind)]:
             info = int(data.warning[kind].lastinfo)
             what = {mujoco.mjtWarning.mjWARN_BADCTRL: "actuator"}.get(kind, "DOF")
@@ -75,7 +99,7 @@ def raise_if_failed(model: mujoco.MjModel, data: mujoco.MjData, *, t_start: floa
                 f"t = {t_start:.4f} s and {t_end:.4f} s{detail}", time_s=t_end,
                 state=f"{kind.name} ({what} {name})")
     qx, qy = float(data.qpos[tilt_adr]), float(data.qpos[tilt_adr + 1])
-    if not 1.0 - 2.0 * (qx * qx + qy * qy) >= COS_TIP:   # also catches NaN
+    if not upright(qx, qy):   # also catches NaN
         tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy)))) \
             if math.isfinite(qx + qy) else math.nan
         t = float(data.time)

@@ -29,11 +29,11 @@ from ddwmr_twin.plants.base import Motion, Pose, Reading, rolling_velocity
 from ddwmr_twin.plants.mujoco.actuators import make_actuator
 from ddwmr_twin.plants.mujoco.checks import (
     COS_TIP,
-    INSTABILITY,
     TIP_OVER_TILT_RAD,
     clear_last_warning,
     install_warning_handler,
     raise_if_failed,
+    unstable,
 )
 from ddwmr_twin.plants.mujoco.model import PAPER_NAMES, RobotHandles, build_spec, compile_spec
 from ddwmr_twin.plants.mujoco.readout import sensor_reader
@@ -233,7 +233,7 @@ class MujocoPlant:
 
     def _failed(self, t_start: float, duration_s: float) -> None:
         t_end = t_start + duration_s
-        if any(self.data.warning.number[int(k)] for k in INSTABILITY):
+        if unstable(self.data.warning.number):
             self.time_s = t_end    # MuJoCo reset the data: its time is 0
         raise_if_failed(self.model, self.data, t_start=t_start, t_end=t_end,
                         tilt_adr=self._tilt_adr)

@@ -34,13 +34,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import mujoco
 
 from ddwmr_twin.errors import ParameterError
 
 __all__ = ["first_step", "period_stepper", "VEL_STAGE", "SLIDE_SPEED_M_S", "FINE_TIMESTEP_S",
-           "fine_plan", "whole_plan", "sliding_now"]
+           "fine_plan", "whole_plan", "rolls", "sliding_now"]
 
 VEL_STAGE = int(mujoco.mjtStage.mjSTAGE_VEL)
 """``mjSTAGE_VEL``: the stages ``mj_step1`` computes (``mujoco.batch``'s ``stage`` argument)."""
@@ -82,18 +83,28 @@ def whole_plan(duration_s: float, timestep_s: float) -> tuple[int, float]:
     return n, duration_s / n
 
 
+def rolls(vx: Any, vy: Any, wx: Any, wy: Any, radius_m: Any, limit2: float) -> Any:
+    """Whether a drive wheel rolls (does not slide): with (wx, wy) its body's angular velocity
+    [rad/s] and (vx, vy) its linear velocity [m/s] (x and y, world frame, at the wheel
+    centre), the point one radius below its centre moves over the floor at
+    (vx − r wy, vy + r wx), whose squared speed must not exceed ``limit2`` [m²/s²] (NaN
+    fails). Floats give a bool, arrays (one entry per run) a bool array: the one test of the
+    per-run plant (:func:`sliding_now`) and the batch of plants alike."""
+    dx = vx - radius_m * wy
+    dy = vy + radius_m * wx
+    return dx * dx + dy * dy <= limit2
+
+
 def sliding_now(sensordata, wheel_adr: tuple[int, int, int, int],
                 radius_m: tuple[float, float], limit2: float) -> bool:
     """Whether a drive wheel slides now (``ddwmr_sliding`` of ``dcmotor.c``, operation for
-    operation): per wheel k, with (wx, wy) its body's angular velocity and (vx, vy) its linear
-    velocity (x and y) at ``sensordata[wheel_adr[2k]]`` and ``sensordata[wheel_adr[2k+1]]``,
-    the point below its centre, (vx − r wy, vy + r wx), has a squared speed above
-    ``limit2`` [m²/s²] (or NaN)."""
+    operation): per wheel k, not :func:`rolls` with its body's angular velocity (x, y) at
+    ``sensordata[wheel_adr[2k]]`` and its linear velocity (x, y) at
+    ``sensordata[wheel_adr[2k+1]]``."""
     for k in range(2):
-        w, v, r = wheel_adr[2 * k], wheel_adr[2 * k + 1], radius_m[k]
-        dx = sensordata[v] - r * sensordata[w + 1]
-        dy = sensordata[v + 1] + r * sensordata[w]
-        if not dx * dx + dy * dy <= limit2:
+        w, v = wheel_adr[2 * k], wheel_adr[2 * k + 1]
+        if not rolls(sensordata[v], sensordata[v + 1], sensordata[w], sensordata[w + 1],
+                     radius_m[k], limit2):
             return True
     return False
 
