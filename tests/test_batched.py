@@ -29,7 +29,7 @@ from ddwmr_twin.controllers.config import ControllerConfig
 from ddwmr_twin.model.params import PAPER_PARAMS
 from ddwmr_twin.model.references import eight as eight_ref
 from ddwmr_twin.plants.base import Reading
-from ddwmr_twin.sim import loop
+from ddwmr_twin.sim import divergence
 from ddwmr_twin.sim.batch_loop import run_batch, unsupported_reason
 from ddwmr_twin.sim.scenario import load_scenario, scenario_from_dict
 from ddwmr_twin.studies import batched as sb
@@ -192,7 +192,7 @@ def test_a_run_that_fails_a_check_leaves_the_batch_and_gets_its_exact_outcome(mo
     spec = spec_for(sc, samples=4, seed=2)
     params = [None, *(spec.sample_params(sc.params, k) for k in range(4))]
     peaks = [float(np.abs(r.wheel_speed_rad_s).max()) for r in run_batch(sc, params)]
-    monkeypatch.setattr(loop, "RUNAWAY_WHEEL_SPEED_RAD_S", float(np.median(peaks)))
+    monkeypatch.setattr(divergence, "RUNAWAY_WHEEL_SPEED_RAD_S", float(np.median(peaks)))
     batched = mc.run_study(sc, samples=4, seed=2, series_rate_hz=None)
     alone = mc.run_study(sc, samples=4, seed=2, series_rate_hz=None, batch=False)
     _same_outcomes(batched, alone)
