@@ -9,6 +9,7 @@ import signal
 import socket
 import subprocess
 import time
+import warnings
 from collections import defaultdict
 from pathlib import Path
 
@@ -19,7 +20,7 @@ import pytest
 
 from ddwmr_twin.sinks.rerun.style import TIMELINE
 
-__all__ = ["Rrd", "free_port", "rerun_receiver"]
+__all__ = ["Rrd", "free_port", "rerun_receiver", "timed_rows"]
 
 
 class Rrd:
@@ -80,10 +81,56 @@ def free_port() -> int:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
+
+def timed_rows(path: Path) -> dict[str, int] | None:
+    """Rows on the ``sim_time`` timeline per entity of the .rrd at ``path`` (all its
+    recordings; the blueprint's have no such timeline); ``None`` while the file cannot be read
+    whole (being written)."""
+    from rerun.chunk import RrdReader
+
+    rows: dict[str, int] = defaultdict(int)
+    try:
+        with warnings.catch_warnings():     # a file being written has no footer yet
+            warnings.simplefilter("ignore")
+            for ch in RrdReader(str(path)).stream():
+                if TIMELINE in ch.to_record_batch().schema.names:
+                    rows[ch.entity_path] += ch.num_rows
+    except Exception:       # absent, or its last message half written
+        return None
+    return dict(rows)
+
+
+def _wait_for(save_to: Path, like: Path, server: subprocess.Popen, deadline_s: float) -> None:
+    """Until the receiver's file ``save_to`` holds every row of ``like`` on the ``sim_time``
+    timeline, entity by entity (the file the sender wrote beside the stream: once the
+    sender returned it is complete, and the stream has been sent; the receiver may still be
+    writing it). The deadline only turns a hang into a failure."""
+    want = timed_rows(like)
+    assert want, f"the reference recording {like} holds no rows on {TIMELINE}"
+    end = time.monotonic() + deadline_s
+    while True:
+        got = timed_rows(save_to)
+        if got is not None and all(got.get(e, 0) >= n for e, n in want.items()):
+            return
+        if server.poll() is not None or time.monotonic() > end:
+            short = {e: (got or {}).get(e, 0) for e, n in want.items()
+                     if (got or {}).get(e, 0) < n}
+            pytest.fail(f"the live viewer did not receive the recording's rows within "
+                        f"{deadline_s:g} s (server exit {server.poll()}); short, received "
+                        f"of {like.name}'s: {short}")
+        time.sleep(0.05)
+
+
 @contextlib.contextmanager
-def rerun_receiver(save_to: Path):
+def rerun_receiver(save_to: Path, *, like: Path, deadline_s: float = 120.0):
     """A headless `rerun --save FILE` viewer on a free local port (yields the port); it
-    stands in for a live viewer and writes what it received to ``save_to``."""
+    stands in for a live viewer and writes what it received to ``save_to``.
+
+    The block streams a run to the port and writes the same run to the file ``like``; on
+    leaving it, the receiver is stopped only once ``save_to`` holds every row ``like`` holds
+    on the ``sim_time`` timeline (polled; ``deadline_s`` [s] only turns a hang into a
+    failure): no sleep that a loaded machine could outlast.
+    """
     exe = shutil.which("rerun")
     if exe is None:
         pytest.fail("the `rerun` CLI (installed with rerun-sdk, a dependency) is not on PATH")
@@ -92,17 +139,17 @@ def rerun_receiver(save_to: Path):
                                str(save_to)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                               start_new_session=True)
     try:
-        deadline = time.monotonic() + 20
+        end = time.monotonic() + deadline_s
         while True:
             try:
                 socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
                 break
             except OSError:
                 assert server.poll() is None, server.stderr.read().decode()[-1000:]
-                assert time.monotonic() < deadline, "the rerun server did not start"
+                assert time.monotonic() < end, "the rerun server did not start"
                 time.sleep(0.1)
         yield port
-        time.sleep(0.5)
+        _wait_for(save_to, like, server, deadline_s)
     finally:
         server.send_signal(signal.SIGINT)
         try:

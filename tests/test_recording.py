@@ -368,7 +368,7 @@ def test_live_stream_and_file_at_once(tmp_path, circle_short):
     sc, res, m = circle_short
     live = tmp_path / "live.rrd"
     path = tmp_path / "file.rrd"
-    with rerun_receiver(live) as port:
+    with rerun_receiver(live, like=path) as port:
         record_results([res], scenario=sc, metrics=m, path=path,
                        connect=f"rerun+http://127.0.0.1:{port}/proxy")
     got, ref = Rrd(live), Rrd(path)
@@ -463,7 +463,7 @@ def test_live_connect_streams_incrementally_while_simulating(tmp_path):
 
     live = tmp_path / "live.rrd"
     path = tmp_path / "file.rrd"
-    with rerun_receiver(live) as port:
+    with rerun_receiver(live, like=path) as port:
         code = main(["circle", "--plant", "analytic", "--duration", "2", "--quiet",
                      "--record", str(path), "--connect", str(port)])
         assert code == 0

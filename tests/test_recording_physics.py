@@ -331,7 +331,7 @@ def test_live_stream_of_the_twin_sends_the_same_state_as_the_file(tmp_path):
     """--connect with --compare: the twin's trace goes out in pieces while it is simulated
     (``since``), and the viewer ends with the same rows as the file."""
     live, path = tmp_path / "live.rrd", tmp_path / "file.rrd"
-    with rerun_receiver(live) as port:
+    with rerun_receiver(live, like=path) as port:
         assert main(["circle", "--compare", "--duration", "1", "--quiet", "--record",
                      str(path), "--connect", str(port)]) == 0
     got, ref = Rrd(live), Rrd(path)
