@@ -163,30 +163,34 @@ def _max_rel(a: np.ndarray, ref: np.ndarray) -> float:
 # offset (its centripetal coupling m_B·d·ν·ω slows the turn by ≈0.5 % of ω), the soft contact
 # (penetration ≈0.03 mm, 0.05 % of the rolling radius; compliance time constant 5 ms) and the
 # discretisation at the default step (≤0.37 %, test_timestep_convergence). Each is below 1 %
-# (measured at RK4, 2 ms: ν 0.10 %, ω 0.30 % RMS; at implicitfast, 0.25 ms: 0.11 %, 0.30 %).
-SPEED_RMS_TOL = 0.01
+# (measured at RK4, 2 ms: ν 0.105 %, ω 0.297 % RMS; at implicitfast, 0.25 ms: 0.11 %, 0.30 %).
+# Each tolerance is under 3 times its figure.
+SPEED_RMS_TOL = {"nu": 0.003, "omega": 0.008}
 
 
 def test_speeds_match_analytic(mujoco_python: Trace, analytic: Trace) -> None:
-    assert _rms_rel(mujoco_python.nu, analytic.nu) < SPEED_RMS_TOL
-    assert _rms_rel(mujoco_python.omega, analytic.omega) < SPEED_RMS_TOL
+    assert _rms_rel(mujoco_python.nu, analytic.nu) < SPEED_RMS_TOL["nu"]
+    assert _rms_rel(mujoco_python.omega, analytic.omega) < SPEED_RMS_TOL["omega"]
     # and the profile really drives the robot: its peaks are eq. (4)'s, from python-control's
     # response of the ZOH-sampled model to the same held voltages (0.37 m/s, 0.50 rad/s)
     sysd = control.c2d(motor_chassis_ss(PAPER_PARAMS), CONTROL_PERIOD_S, method="zoh")
     u = np.array([profile_voltage(k) for k in range(N_PERIODS + 1)]).T
     resp = control.forced_response(sysd, T=analytic.t, U=u)
     nu_ref, omega_ref = np.asarray(resp.outputs)
-    # sample k of the trace is taken after period k-1: the model's output k
-    assert _peak(analytic.nu) == pytest.approx(_peak(nu_ref), rel=1e-9)
-    assert _peak(analytic.omega) == pytest.approx(_peak(omega_ref), rel=1e-9)
+    # sample k of the trace is taken after period k-1: the model's output k. The same exact
+    # ZOH discretisation: rounding only (measured 2e-16, 3.6e-15); 1e-12 leaves room for
+    # another platform's expm / BLAS summation order.
+    assert _peak(analytic.nu) == pytest.approx(_peak(nu_ref), rel=1e-12)
+    assert _peak(analytic.omega) == pytest.approx(_peak(omega_ref), rel=1e-12)
     assert _peak(analytic.nu) > 0.3 and _peak(analytic.omega) > 0.4
 
 
 def test_pose_matches_analytic(mujoco_python: Trace, analytic: Trace) -> None:
-    # 1 cm over the 1.36 m driven and 0.01 rad over the 1.57 rad turned (< 1 %). The heading
-    # gap (≈ -0.0089 rad) is the CoM-offset coupling: see the next test.
+    # Under 1 % of the 1.36 m driven and of the 1.57 rad turned (measured at RK4, 2 ms: x 4.1 mm,
+    # y 2.4 mm, θ 8.9 mrad). The heading gap (≈ -0.0089 rad) is the CoM-offset coupling, and
+    # the position gap follows from it: see the next test.
     assert abs(mujoco_python.x[-1] - analytic.x[-1]) < 0.01
-    assert abs(mujoco_python.y[-1] - analytic.y[-1]) < 0.01
+    assert abs(mujoco_python.y[-1] - analytic.y[-1]) < 0.007
     assert abs(mujoco_python.theta[-1] - analytic.theta[-1]) < 0.01
 
 
@@ -198,38 +202,41 @@ def test_heading_gap_is_com_offset_coupling(mujoco_python: Trace, analytic: Trac
     assert explained < 0 and gap < 0                       # the coupling slows the left turn
     # Left once the CoM offset is modelled: the rolling radius shortened by the contact
     # penetration (≈0.03 mm/67.5 mm of the 1.57 rad turned ≈ 0.7 mrad) and the caster lifting
-    # for ≈50 ms at launch. 2 mrad is about three times that bound.
-    assert abs(mujoco_python.theta[-1] - oracle.theta[-1]) < 2e-3
-    # ... and 0.03 mm/67.5 mm of the 1.36 m path ≈ 0.6 mm in position: 2 mm.
-    assert abs(mujoco_python.x[-1] - oracle.x[-1]) < 2e-3
+    # for ≈50 ms at launch (measured at RK4, 2 ms: 0.48 mrad): 1.4 mrad.
+    assert abs(mujoco_python.theta[-1] - oracle.theta[-1]) < 1.4e-3
+    # ... and 0.03 mm/67.5 mm of the 1.36 m path ≈ 0.6 mm in position (measured: x 0.51 mm,
+    # y 0.85 mm): 1.5 mm and 2 mm.
+    assert abs(mujoco_python.x[-1] - oracle.x[-1]) < 1.5e-3
     assert abs(mujoco_python.y[-1] - oracle.y[-1]) < 2e-3
 
 
 # Ours and MuJoCo's dcmotor integrate the same continuous model (the mapping of
 # docs/model.md is exact); MuJoCo's splits the electrical and mechanical updates within a
 # step, a first-order error of about dt·|λ| = 0.25 ms × 60 rad/s = 1.5 % (|λ| ≈ 60 rad/s: the
-# poles of eq. (4); measured at NATIVE_TIMESTEP_S against ours at the default: 1.2 % of the
-# wheel-speed peak, 0.73 % of the current's), ours being second order (≤0.37 %).
-BACKEND_TOL = 0.02
+# poles of eq. (4)), ours being second order (≤0.37 %). Measured at NATIVE_TIMESTEP_S against
+# ours at the default, largest |Δ| in % of the peak: currents 0.93 / 0.91, wheel speeds 0.97,
+# ν 0.32, ω 0.51 (ν and ω average the two sides' errors); each tolerance under 3 times it.
+BACKEND_TOL = {"i_r": 0.02, "i_l": 0.02, "wheel_r": 0.02, "wheel_l": 0.02, "nu": 0.009,
+               "omega": 0.015}
 
 
-@pytest.mark.parametrize("signal", ["i_r", "i_l", "wheel_r", "wheel_l", "nu", "omega"])
+@pytest.mark.parametrize("signal", sorted(BACKEND_TOL))
 def test_native_backend_matches_python(mujoco_native: Trace, mujoco_python: Trace,
                                        signal: str) -> None:
     a, b = getattr(mujoco_native, signal), getattr(mujoco_python, signal)
-    assert _max_rel(a, b) < BACKEND_TOL
+    assert _max_rel(a, b) < BACKEND_TOL[signal]
 
 
 # The default step (RK4, 2 ms; our motor second order in the step) against a tenth of it, on
 # this profile of voltage steps. The largest errors are right after the launch from rest,
 # where the wheels spin up against the tyre-floor contact (a spring-damper of time constant
 # τ = solref[0] = 5 ms, the fastest mode one 2 ms step has to resolve). Measured, largest |Δ|
-# in % of the peak: ν 0.082, ω 0.16, currents 0.24 / 0.22, wheel speeds 0.37; RMS: wheel
-# speeds 0.012 %. Each tolerance is about 3 times its figure (the previous design's, at
-# 0.25 ms: 1 % for all and 2.5 % for the wheel speeds' largest error, first order).
-CONVERGENCE_MAX_TOL = {"nu": 0.0025, "omega": 0.005, "i_r": 0.007, "i_l": 0.007,
+# in % of the peak: ν 0.082, ω 0.164, currents 0.236 / 0.218, wheel speeds 0.373; RMS: wheel
+# speeds 0.0122 / 0.0113 %. Each tolerance is under 3 times its figure (the previous design's,
+# at 0.25 ms: 1 % for all and 2.5 % for the wheel speeds' largest error, first order).
+CONVERGENCE_MAX_TOL = {"nu": 0.0024, "omega": 0.0048, "i_r": 0.007, "i_l": 0.0065,
                        "wheel_r": 0.01, "wheel_l": 0.01}
-WHEEL_SPEED_RMS_TOL = 4e-4
+WHEEL_SPEED_RMS_TOL = 3.4e-4
 
 
 def test_timestep_convergence(mujoco_python: Trace, mujoco_fine: Trace) -> None:
@@ -273,20 +280,24 @@ def step_mujoco() -> dict[str, float]:
 def test_step_final_values_are_dc_gain(step_analytic: dict[str, float],
                                        step_mujoco: dict[str, float]) -> None:
     gain = control.dcgain(motor_chassis_ss(PAPER_PARAMS))
-    assert step_analytic["final_nu"] == pytest.approx(gain[0, 0], rel=1e-6)
-    assert step_analytic["final_omega"] == pytest.approx(gain[1, 0], rel=1e-6)
+    # exact discretisation, the transient decayed to e^-88: rounding only (measured 7e-15,
+    # 4e-15); 1e-12 leaves room for another platform's expm / linear solve
+    assert step_analytic["final_nu"] == pytest.approx(gain[0, 0], rel=1e-12)
+    assert step_analytic["final_omega"] == pytest.approx(gain[1, 0], rel=1e-12)
     # Steady turn about the left wheel (ν/ω = W): only the rolling radius (penetration,
-    # 0.05 %) and the CoM coupling (m_B d ν ω ≈ 1.6 mN·m) separate the twin: 0.5 %.
-    assert step_mujoco["final_nu"] == pytest.approx(gain[0, 0], rel=5e-3)
-    assert step_mujoco["final_omega"] == pytest.approx(gain[1, 0], rel=5e-3)
+    # 0.05 %) and the CoM coupling (m_B d ν ω ≈ 1.6 mN·m) separate the twin (measured:
+    # ν 0.039 %, ω 0.083 %).
+    assert step_mujoco["final_nu"] == pytest.approx(gain[0, 0], rel=1.1e-3)
+    assert step_mujoco["final_omega"] == pytest.approx(gain[1, 0], rel=2.4e-3)
 
 
 def test_step_peaks(step_analytic: dict[str, float], step_mujoco: dict[str, float]) -> None:
     print("\nFig. 12 step 1 V:", {"analytic": step_analytic, "mujoco": step_mujoco})
     # The twin's transient budget (as for the backends): the 5 ms contact compliance is a
-    # series spring in the traction path that eq. (4) lacks and lowers the peaks slightly.
-    for key in ("peak_nu", "peak_omega"):
-        assert step_mujoco[key] == pytest.approx(step_analytic[key], rel=0.02), key
+    # series spring in the traction path that eq. (4) lacks and lowers the peaks slightly
+    # (measured: ν 0.52 %, ω 0.74 %).
+    for key, rel in (("peak_nu", 0.015), ("peak_omega", 0.02)):
+        assert step_mujoco[key] == pytest.approx(step_analytic[key], rel=rel), key
     # The paper's nominal 0.0317 m/s and 0.159 rad/s come from a robot whose total m and J
     # it does not give; ours must at least fall inside its ±10 %-parameter spread of Fig. 12.
     assert 0.0271 <= step_analytic["peak_nu"] <= 0.0372
@@ -301,4 +312,4 @@ def test_body_velocity_without_read() -> None:
     nu_stale, _ = plant.body_velocity()
     plant.read()
     nu, _ = plant.body_velocity()
-    assert nu_stale == pytest.approx(nu, rel=1e-9)
+    assert nu_stale == nu            # from the same sensor data: equal (was 1e-9 relative)
