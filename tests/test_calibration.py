@@ -80,8 +80,14 @@ def without(log: RobotLog, *, currents: bool = False, pose: bool = False) -> Rob
                     pose=None if pose else log.pose)
 
 
+NOISELESS_REL = 8e-6
+"""A noiseless log of the model class the fit assumes: what is left is where the optimiser
+stops (measured on 10 s logs of the robots of seeds 1, 2 and 5: worst 2.7e-6 relative, K_t·η;
+the bound is 3 times that, well within the 1e-4 a noiseless fit must meet)."""
+
+
 @pytest.mark.parametrize("seed", [1, 2])
-def test_noiseless_log_each_identifiable_parameter_within_2_percent(seed):
+def test_noiseless_log_each_identifiable_parameter_within_8e_6(seed):
     truth = draw(seed)
     f = fit_log(make_log(truth, duration_s=10.0))
     none = {"right.coulomb_friction_nm", "left.coulomb_friction_nm", "input_delay_s"}
@@ -90,14 +96,15 @@ def test_noiseless_log_each_identifiable_parameter_within_2_percent(seed):
         assert value_of(f.params, n) == 0.0 and "held at 0" in f.held[n], n
     assert "chassis_mass_kg" in f.held and "torque-to-inertia" in f.held["chassis_mass_kg"]
     for n in f.free:
-        assert close(f, truth, n, rel=0.02), n
+        assert close(f, truth, n, rel=NOISELESS_REL), n
     combos = {c["name"]: c["value"] for c in f.combinations}
     for side in ("right", "left"):
         d = truth.side(side)
         name = f"{side}.torque_constant_nm_per_a · {side}.gear_efficiency"
         assert combos[name] == pytest.approx(d.torque_constant_nm_per_a * d.gear_efficiency,
-                                             rel=0.02)
-    assert abs(f.window_s) < 1e-6          # instantaneous speeds: no averaging window
+                                             rel=NOISELESS_REL)
+    # instantaneous speeds: no averaging window (measured |window| 3.1e-10 s)
+    assert abs(f.window_s) < 9e-10
     assert not f.poorly_determined
 
 
@@ -192,16 +199,17 @@ def test_without_currents_resistance_is_held_and_the_combinations_are_right():
         assert f"{side}.resistance_ohm" in f.held
         assert "no currents" in f.held[f"{side}.resistance_ohm"]
     combos = {c["name"]: c["value"] for c in f.combinations}
+    # noiseless (measured worst: L/R 8.3e-7, K_t/(R m) 2.6e-6, K_e 4.2e-7 relative)
     for side in ("right", "left"):
         d = truth.side(side)
         assert combos[f"{side}.inductance_h / {side}.resistance_ohm"] == pytest.approx(
-            d.inductance_h / d.resistance_ohm, rel=0.02)
+            d.inductance_h / d.resistance_ohm, rel=2.5e-6)
         kt = expected(truth, f"{side}.torque_constant_nm_per_a")
         # both the current scale and the force scale are open: K_t·η over R_a and the mass
         name = f"{side}.torque_constant_nm_per_a / ({side}.resistance_ohm · chassis_mass_kg)"
         assert combos[name] == pytest.approx(kt / (d.resistance_ohm * truth.chassis_mass_kg),
-                                             rel=0.02)
-        assert f.estimate[f"{side}.back_emf_constant_vs"] == pytest.approx(d.ke_vs, rel=0.02)
+                                             rel=NOISELESS_REL)
+        assert f.estimate[f"{side}.back_emf_constant_vs"] == pytest.approx(d.ke_vs, rel=1.3e-6)
 
 
 def test_without_pose_geometry_is_held_and_the_combinations_are_right():
@@ -212,17 +220,19 @@ def test_without_pose_geometry_is_held_and_the_combinations_are_right():
     combos = {c["name"]: c["value"] for c in f.combinations}
     j, m, w = (truth.chassis_yaw_inertia_kgm2, truth.chassis_mass_kg, truth.half_track_m)
     rl = truth.left.wheel_radius_m
-    # J/(m W²) is what the wheel speeds see of the yaw inertia (up to the wheels' own
-    # mass and inertia, a few per cent of the chassis')
+    # J/(m W²) is what the wheel speeds see of the yaw inertia, up to the wheels' own mass
+    # and inertia (measured 2.5e-4 relative; the force scale K_t/(r² m) likewise 3.1e-4)
     assert combos["chassis_yaw_inertia_kgm2 / (half_track_m^2 · chassis_mass_kg)"] == \
-        pytest.approx(j / (m * w * w), rel=0.05)
+        pytest.approx(j / (m * w * w), rel=7.5e-4)
     kt = expected(truth, "right.torque_constant_nm_per_a")
     assert combos["right.torque_constant_nm_per_a / (left.wheel_radius_m^2 · chassis_mass_kg)"] \
-        == pytest.approx(kt / (rl * rl * m), rel=0.05)
+        == pytest.approx(kt / (rl * rl * m), rel=9e-4)
     assert combos["right.wheel_radius_m / left.wheel_radius_m"] == pytest.approx(
-        truth.right.wheel_radius_m / rl, rel=0.02)
+        truth.right.wheel_radius_m / rl, rel=3e-5)                  # measured 1.0e-5
+    # the electrical equation alone determines these, linear in them: rounding only
+    # (measured 8.2e-12; 1e-10 for another platform's LAPACK)
     for n in ("right.resistance_ohm", "left.inductance_h", "right.back_emf_constant_vs"):
-        assert close(f, truth, n, rel=0.02), n
+        assert close(f, truth, n, rel=1e-10), n
 
 
 def test_fix_sets_a_value_and_makes_the_mass_scale_identifiable():
@@ -231,11 +241,12 @@ def test_fix_sets_a_value_and_makes_the_mass_scale_identifiable():
     f = fit_log(log, fix=("chassis_mass_kg=18",))
     assert f.fixed == ("chassis_mass_kg",) and "chassis_mass_kg" not in f.held
     for n in ("right.torque_constant_nm_per_a", "chassis_yaw_inertia_kgm2"):
-        assert close(f, truth, n, rel=0.02), n
-    # a wrong mass carries into the whole force scale, as the combinations say
+        assert close(f, truth, n, rel=6.5e-6), n                    # measured 2.2e-6
+    # a wrong mass carries into the whole force scale, as the combinations say (up to the
+    # wheels' mass and inertia, which the held 15 kg does not scale: measured 1.65 %)
     g = fit_log(log)
     assert g.estimate["chassis_yaw_inertia_kgm2"] == pytest.approx(
-        truth.chassis_yaw_inertia_kgm2 * 15.0 / 18.0, rel=0.05)
+        truth.chassis_yaw_inertia_kgm2 * 15.0 / 18.0, rel=0.049)
     h = fit_log(log, fix=("resistance_ohm", "chassis_mass_kg=18"))
     assert {"right.resistance_ohm", "left.resistance_ohm"} <= set(h.fixed)
     with pytest.raises(ParameterError, match=r"unknown parameter 'resistance'.*accepted"):

@@ -49,9 +49,10 @@ def test_steady_state_errors(runs):
 def test_twin_agrees_with_the_analytic_model(runs):
     """Contact compliance (~0.1 mm penetration), the centre-of-mass offset toward the caster
     and the caster's load transfer are what separate the twin from the rolling-without-slip
-    model; the issue bounds their closed-loop effect at 5 mm RMS."""
-    _, _, _, agreement = runs
-    assert agreement["position_rms_m"] <= 5e-3
+    model; the issue bounded their closed-loop effect at 5 mm RMS. Measured at RK4, 2 ms:
+    0.24 mm on the circle, 0.33 mm on the eight; the bounds are under 3 times that."""
+    name, _, _, agreement = runs
+    assert agreement["position_rms_m"] <= {"circle": 7e-4, "eight": 9.5e-4}[name]
 
 
 # ------------------------------------------------- the controller's variants in closed loop
@@ -86,16 +87,18 @@ def test_controller_variants_track_in_closed_loop(controller, default_short):
 
 def test_native_actuator_in_closed_loop_agrees_with_ours(tmp_path):
     """--actuator native (MuJoCo's dcmotor) drives the same closed loop: the backends
-    integrate the same model (test_open_loop: ≤ 2 % in open loop)."""
+    integrate the same model (test_open_loop: ≤ 2 % in open loop; the RRMSE is made of the
+    start transient, where they differ least: measured 3.2e-5, 1.7e-6, 4.0e-5 relative on
+    x, y, θ, the bounds under 3 times that)."""
     out = {}
     for actuator in ("python", "native"):
         path = tmp_path / f"{actuator}.json"
         assert main(["circle", "--actuator", actuator, "--duration", "10", "--quiet",
                      "--json", str(path)]) == 0
         out[actuator] = json.loads(path.read_text())
-    for axis in ("x", "y", "theta"):
+    for axis, rel in (("x", 9.5e-5), ("y", 5e-6), ("theta", 1.2e-4)):
         assert out["native"]["rrmse_percent"][axis] == pytest.approx(
-            out["python"]["rrmse_percent"][axis], rel=0.02)
+            out["python"]["rrmse_percent"][axis], rel=rel), axis
     assert out["native"]["tracking"] and out["native"]["max_wheel_slip_m_s"] < 0.01
 
 
@@ -121,15 +124,17 @@ def test_current_limit_clamps_the_armature_current():
     accel_model = float(c[0] @ (a @ np.array([3.0, w_m, 3.0, w_m])))     # ν̇ [m/s²]
     accel = (nu[25] - nu[5]) / (20 * 0.002)         # measured between 10 and 50 ms
     # the twin's launch differs from eq. (4) by the tyres' 5 ms compliance and the centre of
-    # mass ahead of the axle (test_open_loop: step peaks within 2 %): 3 %
-    assert accel == pytest.approx(accel_model, rel=0.03)
+    # mass ahead of the axle; at the current limit the torque is fixed, so only the mass
+    # those leave (measured 9.1e-5 relative): 2.7e-4
+    assert accel == pytest.approx(accel_model, rel=2.7e-4)
     with pytest.raises(ParameterError, match="current limit"):
         run(_short_circle(0.1).with_changes(params=p), plant="analytic")
 
 
 def test_wheel_slip_metric_is_the_contact_points_sliding_speed():
     """On a floor of friction 0.001 the wheels spin in place: the contact point slides at
-    r·|φ̇| (the chassis hardly moves); on the normal floor the wheels roll (creep < 1 cm/s)."""
+    r·|φ̇| (the chassis hardly moves; measured 7.3e-8 relative to |r φ̇ − ν|); on the normal
+    floor the wheels roll (measured creep 0.068 mm/s after 0.5 s at 6 V)."""
     ice = PAPER_PARAMS.with_overrides({"contact": {"wheel_friction": 0.001}})
     for params, rolling in ((ice, False), (PAPER_PARAMS, True)):
         plant = MujocoPlant(params)
@@ -141,11 +146,11 @@ def test_wheel_slip_metric_is_the_contact_points_sliding_speed():
         nu, _ = plant.body_velocity()
         rw = params.right.wheel_radius_m
         if rolling:
-            assert max(slip) < 0.01
+            assert max(slip) < 2e-4
         else:
             for s, w in zip(slip, (r.wheel_speed_right_rad_s, r.wheel_speed_left_rad_s),
                             strict=True):
-                assert s == pytest.approx(abs(rw * w - nu), rel=0.01)
+                assert s == pytest.approx(abs(rw * w - nu), rel=2e-7)
             # spinning free: near the no-load speed u / (K_e i_G) of the wheel, 0.32 m/s
             d = params.right
             assert min(slip) > 0.9 * rw * 6.0 / (d.ke_vs * d.gear_ratio)

@@ -69,28 +69,31 @@ def test_still_below_breakaway_and_sliding_above(plant):
     u = 0.5
     above = step_run(p, u, plant)
     expect = sliding_wheel_speed(p, u)                    # 0.3415 rad/s
-    # analytic: the torque balance to 1e-9; MuJoCo: measured 3e-8 (its contacts' creep)
-    tol = 1e-9 if plant == "analytic" else 1e-7
+    # analytic: the torque balance, rounding only (measured 1.1e-16; 1e-12 for another
+    # platform's libm); MuJoCo: measured 3.1e-11 at RK4, 2 ms (its contacts' creep)
+    tol = 1e-12 if plant == "analytic" else 9e-11
     assert above.wheel_speed_rad_s[-1, 0] == pytest.approx(expect, rel=tol)
 
 
 def test_analytic_plant_agrees_with_an_independent_stick_slip_model():
     """solve_ivp with events (tests/independent_robot.py) against the analytic plant's exact
-    piecewise exponential: two methods, one answer (measured 4e-14 rad/s over a 6 s
-    multisine with 69 stuck samples)."""
+    piecewise exponential: two methods, one answer (measured 2.9e-14 rad/s and 2.2e-15 rad
+    over a 6 s multisine with 69 stuck samples; 1e-12: the figure is the truncation error of
+    solve_ivp's adaptive steps at rtol 1e-10, which scipy's step control and libm can move)."""
     p = with_friction(0.04, 0.05, delay=0.005)
     t, u = multisine(3.0, 500.0, amplitude_v=6.0, seed=1)
     ref = simulate(p, t, u, extras=Extras(pwm_levels=None, cpr=None))
     log = RobotLog(time_s=t, voltage_v=u, wheel_speed_rad_s=np.zeros_like(u))
     got = dt.run(replay_scenario(log, p, plant="analytic"))
     assert np.sum(ref.wheel_speed_rad_s == 0.0) > 10          # it does stick
-    assert np.max(np.abs(got.wheel_speed_rad_s - ref.wheel_speed_rad_s)) < 1e-9
-    assert np.max(np.abs(got.theta_rad - ref.pose[:, 2])) < 1e-9
+    assert np.max(np.abs(got.wheel_speed_rad_s - ref.wheel_speed_rad_s)) < 1e-12
+    assert np.max(np.abs(got.theta_rad - ref.pose[:, 2])) < 1e-12
 
 
 def test_mujoco_twin_with_dry_friction_follows_the_analytic_plant():
     """Conformance: the twin's frictionloss against the oracle's exact stick-slip on a
-    multisine (the twin's contacts make the difference; measured 0.54 % of the peak)."""
+    multisine (the twin's contacts make the difference; measured 0.66 % of the peak at RK4,
+    2 ms)."""
     p = with_friction(0.04, 0.05)
     t, u = multisine(3.0, 500.0, amplitude_v=6.0, seed=2)
     log = RobotLog(time_s=t, voltage_v=u, wheel_speed_rad_s=np.zeros_like(u))
