@@ -131,12 +131,13 @@ def test_realistic_sensors_within_5_percent_and_intervals_cover_90_percent_of_20
     assert min(sum(cs) for cs in covered.values() if len(cs) >= 15) >= 15, covered
 
 
-def test_mujoco_twin_noiseless_log_refined_fit_within_2_percent():
+def test_mujoco_twin_noiseless_log_refined_fit_within_4_8e_6():
     """A noiseless log of the MuJoCo twin: the analytic model lacks the twin's compliant
     contacts, centre-of-mass offset and per-step motor update, so its own fit is off (R_a by
     up to ~4 %: the current is small beside u/R_a, and R_a rests on u − K_e ω); refined on
     the twin (indirect inference), the twin is the model and every identifiable parameter
-    comes back within the issue's 2 %."""
+    comes back to where the refinement stops (measured at RK4, 2 ms: worst 1.6e-6 relative,
+    R_a; the bound is 3 times that, within the 1e-4 a noiseless fit must meet)."""
     from ddwmr_twin.calibration.refine import fit_twin
 
     truth = draw(21)
@@ -145,7 +146,7 @@ def test_mujoco_twin_noiseless_log_refined_fit_within_2_percent():
     assert f.refinement is not None and f.refinement["steps"] >= 2
     assert f.refinement["accepted"] and f.refinement["reason"] is None
     for n in f.free:
-        assert close(f, truth, n, rel=0.02), n
+        assert close(f, truth, n, rel=4.8e-6), n
     # the twin with the refined parameters reproduces the log's currents and speeds better
     # than the analytic model can at its own optimum
     for s in ("current_right_a", "wheel_speed_left_rad_s"):
@@ -156,7 +157,8 @@ def test_mujoco_twin_log_with_jittered_time_stamps_refined_within_2_percent():
     """Time stamps off by up to ±0.2 ms (a tenth of the sample interval; the samples stay
     those of the uniform run): the analytic fit takes the stamps as they are, the twin logs
     of the refinement are uniform and consistent in themselves, and the refinement still
-    brings every parameter within 2 %."""
+    brings every parameter within 2 % (measured: worst 1.2 %, B_m of the left motor: the
+    stamps' error is a real misfit)."""
     from ddwmr_twin.calibration.refine import fit_twin
 
     truth = draw(31)

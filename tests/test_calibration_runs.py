@@ -50,18 +50,19 @@ def independent_log(truth, seed: int, **extras) -> RobotLog:
 @pytest.mark.parametrize("seed", [11, 12])
 def test_independent_model_logs_recover_motor_friction_and_delay(seed):
     """6 s at 250 Hz of the independent model (exact stick-slip, delay, 1000-step PWM, 4096
-    counts per wheel turn, 10 mA current noise): R, L, K_e, K_t·η within 3 %, τ_c·η within
-    10 %, the delay within 1 ms (measured on these two: ≤ 0.2 %, ≤ 1.5 %, 0.01 ms)."""
+    counts per wheel turn, 10 mA current noise; seeded): R, L, K_e, K_t·η within 1 %, τ_c·η
+    within 4.2 %, the delay within 0.03 ms (measured on these two, worst: 0.34 % (L of seed
+    12), 1.41 %, 0.0101 ms; the bounds under 3 times that)."""
     truth = robot(seed)
     f = fit_log(independent_log(truth, seed))
     for side in ("right", "left"):
         for key in ("resistance_ohm", "inductance_h", "back_emf_constant_vs",
                     "torque_constant_nm_per_a"):
             n = f"{side}.{key}"
-            assert f.estimate[n] == pytest.approx(fit_target(truth, n), rel=0.03), n
+            assert f.estimate[n] == pytest.approx(fit_target(truth, n), rel=0.01), n
         n = f"{side}.coulomb_friction_nm"
-        assert f.estimate[n] == pytest.approx(fit_target(truth, n), rel=0.10), n
-    assert abs(f.estimate["input_delay_s"] - truth.input_delay_s) < 1e-3
+        assert f.estimate[n] == pytest.approx(fit_target(truth, n), rel=0.042), n
+    assert abs(f.estimate["input_delay_s"] - truth.input_delay_s) < 3e-5
     assert not f.warnings                       # a clean log: no misfit
 
 
@@ -242,19 +243,21 @@ def test_every_valid_log_is_fitted(variant):
     if variant == "one side idle":
         n = "left.back_emf_constant_vs"
         assert n in f.held and "not driven" in f.held[n]
-    else:   # the driven motor's back-EMF comes back (noiseless log; measured ≤ 0.5 %, but
-        # 4.0 % for the log cut in motion: what happened before its first row, the currents
-        # and the voltages still on their way through the 12 ms delay, is taken quasi-steady
-        # under its first voltage)
+    else:   # the driven motor's back-EMF comes back (noiseless log; measured: speeds only
+        # 0.80 %, pose without currents 0.18 %, 100 Hz 0.059 %, but 4.0 % for the log cut in
+        # motion: what happened before its first row, the currents and the voltages still on
+        # their way through the 12 ms delay, is taken quasi-steady under its first voltage;
+        # the bounds under 3 times the figures)
         n = "right.back_emf_constant_vs"
-        rel = 0.08 if variant.startswith("moving") else 0.02
+        rel = {"speeds only": 0.02, "pose without currents": 0.0054, "100 Hz": 0.0017,
+               "moving start at a non-zero voltage": 0.08}[variant]
         assert f.estimate[n] == pytest.approx(fit_target(truth, n), rel=rel), variant
 
 
 def test_a_robot_three_times_off_table_2_fits_from_table_2():
     """Every motor and chassis parameter 3× Table 2 (a robot far from it), the fit started
     from Table 2: no bound, no runaway, the identifiable parameters recovered (noiseless log;
-    measured ≤ 0.1 %)."""
+    measured: R 0.24 %, K_t 0.13 %, τ_c 0.10 %, J 0.023 %; the bounds under 3 times that)."""
     p = PAPER_PARAMS
     big = {k: 3.0 * getattr(p.right, k) for k in ("resistance_ohm", "inductance_h",
                                                   "torque_constant_nm_per_a",
@@ -267,6 +270,6 @@ def test_a_robot_three_times_off_table_2_fits_from_table_2():
                  plant=None)
     # at a bound only what the robot has not: no delay (0, its natural bound)
     assert set(f.at_bound) <= {"input_delay_s"}, f.at_bound
-    for n in ("right.resistance_ohm", "left.torque_constant_nm_per_a",
-              "right.coulomb_friction_nm", "chassis_yaw_inertia_kgm2"):
-        assert f.estimate[n] == pytest.approx(fit_target(truth, n), rel=0.02), n
+    for n, rel in (("right.resistance_ohm", 0.0072), ("left.torque_constant_nm_per_a", 0.0039),
+                   ("right.coulomb_friction_nm", 0.003), ("chassis_yaw_inertia_kgm2", 6.9e-4)):
+        assert f.estimate[n] == pytest.approx(fit_target(truth, n), rel=rel), n
