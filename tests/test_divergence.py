@@ -213,3 +213,60 @@ def test_atomic_path_never_half_writes(tmp_path, exc):
         raise exc
     assert target.read_text() == "old\n"
     _no_partials(tmp_path)
+
+
+# ------------------------------------------- one implementation of the checks, both paths
+
+_EDGES = [0.0, -0.0, 1.0, -1.0, math.nan, math.inf, -math.inf, 1e308]
+
+
+def test_the_loop_checks_decide_alike_on_floats_and_on_arrays():
+    """The per-run loop calls the predicates of ``sim.divergence`` with floats, the batched
+    loop with arrays of its runs: every combination of edge values (NaN, ±inf, ±0, each
+    runaway bound, just above it, a sum that overflows) gets the same verdict both ways."""
+    from ddwmr_twin.sim import divergence as dv
+
+    lim, vlim, wlim = (dv.RUNAWAY_WHEEL_SPEED_RAD_S, dv.RUNAWAY_SPEED_M_S,
+                       dv.RUNAWAY_YAW_RATE_RAD_S)
+    speeds = [*_EDGES, lim, -lim, np.nextafter(lim, math.inf), -np.nextafter(lim, math.inf)]
+    cases = [(x, ws, ws2) for x in _EDGES for ws in speeds for ws2 in (0.0, lim, math.nan)]
+    x, ws_r, ws_l = (np.array(c) for c in zip(*cases, strict=True))
+    big = np.full(x.shape, 1e308)               # x + big overflows where x is 1e308
+    with np.errstate(over="ignore"):         # as the batched loop runs it
+        got = dv.reading_ok(x, big, 0.0, ws_r, ws_l, 0.0, 0.0, isfinite=np.isfinite)
+    want = [dv.reading_ok(a, 1e308, 0.0, b, c, 0.0, 0.0) for a, b, c in cases]
+    assert got.tolist() == want and any(want) and not all(want)
+    body = [(v, w) for v in (*_EDGES, vlim, -np.nextafter(vlim, math.inf))
+            for w in (*_EDGES, wlim, np.nextafter(wlim, math.inf))]
+    v, w = (np.array(c) for c in zip(*body, strict=True))
+    want = [dv.body_ok(a, b) for a, b in body]
+    assert dv.body_ok(v, w).tolist() == want and any(want) and not all(want)
+    u = [(a, b) for a in _EDGES for b in _EDGES]
+    ur, ul = (np.array(c) for c in zip(*u, strict=True))
+    want = [dv.voltages_ok(a, b) for a, b in u]
+    assert dv.voltages_ok(ur, ul, isfinite=np.isfinite).tolist() == want
+    assert want.count(True) == 25               # the 5 finite values, pairwise
+
+
+def test_the_plant_checks_decide_alike_on_floats_and_on_arrays():
+    """The MuJoCo plant's tilt and sliding predicates (``plants.mujoco.checks.upright``,
+    ``plants.mujoco.stepping.rolls``), called by the per-run plant on floats and by the batch
+    of plants on arrays, agree on edge values; the tilt limit is where the docs put it."""
+    from ddwmr_twin.plants.mujoco.checks import TIP_OVER_TILT_RAD, upright
+    from ddwmr_twin.plants.mujoco.stepping import SLIDE_SPEED_M_S, rolls
+
+    # a quaternion tilted by a about the x axis: (cos a/2, sin a/2, 0, 0)
+    tilts = [0.0, 0.1, TIP_OVER_TILT_RAD - 1e-9, TIP_OVER_TILT_RAD + 1e-9, 1.0, math.nan]
+    qx = np.array([math.sin(a / 2.0) for a in tilts])
+    qy = np.zeros_like(qx)
+    want = [upright(float(a), 0.0) for a in qx]
+    assert upright(qx, qy).tolist() == want == [True, True, True, False, False, False]
+    limit2 = SLIDE_SPEED_M_S ** 2
+    r = 0.0675
+    # (vx, vy, wx, wy): rolling exactly, creeping below the limit, sliding, NaN
+    cases = [(r * 5.0, 0.0, 0.0, 5.0), (0.005, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 5.0),
+             (0.0, 0.007, 0.0, 0.0), (math.nan, 0.0, 0.0, 0.0), (0.0, 0.0, math.inf, 0.0)]
+    cols = [np.array(c) for c in zip(*cases, strict=True)]
+    want = [rolls(*c, r, limit2) for c in cases]
+    assert rolls(*cols, np.full(len(cases), r), limit2).tolist() == want
+    assert want == [True, True, False, False, False, False]

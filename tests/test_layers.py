@@ -46,3 +46,14 @@ def test_reading_is_one_class_under_both_import_paths():
     assert Reading is seen_by_controllers is made_by_plants
     assert Reading._fields == ("x_m", "y_m", "theta_rad", "wheel_speed_right_rad_s",
                                "wheel_speed_left_rad_s", "current_right_a", "current_left_a")
+
+
+def test_the_plants_import_nothing_of_the_layers_above_them():
+    """The plants (the batch of MuJoCo plants a study steps together included) know nothing
+    of the controllers, the simulation loop, the studies or the sinks: the loops drive them."""
+    above = ("ddwmr_twin.controllers", "ddwmr_twin.sim", "ddwmr_twin.studies",
+             "ddwmr_twin.sinks", "ddwmr_twin.cli", "ddwmr_twin.calibration",
+             "ddwmr_twin.tuning")
+    bad = {str(p.relative_to(PACKAGE)): sorted(m for m in _imports(p) if m.startswith(above))
+           for p in sorted((PACKAGE / "plants").rglob("*.py"))}
+    assert {k: v for k, v in bad.items() if v} == {}

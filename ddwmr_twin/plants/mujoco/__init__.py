@@ -1,7 +1,8 @@
 """The MuJoCo twin: ``models/ddwmr.xml`` read by name and rebuilt from the parameters
 (``model``), our DC motor as the MuJoCo actuator plugin ``ddwmr.dcmotor`` (``plugin/``), the
 actuator layers that turn voltage into wheel torque (``actuators``), the plant that steps
-them (``plant``), and a user's own MJCF robot as that plant (``robot/``, docs/robots.md).
+them (``plant``, its checks in ``checks``), the batch of such plants a study steps together
+(``batch``), and a user's own MJCF robot as that plant (``robot/``, docs/robots.md).
 
 May import: mujoco, numpy, ctypes, ``model``, ``plants.base``, ``io.resources``, ``errors``.
 """
