@@ -236,7 +236,10 @@ def test_a_batched_study_equals_the_per_sample_study_bit_for_bit(per_sample):
     _same_outcomes(two, per_sample)
 
 
-def test_statistics_equal_the_python_layer_study_to_1e_9(per_sample):
+def test_statistics_equal_the_python_layer_study_bit_for_bit(per_sample):
+    """The plugin repeats the Python motor layer's arithmetic operation for operation: a
+    batched study (plugin) and a per-sample study on the Python layer give every statistic
+    equal (measured: all 149 numbers equal; the test allowed 1e-9 relative before)."""
     python = mc.run_study(_eight(2.0, actuator="python"), samples=5, seed=7,
                           series_rate_hz=None)
     batched = mc.run_study(_eight(2.0), samples=5, seed=7, series_rate_hz=None)
@@ -245,7 +248,7 @@ def test_statistics_equal_the_python_layer_study_to_1e_9(per_sample):
     assert set(a) == set(b)
     for key, y in b.items():
         x = a[key]
-        assert x == y or abs(x - y) <= 1e-9 * max(abs(y), 1e-300), (key, x, y)
+        assert x == y or (math.isnan(x) and math.isnan(y)), (key, x, y)
 
 
 def _numbers(d, pre: str = "") -> dict[str, float]:

@@ -58,9 +58,10 @@ def test_motor_step_is_the_exact_solution_for_the_held_speed(u, i0, w):
     end, tau = st.step(i0, u, w)
     mean = quad(i, 0.0, h, epsabs=1e-13)[0] / h
     eta_ratio = DRIVE.gear_efficiency * DRIVE.gear_ratio
+    # rounding and the quadrature's epsabs of 1e-13 only (measured: end 0, torque 1.1e-14)
     assert end == pytest.approx(i(h), rel=1e-12, abs=1e-12)
     assert tau == pytest.approx(eta_ratio * (DRIVE.torque_constant_nm_per_a * mean
-                                             - DRIVE.viscous_friction_nms * w), rel=1e-10)
+                                             - DRIVE.viscous_friction_nms * w), rel=1e-12)
 
 
 @pytest.mark.parametrize("u, i0", [(24.0, 0.0), (24.0, 2.0), (-24.0, -1.0), (24.0, 1.5)])
@@ -79,6 +80,7 @@ def test_current_limit_holds_the_current_at_the_limit_exactly(u, i0):
     end, tau = st.step(i0, u, w)
     mean = quad(i, 0.0, h, epsabs=1e-13, limit=200)[0] / h
     assert abs(end) == lim                       # reached within the step (|ss| = 32 A)
+    # the quadrature of a path with a kink (measured worst 9.9e-10: the limit's corner)
     assert tau == pytest.approx(DRIVE.gear_efficiency * DRIVE.gear_ratio
                                 * DRIVE.torque_constant_nm_per_a * mean, rel=1e-9)
     if abs(i0) < lim:
@@ -171,13 +173,15 @@ def test_reset_puts_the_robot_at_rest_on_its_contacts():
     plant = MujocoPlant(PAPER_PARAMS)
     plant.reset(Pose(0.3, -0.2, 1.0))
     d = plant.data
-    assert np.max(np.abs(d.qacc)) < 1e-6 * 9.81
+    # measured 0 (exactly, here) and 4.5e-13 relative: rounding only; 1e-9 g and 1e-11
+    # leave room for another compiler's rounding in MuJoCo's contact solve
+    assert np.max(np.abs(d.qacc)) < 1e-9 * 9.81
     tr = plant.capture()
     p = PAPER_PARAMS
     weight = 9.81 * p.total_mass_kg
-    assert np.sum(tr[5]) == pytest.approx(weight, rel=1e-9)
+    assert np.sum(tr[5]) == pytest.approx(weight, rel=1e-11)
     caster = 9.81 * p.chassis_mass_kg * p.com_offset_m / p.caster_distance_m
-    assert tr[5][2] == pytest.approx(caster, rel=5e-5)   # the caster's lever arm: 0.25 m
+    assert tr[5][2] == pytest.approx(caster, rel=4.9e-5)   # the caster's lever arm: 0.25 m
     r = plant.read()
     assert (r.x_m, r.y_m) == (0.3, -0.2) and r.theta_rad == pytest.approx(1.0, abs=1e-12)
     assert d.qpos[plant.handles.free_qpos + 2] < 0.5 * (p.right.wheel_radius_m
@@ -228,7 +232,7 @@ def test_the_default_circle_start_is_inside_the_accuracy_budget():
     """The circle's first 3 s (its launch from rest off the path, where every error of the
     step arises) at the default against a converged run (RK4, 0.05 ms): position RMS within
     0.05 mm and the largest wheel-speed error within 0.3 % of the peak, the budget; and
-    within about 3 times the measured 0.00049 mm and 0.0092 % (the previous design at 0.25 ms,
+    within 3 times the measured 0.000491 mm and 0.00916 % (the previous design at 0.25 ms,
     on the whole circle against 0.025 ms: 0.019 mm, 0.17 %)."""
     assert (DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP_S) == ("rk4", 2e-3)
     sc = load_scenario("circle").with_changes(duration_s=3.0)
@@ -237,7 +241,7 @@ def test_the_default_circle_start_is_inside_the_accuracy_budget():
     dw = np.max(np.abs(got.wheel_speed_rad_s - ref.wheel_speed_rad_s))
     rms, peak = float(np.sqrt(np.mean(dp * dp))), float(np.max(np.abs(ref.wheel_speed_rad_s)))
     assert rms <= 0.05e-3 and dw <= 0.003 * peak
-    assert rms <= 1.5e-6 and dw <= 3e-4 * peak
+    assert rms <= 1.45e-6 and dw <= 2.7e-4 * peak
 
 
 @pytest.mark.parametrize("delay_s", [0.0005, 0.001, 0.0015])
