@@ -84,40 +84,42 @@ def free_port() -> int:
 
 def timed_rows(path: Path) -> dict[str, int] | None:
     """Rows on the ``sim_time`` timeline per entity of the .rrd at ``path`` (all its
-    recordings; the blueprint's have no such timeline); ``None`` while the file cannot be read
-    whole (being written)."""
+    recordings; 0 for an entity with static rows only); ``None`` while the file cannot be
+    read whole (being written)."""
     from rerun.chunk import RrdReader
 
-    rows: dict[str, int] = defaultdict(int)
+    rows: dict[str, int] = {}
     try:
         with warnings.catch_warnings():     # a file being written has no footer yet
             warnings.simplefilter("ignore")
             for ch in RrdReader(str(path)).stream():
-                if TIMELINE in ch.to_record_batch().schema.names:
-                    rows[ch.entity_path] += ch.num_rows
+                timed = TIMELINE in ch.to_record_batch().schema.names
+                rows[ch.entity_path] = rows.get(ch.entity_path, 0) + (ch.num_rows if timed
+                                                                       else 0)
     except Exception:       # absent, or its last message half written
         return None
-    return dict(rows)
+    return rows
 
 
 def _wait_for(save_to: Path, like: Path, server: subprocess.Popen, deadline_s: float) -> None:
-    """Until the receiver's file ``save_to`` holds every row of ``like`` on the ``sim_time``
-    timeline, entity by entity (the file the sender wrote beside the stream: once the
-    sender returned it is complete, and the stream has been sent; the receiver may still be
-    writing it). The deadline only turns a hang into a failure."""
+    """Until the receiver's file ``save_to`` holds every entity of ``like`` (but the
+    recording's ``/__properties``) with every row ``like`` holds on the ``sim_time`` timeline
+    (``like``: the file the sender wrote beside the stream; once the sender returned it is
+    complete and the stream sent, but the receiver may still be writing). The deadline only
+    turns a hang into a failure."""
     want = timed_rows(like)
-    assert want, f"the reference recording {like} holds no rows on {TIMELINE}"
+    assert want, f"the reference recording {like} cannot be read or is empty"
+    want.pop("/__properties", None)
     end = time.monotonic() + deadline_s
     while True:
-        got = timed_rows(save_to)
-        if got is not None and all(got.get(e, 0) >= n for e, n in want.items()):
+        got = timed_rows(save_to) or {}
+        short = {e: got.get(e) for e, n in want.items() if e not in got or got[e] < n}
+        if not short:
             return
         if server.poll() is not None or time.monotonic() > end:
-            short = {e: (got or {}).get(e, 0) for e, n in want.items()
-                     if (got or {}).get(e, 0) < n}
-            pytest.fail(f"the live viewer did not receive the recording's rows within "
-                        f"{deadline_s:g} s (server exit {server.poll()}); short, received "
-                        f"of {like.name}'s: {short}")
+            pytest.fail(f"the live viewer did not receive the recording within {deadline_s:g} "
+                        f"s (server exit {server.poll()}); short (rows received of "
+                        f"{like.name}'s, None: absent): {short}")
         time.sleep(0.05)
 
 
@@ -127,9 +129,9 @@ def rerun_receiver(save_to: Path, *, like: Path, deadline_s: float = 120.0):
     stands in for a live viewer and writes what it received to ``save_to``.
 
     The block streams a run to the port and writes the same run to the file ``like``; on
-    leaving it, the receiver is stopped only once ``save_to`` holds every row ``like`` holds
-    on the ``sim_time`` timeline (polled; ``deadline_s`` [s] only turns a hang into a
-    failure): no sleep that a loaded machine could outlast.
+    leaving it, the receiver is stopped only once ``save_to`` holds every entity of ``like``
+    and every row it holds on the ``sim_time`` timeline (polled every 50 ms; ``deadline_s``
+    [s] only turns a hang into a failure): no sleep that a loaded machine could outlast.
     """
     exe = shutil.which("rerun")
     if exe is None:
