@@ -32,18 +32,20 @@ def _path_size_m(result) -> float:
     return float(max(np.ptp(result.x_ref_m), np.ptp(result.y_ref_m)))
 
 
-@pytest.mark.parametrize("scenario", ["eight", str(CAR_CIRCLE), str(HEAVY_EIGHT)],
+@pytest.mark.parametrize("scenario, agree_m", [("eight", 7.5e-3), (str(CAR_CIRCLE), 0.0115),
+                                               (str(HEAVY_EIGHT), 8.8e-3)],
                          ids=["paper_eight", "car_circle", "heavy_base_eight"])
-def test_three_robots_track_from_rest_and_agree_with_the_analytic_model(scenario):
+def test_three_robots_track_from_rest_and_agree_with_the_analytic_model(scenario, agree_m):
     """Steady position error (RMS after the settling window) ≤ 5 mm (measured 0.49 / 0.31 /
-    0.35 mm) and the twin within max(5 mm, 2 % of the path's size) of the analytic model of
-    the derived parameters at every instant (measured max 2.4 / 2.9 / 2.7 mm)."""
+    0.35 mm) and the twin within ``agree_m`` of the analytic model of the derived parameters
+    at every instant (measured max at RK4, 2 ms: 2.64 / 3.93 / 2.96 mm on paths of 1.4 / 0.6
+    / 3 m; the bounds under 3 times that, the issue's max(5 mm, 2 % of the path) well above)."""
     sc = dt.load_scenario(scenario)
     twin, analytic, agreement = compare_plants(sc)
     m = dt.scenario_metrics(sc, twin)
     assert m["tracking"] is True
     assert m["steady_rmse"]["position_m"] <= 5e-3
-    assert agreement["position_max_m"] <= max(5e-3, 0.02 * _path_size_m(twin))
+    assert agreement["position_max_m"] <= agree_m
     assert dt.scenario_metrics(sc, analytic)["tracking"] is True
     if sc.robot is not None:         # the analytic model is the design model derived
         assert analytic.info["params"] == sc.params == twin.info["params"]
@@ -51,9 +53,10 @@ def test_three_robots_track_from_rest_and_agree_with_the_analytic_model(scenario
 
 def test_a_copy_with_a_wheel_axis_the_other_way_tracks_within_1_percent(tmp_path):
     """The car with its left wheel turned so the wheel's axis points right (body zaxis
-    0 −1 0): the same 10 s of the circle within 1 % of the original's figures and of its
-    path's size (measured: 0.0 % and 0.0 mm, the twin negates the axis so the compiled robots
-    agree to rounding)."""
+    0 −1 0): the same 10 s of the circle within 1 % of the original's figures and 0.23 % of
+    its path's size (measured at RK4, 2 ms: RMSE 0.44 % and 0.41 % apart, paths 0.47 mm apart
+    at most on 0.6 m: the twin negates the axis, and the cylinder tyre turned over touches
+    the floor at points mirrored to rounding, which the run carries on)."""
     flipped = car_variant(tmp_path, "car_left_flipped",
                           (LEFT_WHEEL, LEFT_WHEEL.replace('zaxis="0 1 0"', 'zaxis="0 -1 0"')))
     runs = []
@@ -67,7 +70,7 @@ def test_a_copy_with_a_wheel_axis_the_other_way_tracks_within_1_percent(tmp_path
     for key in ("position_m", "theta_rad"):
         assert mb["rmse"][key] == pytest.approx(ma["rmse"][key], rel=0.01), key
     gap = np.hypot(a.x_m - b.x_m, a.y_m - b.y_m).max()
-    assert gap <= 0.01 * _path_size_m(a)
+    assert gap <= 0.0023 * _path_size_m(a)
     assert np.all(b.wheel_speed_rad_s[-1] > 0)      # both wheels turn forward on the circle
 
 
@@ -209,8 +212,10 @@ def test_fit_from_table_2_motors_finds_the_cars_own_far_off_them(tmp_path, car_l
     friction (6 % of its damping, the rest the wheel joints') is at the edge of what this log
     resolves, and the fit says so: held where its interval is wider than ±100 % (the right,
     ±105 %), else reported poorly determined with an interval that holds the truth (the left,
-    ±58 %); the right K_t takes the held friction's share. Tolerances: 1 %, 1.5 %, 3 %,
-    0.1 %, 3 %. (Before the start estimated the radius from the pose and put B_m at its
+    ±58 %); the right K_t takes the held friction's share (measured again at RK4, 2 ms: R
+    0.17 / 0.01 %, K_e·i_G 0.45 / 0.20 %, L 1.03 / 0.17 %, r 0.013 / 0.005 %, K_t·η·i_G
+    1.12 / 0.008 %). Tolerances, under 3 times the worse side: 0.5 %, 1.35 %, 3 %, 0.039 %,
+    3 %. (Before the start estimated the radius from the pose and put B_m at its
     natural scale when kV leaves it nothing, Table 2's B_m, 20× the car's, was held and K_t
     came out 2.3× off on one side, R 9 % off. Before a delay at 0 was left out of the
     covariance the holds are judged by, its spurious width spread to the right inductance,
@@ -231,10 +236,10 @@ def test_fit_from_table_2_motors_finds_the_cars_own_far_off_them(tmp_path, car_l
             lo, hi = fit["intervals_95"][side]["viscous_friction_nms"]
             wheel_side = t.viscous_friction_nms * t.gear_efficiency * t.gear_ratio ** 2
             assert lo <= wheel_side / (g.gear_efficiency * g.gear_ratio ** 2) <= hi, side
-        pairs = {"R": (g.resistance_ohm, t.resistance_ohm, 0.01),
-                 "K_e·i_G": (g.ke_vs * g.gear_ratio, t.ke_vs * t.gear_ratio, 0.015),
+        pairs = {"R": (g.resistance_ohm, t.resistance_ohm, 0.005),
+                 "K_e·i_G": (g.ke_vs * g.gear_ratio, t.ke_vs * t.gear_ratio, 0.0135),
                  "L": (g.inductance_h, t.inductance_h, 0.03),
-                 "r": (g.wheel_radius_m, t.wheel_radius_m, 1e-3),
+                 "r": (g.wheel_radius_m, t.wheel_radius_m, 3.9e-4),
                  "K_t·η·i_G": (g.torque_constant_nm_per_a * g.gear_efficiency * g.gear_ratio,
                                t.torque_constant_nm_per_a * t.gear_efficiency * t.gear_ratio,
                                0.03)}
@@ -253,8 +258,9 @@ def _flat(status: dict, prefix: str = ""):
 def test_the_paper_robot_through_the_general_front_end_runs_as_its_own_builder():
     """models/ddwmr.xml taken as a user's file (found by shape, its plugin actuators removed,
     its frame moved nowhere, its inertias rewritten from MuJoCo's compiled values) runs the
-    paper's eight as the shipped builder does: 10 s within 1e-9 m and 1e-9 rad (measured
-    7.6e-16 m over 30 s)."""
+    paper's eight as the shipped builder does: 10 s within 1e-12 m and 1e-12 rad, rounding
+    (measured 2.4e-16 m and 4.0e-15 rad; 1e-12 for another compiler's rounding, which the
+    closed loop carries on)."""
     from robot_files import PAPER
 
     sc = dt.load_scenario("eight").with_changes(duration_s=10.0)
@@ -262,5 +268,5 @@ def test_the_paper_robot_through_the_general_front_end_runs_as_its_own_builder()
         duration_s=10.0)
     assert general.robot is not None and sc.robot is None
     a, b = dt.run(sc), dt.run(general)
-    assert np.hypot(a.x_m - b.x_m, a.y_m - b.y_m).max() < 1e-9
-    assert np.abs(a.theta_rad - b.theta_rad).max() < 1e-9
+    assert np.hypot(a.x_m - b.x_m, a.y_m - b.y_m).max() < 1e-12
+    assert np.abs(a.theta_rad - b.theta_rad).max() < 1e-12
