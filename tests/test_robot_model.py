@@ -98,14 +98,15 @@ def _twin_figures(params) -> dict[str, float]:
 
 
 @pytest.mark.parametrize("path", [CAR, HEAVY, PAPER], ids=["car", "heavy_base", "paper"])
-def test_derived_design_model_equals_mujocos_own_figures_to_1e_9(path):
+def test_derived_design_model_equals_mujocos_own_figures_to_1e_12(path):
     """Masses, anchors, inertias (the yaw inertia from MuJoCo's own mass matrix), radii,
-    damping: the twin's derivation against MuJoCo on the unchanged file, to 1e-9 (measured:
-    largest difference 2e-17 on the car)."""
+    damping: the twin's derivation against MuJoCo on the unchanged file, to rounding
+    (measured: largest difference 1.4e-17, 5.3e-16 relative; 1e-12 for another platform's
+    rounding; it was 1e-9)."""
     robot = derive(RobotSource(path, *NAMES[path]))
     mine, theirs = _twin_figures(robot.params), _mujoco_figures(path)
     for key, v in theirs.items():
-        assert mine[key] == pytest.approx(v, abs=1e-9, rel=1e-9), key
+        assert mine[key] == pytest.approx(v, abs=1e-12, rel=1e-12), key
 
 
 def test_the_paper_robot_through_the_general_front_end_is_table_2():
@@ -182,19 +183,20 @@ def test_the_plant_model_has_the_parameters_written_in(path, changed):
                       "wheel_damping_nms": 0.02},
             "left": {"wheel_mass_kg": 0.9 * p.left.wheel_mass_kg}})
     got = _plant_figures(*_compiled(robot, p))
-    assert got["total_mass_kg"] == pytest.approx(p.total_mass_kg, rel=1e-9)
-    assert got["total_yaw_inertia_kgm2"] == pytest.approx(p.total_yaw_inertia_kgm2, rel=1e-9)
-    assert got["chassis_mass_kg"] == pytest.approx(p.chassis_mass_kg, rel=1e-9)
-    assert got["com_offset_m"] == pytest.approx(p.com_offset_m, abs=1e-9)
-    assert got["half_track_m"] == pytest.approx(p.half_track_m, abs=1e-9)
+    # rounding only (measured at most 5.4e-15 relative, 2.8e-17 m): 1e-12 (it was 1e-9)
+    assert got["total_mass_kg"] == pytest.approx(p.total_mass_kg, rel=1e-12)
+    assert got["total_yaw_inertia_kgm2"] == pytest.approx(p.total_yaw_inertia_kgm2, rel=1e-12)
+    assert got["chassis_mass_kg"] == pytest.approx(p.chassis_mass_kg, rel=1e-12)
+    assert got["com_offset_m"] == pytest.approx(p.com_offset_m, abs=1e-12)
+    assert got["half_track_m"] == pytest.approx(p.half_track_m, abs=1e-12)
     r_mean = 0.5 * (p.right.wheel_radius_m + p.left.wheel_radius_m)
     assert got["base_height_m"] == pytest.approx(robot.floor_z_m + r_mean, abs=1e-12)
-    assert abs(got["axle_midpoint_x_m"]) < 1e-9
-    assert got["axle_midpoint_z_m"] == pytest.approx(got["base_height_m"], abs=1e-9)
+    assert abs(got["axle_midpoint_x_m"]) < 1e-12
+    assert got["axle_midpoint_z_m"] == pytest.approx(got["base_height_m"], abs=1e-12)
     for side in ("right", "left"):
         s = p.side(side)
-        assert got[f"{side}.wheel_inertia_kgm2"] == pytest.approx(s.wheel_inertia_kgm2, rel=1e-9)
-        assert got[f"{side}.wheel_axis_y"] == pytest.approx(1.0, abs=1e-9)
+        assert got[f"{side}.wheel_inertia_kgm2"] == pytest.approx(s.wheel_inertia_kgm2, rel=1e-12)
+        assert got[f"{side}.wheel_axis_y"] == pytest.approx(1.0, abs=1e-12)
         assert got[f"{side}.wheel_damping_nms"] == pytest.approx(s.wheel_damping_nms)
 
 
@@ -211,7 +213,7 @@ def test_unchanged_parameters_leave_the_files_own_robot():
         k = mujoco.mj_name2id(m, _B, name)
         assert m.body_mass[k] == pytest.approx(f.body_mass[b], rel=1e-12), name
         assert np.sort(m.body_inertia[k]) == pytest.approx(np.sort(f.body_inertia[b]),
-                                                           rel=1e-9), name
+                                                           rel=1e-12), name   # 9.5e-15
     # the car's file puts its origin 0.07 m ahead of the axle: the plant's frame is the axle
     shift = np.array([-0.07, 0.0, 0.0])
     for g in range(f.ngeom):
@@ -239,7 +241,8 @@ def test_the_file_fixes_the_caster_and_a_mesh_wheel_keeps_its_radius(tmp_path):
                        (WHEEL_GEOM, '<geom type="mesh" mesh="tyre" rgba=".5 .5 1 1"/>'))
     mesh_robot = derive(RobotSource(path, "car", ("right", "left")))
     perimeter_radius = 0.03 * sides / math.pi * math.sin(math.pi / sides)
-    assert mesh_robot.params.right.wheel_radius_m == pytest.approx(perimeter_radius, rel=1e-4)
+    # measured 5.6e-6 relative (the mesh's vertices as MuJoCo stores them)
+    assert mesh_robot.params.right.wheel_radius_m == pytest.approx(perimeter_radius, rel=1.7e-5)
     bigger = mesh_robot.params.with_overrides({"right": {"wheel_radius_m": 0.033}})
     with pytest.raises(ParameterError, match="is a mesh"):
         build_robot_spec(mesh_robot, bigger, timestep_s=TIMESTEP_S, integrator="implicitfast",
@@ -310,12 +313,12 @@ def test_where_the_file_puts_the_robot_and_a_missing_free_joint_do_not_matter(tm
         assert r.free_joint is (path != loose)
         for key, v in vars(base.params).items():
             if isinstance(v, float):
-                assert getattr(r.params, key) == pytest.approx(v, rel=1e-9, abs=1e-12), key
+                assert getattr(r.params, key) == pytest.approx(v, rel=1e-12, abs=1e-12), key
         for side in ("right", "left"):
             for key, v in vars(base.params.side(side)).items():
                 if isinstance(v, float):
                     assert getattr(r.params.side(side), key) == pytest.approx(
-                        v, rel=1e-9, abs=1e-12), (side, key)
+                        v, rel=1e-12, abs=1e-12), (side, key)   # measured 2e-15
         sc = dt.load_scenario(car_scenario(tmp_path, path)).with_changes(duration_s=2.0)
         runs.append(dt.run(sc))
     turned, loose_run = runs[1], runs[2]
