@@ -268,7 +268,7 @@ def fit_twin(log: RobotLog | Sequence[RobotLog], *, start: RobotParams = PAPER_P
 def check_no_runaway(fit: FitResult) -> None:
     """CalibrationError if the fitted model's prediction of a training run runs away (a
     wheel faster than the loop's runaway limit, or not finite)."""
-    from ddwmr_twin.sim.loop import RUNAWAY_WHEEL_SPEED_RAD_S
+    from ddwmr_twin.sim.divergence import RUNAWAY_WHEEL_SPEED_RAD_S
 
     for log, pred in zip(fit.logs or (fit.log,), fit.predictions or (fit.prediction,),
                          strict=True):

@@ -32,7 +32,7 @@ from ddwmr_twin.controllers.cascaded import CascadedController
 from ddwmr_twin.controllers.limits import DriveLimits
 from ddwmr_twin.model.elementwise import math_map
 
-__all__ = ["BatchedCascaded", "math_map", "supports"]
+__all__ = ["BatchedCascaded", "supports"]
 
 _TWO_PI = 2.0 * math.pi
 
