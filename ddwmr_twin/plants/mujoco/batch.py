@@ -124,8 +124,10 @@ class MujocoBatch:
         return self._plants[0].steps_for(duration_s)
 
     def close(self) -> None:
-        """Free the MuJoCo models and data (the batch cannot be stepped after)."""
-        self._plants, self._batch = [], None
+        """Free the MuJoCo models and data and the views into them (the batch cannot be
+        observed or stepped after; :attr:`failed` stays)."""
+        for name in ("_sd", "_ps", "_ctrl", "_qpos", "_warn", "_batch", "_plants"):
+            self.__dict__.pop(name, None)
 
     def drop(self, bad: np.ndarray) -> None:
         """Take the runs ``bad`` (a mask over the runs in the batch) out of it."""
