@@ -29,7 +29,7 @@ from ddwmr_twin.controllers.config import ControllerConfig
 from ddwmr_twin.model.params import PAPER_PARAMS
 from ddwmr_twin.model.references import eight as eight_ref
 from ddwmr_twin.plants.base import Reading
-from ddwmr_twin.sim import loop
+from ddwmr_twin.sim import divergence
 from ddwmr_twin.sim.batch_loop import run_batch, unsupported_reason
 from ddwmr_twin.sim.scenario import load_scenario, scenario_from_dict
 from ddwmr_twin.studies import batched as sb
@@ -192,7 +192,7 @@ def test_a_run_that_fails_a_check_leaves_the_batch_and_gets_its_exact_outcome(mo
     spec = spec_for(sc, samples=4, seed=2)
     params = [None, *(spec.sample_params(sc.params, k) for k in range(4))]
     peaks = [float(np.abs(r.wheel_speed_rad_s).max()) for r in run_batch(sc, params)]
-    monkeypatch.setattr(loop, "RUNAWAY_WHEEL_SPEED_RAD_S", float(np.median(peaks)))
+    monkeypatch.setattr(divergence, "RUNAWAY_WHEEL_SPEED_RAD_S", float(np.median(peaks)))
     batched = mc.run_study(sc, samples=4, seed=2, series_rate_hz=None)
     alone = mc.run_study(sc, samples=4, seed=2, series_rate_hz=None, batch=False)
     _same_outcomes(batched, alone)
@@ -236,7 +236,10 @@ def test_a_batched_study_equals_the_per_sample_study_bit_for_bit(per_sample):
     _same_outcomes(two, per_sample)
 
 
-def test_statistics_equal_the_python_layer_study_to_1e_9(per_sample):
+def test_statistics_equal_the_python_layer_study_bit_for_bit(per_sample):
+    """The plugin repeats the Python motor layer's arithmetic operation for operation: a
+    batched study (plugin) and a per-sample study on the Python layer give every statistic
+    equal (measured: all 149 numbers equal; the test allowed 1e-9 relative before)."""
     python = mc.run_study(_eight(2.0, actuator="python"), samples=5, seed=7,
                           series_rate_hz=None)
     batched = mc.run_study(_eight(2.0), samples=5, seed=7, series_rate_hz=None)
@@ -245,7 +248,7 @@ def test_statistics_equal_the_python_layer_study_to_1e_9(per_sample):
     assert set(a) == set(b)
     for key, y in b.items():
         x = a[key]
-        assert x == y or abs(x - y) <= 1e-9 * max(abs(y), 1e-300), (key, x, y)
+        assert x == y or (math.isnan(x) and math.isnan(y)), (key, x, y)
 
 
 def _numbers(d, pre: str = "") -> dict[str, float]:
