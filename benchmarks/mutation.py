@@ -15,16 +15,29 @@ extra: ``pip install -e '.[mutation]'``. Usage:
     python benchmarks/mutation.py model --files references.py params.py
     python benchmarks/mutation.py calibration --files parameters.py --max-children 2
     python benchmarks/mutation.py controllers --survivors  # also list the survivors' diffs
+    python benchmarks/mutation.py plants --sample 50 --seed 22   # a random sample of 50
 
 It prints, per package, the mutants by status and the score killed / (total − skipped), and
 the wall time; ``--json PATH`` writes the same figures.
+
+``--sample N`` tests a seeded uniform random sample of N of the package's mutants instead of
+all of them (a full run of a package is hours on a shared 2-core machine): the mutants are
+generated, listed (sorted by name), N drawn without replacement with ``random.Random(seed)``
+(same seed and code → same sample), and only those run (``mutmut run NAME…``). The score is
+then an estimate of the package's: killed / tested with its 95 % Wilson interval, printed
+beside the seed, N, the package's total mutant count, the wall and CPU time per mutant and
+the time a full run would take at that rate.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import random
+import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -92,34 +105,117 @@ def _results(work: Path, env: dict[str, str]) -> dict[str, str]:
     return status
 
 
+_GENERATE = """
+import os
+import mutmut.__main__ as m
+m.config()
+os.makedirs(m.get_mutants_dir(), exist_ok=True)
+m.copy_src_dir()
+m.copy_also_copy_files()
+m.setup_source_paths()
+m.store_lines_covered_by_tests()
+m.create_mutants(MAX_CHILDREN)
+"""
+"""Generate the mutants only (mutmut's first phase of ``run``), so they can be listed."""
+
+
+def wilson_interval(killed: int, tested: int, *, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion ``killed / tested`` (95 % for the
+    default ``z``), as fractions in [0, 1]; (0, 1) when nothing was tested."""
+    if tested == 0:
+        return 0.0, 1.0
+    p = killed / tested
+    z2n = z * z / tested
+    centre = (p + z2n / 2.0) / (1.0 + z2n)
+    half = z * math.sqrt(p * (1.0 - p) / tested + z2n / (4.0 * tested)) / (1.0 + z2n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def sample_mutants(names: list[str], *, n: int, seed: int) -> list[str]:
+    """A uniform random sample of ``n`` of ``names`` without replacement (all when fewer),
+    drawn from the sorted names with ``random.Random(seed)``: the same names and seed give
+    the same sample, whatever the order they were listed in."""
+    pool = sorted(set(names))
+    return sorted(random.Random(seed).sample(pool, min(n, len(pool))))
+
+
+def _mutant_names(work: Path) -> list[str]:
+    names: list[str] = []
+    for meta in sorted((work / "mutants").rglob("*.meta")):
+        names += json.loads(meta.read_text())["exit_code_by_key"]
+    return names
+
+
+def _children_cpu_s() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def _fail(package: str, what: str, work: Path, proc: subprocess.CompletedProcess) -> None:
+    tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-30:])
+    raise SystemExit(f"mutation: {what} failed for {package} (exit {proc.returncode}) in "
+                     f"{work}:\n{tail}")
+
+
 def run_package(package: str, *, files: list[str], tests: list[str], max_children: int,
-                workdir: Path | None, survivors: bool) -> dict:
-    """Mutate ``ddwmr_twin/<package>`` (or only ``files`` of it) against ``tests``; returns
-    the counts by status, the score and the wall time [s]."""
+                workdir: Path | None, survivors: bool, sample: int | None = None,
+                seed: int = 0) -> dict:
+    """Mutate ``ddwmr_twin/<package>`` (or only ``files`` of it) against ``tests``: every
+    mutant, or a seeded random sample of ``sample`` of them; returns the counts by status,
+    the score (with its 95 % Wilson interval), the wall and CPU times [s]."""
     work = Path(tempfile.mkdtemp(prefix=f"mutation-{package}-", dir=workdir))
     _copy_repo(work)
     (work / "setup.cfg").write_text(_setup_cfg(package, files, tests))
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env["MPLBACKEND"] = "Agg"
     t0 = time.perf_counter()
+    cpu0 = _children_cpu_s()
+    chosen: list[str] = []
+    total = None
+    if sample is not None:
+        gen = subprocess.run([sys.executable, "-c",
+                              _GENERATE.replace("MAX_CHILDREN", str(max_children))],
+                             cwd=work, env=env, capture_output=True, text=True)
+        if gen.returncode != 0:
+            _fail(package, "mutant generation", work, gen)
+        names = _mutant_names(work)
+        total = len(names)
+        chosen = sample_mutants(names, n=sample, seed=seed)
+        if not chosen:
+            raise SystemExit(f"mutation: {package} {files or ''} has no mutants to sample")
     proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children",
-                           str(max_children)], cwd=work, env=env, capture_output=True,
-                          text=True)
+                           str(max_children), *chosen], cwd=work, env=env,
+                          capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    cpu = _children_cpu_s() - cpu0
     if proc.returncode != 0:
         tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-30:])
         raise SystemExit(f"mutation: mutmut run failed for {package} (exit "
                          f"{proc.returncode}) in {work}:\n{tail}")
     status = _results(work, env)
+    if total is None:
+        total = len(status)
+    if chosen:
+        status = {name: status.get(name, "not checked") for name in chosen}
     counts = Counter(status.values())
     skipped = counts.get("skipped", 0)
     tested = len(status) - skipped
     killed = counts.get("killed", 0) + counts.get("timeout", 0)
+    lo, hi = wilson_interval(killed, tested)
+    rate = re.search(r"([0-9.]+) mutations/second", proc.stdout)
+    per_mutant = 1.0 / float(rate.group(1)) if rate and float(rate.group(1)) > 0 else None
     report = {"package": package, "files": files or ["*"], "tests": tests,
+              "total_mutants": total, "sample": sample, "seed": seed if chosen else None,
               "mutants": len(status), "by_status": dict(sorted(counts.items())),
               "killed": killed, "tested": tested,
               "score_percent": round(100.0 * killed / tested, 1) if tested else None,
-              "wall_time_s": round(wall, 1), "workdir": str(work),
+              "wilson95_percent": [round(100.0 * lo, 1), round(100.0 * hi, 1)],
+              "wall_time_s": round(wall, 1), "cpu_time_s": round(cpu, 1),
+              "wall_per_mutant_s": round(per_mutant, 2) if per_mutant else None,
+              "full_run_estimate_s": round(wall - len(status) * per_mutant
+                                           + total * per_mutant) if per_mutant else None,
+              "max_children": max_children,
+              "load_avg_1_5_15": [round(x, 2) for x in os.getloadavg()], "workdir": str(work),
               "survived": sorted(k for k, v in status.items() if v != "killed"
                                  and v != "timeout")}
     if survivors:
@@ -128,6 +224,16 @@ def run_package(package: str, *, files: list[str], tests: list[str], max_childre
                                   env=env, capture_output=True, text=True)
             print(diff.stdout)
     return report
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}")
+    return value
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -143,6 +249,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workdir", type=Path, default=None,
                     help="where the scratch copies go (default: the system's temp dir)")
     ap.add_argument("--survivors", action="store_true", help="print every survivor's diff")
+    ap.add_argument("--sample", type=_positive, default=None, metavar="N",
+                    help="test a seeded uniform random sample of N mutants per package "
+                         "(default: every mutant)")
+    ap.add_argument("--seed", type=int, default=22,
+                    help="the sample's random seed (default 22; same seed, same sample)")
     ap.add_argument("--json", type=Path, default=None, help="write the figures here")
     args = ap.parse_args(argv)
     try:
@@ -156,10 +267,16 @@ def main(argv: list[str] | None = None) -> int:
         tests = list(args.tests) if args.tests is not None else list(PACKAGES[package])
         r = run_package(package, files=args.files, tests=tests,
                         max_children=args.max_children, workdir=args.workdir,
-                        survivors=args.survivors)
+                        survivors=args.survivors, sample=args.sample, seed=args.seed)
         reports.append(r)
-        print(f"{package}: {r['killed']}/{r['tested']} killed ({r['score_percent']} %), "
-              f"{r['mutants']} mutants {r['by_status']}, {r['wall_time_s']} s; "
+        lo, hi = r["wilson95_percent"]
+        drawn = (f"a sample of {r['mutants']} (seed {r['seed']}) of {r['total_mutants']} "
+                 f"mutants" if r["seed"] is not None else f"{r['mutants']} mutants")
+        print(f"{package}: {r['killed']}/{r['tested']} killed ({r['score_percent']} %, 95 % "
+              f"Wilson {lo}-{hi} %), {drawn} {r['by_status']}, {r['wall_time_s']} s wall, "
+              f"{r['cpu_time_s']} s CPU, {r['wall_per_mutant_s']} s per mutant at "
+              f"{r['max_children']} at once (full run ~{r['full_run_estimate_s']} s), load "
+              f"{r['load_avg_1_5_15']}; "
               f"scratch copy {r['workdir']}")
         for name in r["survived"]:
             print(f"    not killed: {name}")
