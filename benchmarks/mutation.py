@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import random
 import re
@@ -119,16 +118,15 @@ m.create_mutants(MAX_CHILDREN)
 """Generate the mutants only (mutmut's first phase of ``run``), so they can be listed."""
 
 
-def wilson_interval(killed: int, tested: int, *, z: float = 1.959964) -> tuple[float, float]:
-    """The Wilson score interval of a binomial proportion ``killed / tested`` (95 % for the
-    default ``z``), as fractions in [0, 1]; (0, 1) when nothing was tested."""
+def wilson_interval(killed: int, tested: int) -> tuple[float, float]:
+    """The 95 % Wilson score interval of the binomial proportion ``killed / tested``
+    (``scipy.stats.binomtest``), as fractions in [0, 1]; (0, 1) when nothing was tested."""
     if tested == 0:
         return 0.0, 1.0
-    p = killed / tested
-    z2n = z * z / tested
-    centre = (p + z2n / 2.0) / (1.0 + z2n)
-    half = z * math.sqrt(p * (1.0 - p) / tested + z2n / (4.0 * tested)) / (1.0 + z2n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    from scipy.stats import binomtest
+
+    ci = binomtest(killed, tested).proportion_ci(confidence_level=0.95, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def sample_mutants(names: list[str], *, n: int, seed: int) -> list[str]:
