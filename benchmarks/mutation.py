@@ -234,9 +234,34 @@ def _positive(text: str) -> int:
     return value
 
 
+def check_mutants(work: Path, names: list[str], tests: list[str]) -> dict[str, str]:
+    """Run ``tests`` (paths of the worktree, copied in afresh) against each mutant ``names``
+    of an earlier run's scratch copy ``work``, with pytest directly (``-x``: the first failure
+    kills it): the re-check of a survivor against tests other than its package's, or against
+    a test added to kill it. Returns each mutant's status, killed or survived."""
+    mutants = work / "mutants"
+    if not mutants.is_dir():
+        raise SystemExit(f"mutation: {work} holds no mutants/ (not a scratch copy of a run)")
+    shutil.rmtree(mutants / "tests")
+    shutil.copytree(REPO / "tests", mutants / "tests", ignore=shutil.ignore_patterns(
+        "__pycache__", "*.pyc"))
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env["MPLBACKEND"] = "Agg"
+    status: dict[str, str] = {}
+    for name in names:
+        env["MUTANT_UNDER_TEST"] = name
+        proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p",
+                               "no:cacheprovider", *tests], cwd=mutants, env=env,
+                              capture_output=True, text=True)
+        status[name] = {0: "survived", 1: "killed"}.get(proc.returncode,
+                                                        f"error (pytest exit {proc.returncode})")
+        print(f"    {status[name]}: {name}", flush=True)
+    return status
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("packages", nargs="+", choices=sorted(PACKAGES),
+    ap.add_argument("packages", nargs="*", choices=sorted(PACKAGES),
                     help="core packages to mutate (under ddwmr_twin/)")
     ap.add_argument("--files", nargs="*", default=[],
                     help="only these files of the package (e.g. limits.py); default all")
@@ -253,13 +278,28 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=22,
                     help="the sample's random seed (default 22; same seed, same sample)")
     ap.add_argument("--json", type=Path, default=None, help="write the figures here")
+    ap.add_argument("--check", type=Path, default=None, metavar="WORKDIR",
+                    help="re-check the mutants named by --mutants of an earlier run's scratch "
+                         "copy against --tests (the worktree's test files), without mutmut")
+    ap.add_argument("--mutants", nargs="*", default=[], help="mutant names for --check")
     args = ap.parse_args(argv)
+    if args.check is not None:
+        if not args.mutants or not args.tests:
+            print("mutation: --check needs --mutants NAME... and --tests FILE...",
+                  file=sys.stderr)
+            return 2
+        status = check_mutants(args.check, list(args.mutants), list(args.tests))
+        killed = sum(v == "killed" for v in status.values())
+        print(f"{killed}/{len(status)} killed")
+        return 0
     try:
         import mutmut  # noqa: F401
     except ImportError:
         print("mutation: mutmut is not installed: pip install -e '.[mutation]'",
               file=sys.stderr)
         return 2
+    if not args.packages:
+        ap.error(f"name a core package: {', '.join(sorted(PACKAGES))}")
     reports = []
     for package in args.packages:
         tests = list(args.tests) if args.tests is not None else list(PACKAGES[package])
