@@ -261,7 +261,7 @@ def check_mutants(work: Path, names: list[str], tests: list[str]) -> dict[str, s
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("packages", nargs="*", choices=sorted(PACKAGES),
+    ap.add_argument("packages", nargs="*", metavar="PACKAGE",
                     help="core packages to mutate (under ddwmr_twin/)")
     ap.add_argument("--files", nargs="*", default=[],
                     help="only these files of the package (e.g. limits.py); default all")
@@ -298,8 +298,11 @@ def main(argv: list[str] | None = None) -> int:
         print("mutation: mutmut is not installed: pip install -e '.[mutation]'",
               file=sys.stderr)
         return 2
-    if not args.packages:
-        ap.error(f"name a core package: {', '.join(sorted(PACKAGES))}")
+    unknown = [p for p in args.packages if p not in PACKAGES]
+    if unknown or not args.packages:
+        print(f"mutation: unknown or no package {' '.join(unknown)!r}; expected one or more "
+              f"of {', '.join(sorted(PACKAGES))}", file=sys.stderr)
+        return 2
     reports = []
     for package in args.packages:
         tests = list(args.tests) if args.tests is not None else list(PACKAGES[package])

@@ -102,7 +102,7 @@ def test_an_unknown_chassis_lists_the_first_bodies_and_counts_the_rest(tmp_path)
     m = mujoco.MjModel.from_xml_path(str(path))
     n_bodies = m.nbody - 1
     assert n_bodies == 20
-    with pytest.raises(RobotFileError, match="robot.chassis 'lorry'") as err:
+    with pytest.raises(RobotFileError, match=r"robot\.chassis 'lorry'") as err:
         derive(RobotSource(path, "lorry", ("right", "left")))
     assert f"and {n_bodies - 12} more" in str(err.value)
     assert "'crate16'" not in str(err.value)
@@ -115,8 +115,8 @@ def test_a_wheel_geom_turned_by_euler_angles_about_its_axis_scales_like_the_plai
     geometry, to 1e-12 (kills ``scaling._scale`` dropping the Euler angles' quaternion)."""
     assert CAR_TEXT.count('<geom class="wheel"/>') == 2
     right = '<joint name="right"/>\n        <geom class="wheel"/>'
-    turned = car_variant(tmp_path, "euler_wheel",
-                         (right, right.replace('class="wheel"/>', 'class="wheel" euler="0 0 40"/>')))
+    turned = car_variant(tmp_path, "euler_wheel", (right, right.replace(
+        'class="wheel"/>', 'class="wheel" euler="0 0 40"/>')))
     sizes = []
     for path in (CAR, turned):
         robot = derive(RobotSource(path, "car", ("right", "left")))
@@ -131,3 +131,22 @@ def test_a_wheel_geom_turned_by_euler_angles_about_its_axis_scales_like_the_plai
         sizes.append(np.array([m.geom_size[g] for g in geoms]))
         assert m.geom_size[geoms[0]][0] == pytest.approx(p.right.wheel_radius_m, rel=1e-12)
     np.testing.assert_allclose(sizes[1], sizes[0], rtol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["cylinder", "capsule"])
+@pytest.mark.parametrize("orientation", ['zaxis="0 1 0"', 'euler="90 0 0"', 'zaxis="1 0 0"'])
+def test_a_cylinder_caster_lying_on_its_side_is_a_roller_of_its_radius(tmp_path, kind,
+                                                                      orientation):
+    """The car's sphere caster replaced by a cylinder or capsule of the same radius lying on
+    its side (axis across or along the car): its lowest point is its radius below its centre,
+    at the same distance ahead of the axle as the sphere's, the middle of the line it rests on
+    (to 1e-12). Before, an axis level to rounding (its down component ±1e-17) put the point
+    at one end: 0.14 m instead of 0.15 m along the car (found from ``geometry.lowest_point``'s
+    surviving mutant that divides the axial term by the sign of that component)."""
+    sphere = 'type="sphere" size=".015"'
+    cylinder = f'type="{kind}" size=".015 .01" {orientation}'
+    path = car_variant(tmp_path, "roller", (sphere, cylinder))
+    roller = derive(RobotSource(path, "car", ("right", "left"))).params
+    ball = derive(RobotSource(CAR, "car", ("right", "left"))).params
+    assert roller.caster_radius_m == pytest.approx(0.015, abs=1e-12)
+    assert roller.caster_distance_m == pytest.approx(ball.caster_distance_m, abs=1e-12)

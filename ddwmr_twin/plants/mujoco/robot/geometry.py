@@ -73,17 +73,20 @@ def lowest_point(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> np.ndarr
     s = np.array(model.geom_size[g], float)
     kind = int(model.geom_type[g])
     down = rot.T @ np.array([0.0, 0.0, -1.0])
+    # the end of a capsule or cylinder axis that points down; none when the axis lies level
+    # (to rounding: the whole line under it is lowest, and its middle is under the centre)
+    end = float(np.sign(down[2])) if abs(down[2]) > 1e-12 else 0.0
     if kind == _G.mjGEOM_SPHERE:
         local = s[0] * down
     elif kind == _G.mjGEOM_CAPSULE:
-        local = np.array([0.0, 0.0, s[1] * np.sign(down[2])]) + s[0] * down
+        local = np.array([0.0, 0.0, s[1] * end]) + s[0] * down
     elif kind == _G.mjGEOM_ELLIPSOID:
         local = s[:3] ** 2 * down / float(np.linalg.norm(s[:3] * down))
     elif kind == _G.mjGEOM_CYLINDER:
         radial = np.array([down[0], down[1], 0.0])
         n = float(np.linalg.norm(radial))
         local = (s[0] * radial / n if n > 1e-12 else np.zeros(3)) + \
-            np.array([0.0, 0.0, s[1] * np.sign(down[2])])
+            np.array([0.0, 0.0, s[1] * end])
     elif kind == _G.mjGEOM_BOX:
         local = np.where(np.abs(down) > 1e-12, np.sign(down), 0.0) * s[:3]
     elif kind == _G.mjGEOM_MESH:
