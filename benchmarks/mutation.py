@@ -26,7 +26,9 @@ generated, listed (sorted by name), N drawn without replacement with ``random.Ra
 (same seed and code → same sample), and only those run (``mutmut run NAME…``). The score is
 then an estimate of the package's: killed / tested with its 95 % Wilson interval, printed
 beside the seed, N, the package's total mutant count, the wall and CPU time per mutant and
-the time a full run would take at that rate.
+the time a full run would take at that rate. A run stopped with Ctrl-C (SIGINT to mutmut)
+reports the mutants it tested; the rest are "not checked" and left out of the score (mutmut
+tests the mutants with the fastest tests first, so a cut-short sample leans to those).
 """
 
 from __future__ import annotations
@@ -198,7 +200,8 @@ def run_package(package: str, *, files: list[str], tests: list[str], max_childre
     if chosen:
         status = {name: status.get(name, "not checked") for name in chosen}
     counts = Counter(status.values())
-    skipped = counts.get("skipped", 0)
+    # skipped: excluded by mutmut; not checked: the run was interrupted (Ctrl-C) before them
+    skipped = counts.get("skipped", 0) + counts.get("not checked", 0)
     tested = len(status) - skipped
     killed = counts.get("killed", 0) + counts.get("timeout", 0)
     lo, hi = wilson_interval(killed, tested)
@@ -216,8 +219,8 @@ def run_package(package: str, *, files: list[str], tests: list[str], max_childre
                                            + total * per_mutant) if per_mutant else None,
               "max_children": max_children,
               "load_avg_1_5_15": [round(x, 2) for x in os.getloadavg()], "workdir": str(work),
-              "survived": sorted(k for k, v in status.items() if v != "killed"
-                                 and v != "timeout")}
+              "survived": sorted(k for k, v in status.items()
+                                 if v not in ("killed", "timeout", "not checked"))}
     if survivors:
         for name in report["survived"]:
             diff = subprocess.run([sys.executable, "-m", "mutmut", "show", name], cwd=work,
