@@ -65,3 +65,4 @@ def test_a_tipped_over_error_gives_the_chassis_tilt_it_ended_the_period_with(act
     assert tilt > TIP_OVER_TILT_RAD
     said = float(re.search(r"tilt = ([0-9.]+) rad", str(exc.value)).group(1))
     assert said == pytest.approx(tilt, abs=6e-4)
+
