@@ -1,8 +1,11 @@
 """The contact forces a recording draws are MuJoCo's own: each wheel's captured contact force
 (``MujocoPlant.capture``) is the external force MuJoCo's constraint solve puts on that wheel.
 
-Gap found by the sampled mutation run of ``plants`` (docs/testing.md): the force's rotation
-to the world frame with a tangent's sign flipped passed every test."""
+and a horizontal push leaves the contacts carrying the robot's weight.
+
+Gaps found by the sampled mutation run of ``plants`` (docs/testing.md): the force's rotation
+to the world frame with a tangent's sign flipped, and a push with a 1 N vertical part, passed
+every test."""
 
 from __future__ import annotations
 
@@ -43,3 +46,22 @@ def test_captured_wheel_contact_forces_are_mujocos_external_forces_on_the_wheels
         assert normal[k] > 1.0
         assert abs(external[0]) > 1e-3 * normal[k] and abs(external[1]) > 1e-3 * normal[k]
         np.testing.assert_allclose(force[k], external, rtol=0, atol=1e-12 * normal[k])
+
+
+@pytest.mark.parametrize("push_n", [0.0, 20.0])
+def test_a_horizontal_push_leaves_the_contacts_carrying_the_robots_weight(push_n):
+    """A push along x (``set_external_wrench(push, 0, 0)``) held for 20 periods from rest:
+    the contacts' vertical forces add up to the robot's weight m g (to 2e-4 relative;
+    measured 5.6e-5 with 20 N, from the chassis's pitching, 2e-13 without): a horizontal push
+    has no vertical part (kills ``set_external_wrench`` with a 1 N vertical force)."""
+    plant, period = _plant("plugin")
+    m = plant.model
+    weight_n = float(m.body_mass.sum()) * -float(m.opt.gravity[2])
+    plant.set_external_wrench(push_n, 0.0, 0.0)
+    for _ in range(20):
+        plant.set_voltage(0.0, 0.0)
+        plant.advance(period)
+    force = plant.capture()[4]
+    touching = ~np.isnan(force[:, 2])
+    assert touching.sum() >= 3                       # both wheels and a caster
+    assert float(force[touching, 2].sum()) == pytest.approx(weight_n, rel=2e-4)
