@@ -16,6 +16,8 @@ extra: ``pip install -e '.[mutation]'``. Usage:
     python benchmarks/mutation.py calibration --files parameters.py --max-children 2
     python benchmarks/mutation.py controllers --survivors  # also list the survivors' diffs
     python benchmarks/mutation.py plants --sample 50 --seed 22   # a random sample of 50
+    python benchmarks/mutation.py --check /tmp/mutation-plants-XXXX --mutants NAME... \
+        --tests tests/test_faults.py        # re-check mutants of a run against other tests
 
 It prints, per package, the mutants by status and the score killed / (total − skipped), and
 the wall time; ``--json PATH`` writes the same figures.
