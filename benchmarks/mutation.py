@@ -295,6 +295,10 @@ def main(argv: list[str] | None = None) -> int:
             print("mutation: --check needs --mutants NAME... and --tests FILE...",
                   file=sys.stderr)
             return 2
+        if not (args.check / "mutants").is_dir():
+            print(f"mutation: --check {args.check} holds no mutants/ (expected the scratch copy "
+                  "of an earlier run)", file=sys.stderr)
+            return 2
         status = check_mutants(args.check, list(args.mutants), list(args.tests))
         killed = sum(v == "killed" for v in status.values())
         print(f"{killed}/{len(status)} killed")
