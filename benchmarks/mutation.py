@@ -9,7 +9,7 @@ when a test fails, *survived* when every test passes; a survivor is either a gap
 or an equivalent mutant (no behaviour changes: see docs/testing.md for the list).
 
 Not part of the default CI (it takes minutes to hours per package). Needs the ``mutation``
-extra: ``pip install -e '.[mutation]'``. Usage:
+extra: ``pip install -e '.[test,mutation]'`` (the tests' own dependencies too). Usage:
 
     python benchmarks/mutation.py controllers            # one package, its default tests
     python benchmarks/mutation.py model --files references.py params.py
@@ -84,7 +84,7 @@ def _setup_cfg(package: str, files: list[str], tests: list[str]) -> str:
     lines += [f"    {p}" for p in only]
     lines += ["also_copy=", "    models", "    scenarios", "    README.md",
               "pytest_add_cli_args=", "    -q", "    -p", "    no:cacheprovider",
-              "    -x", "pytest_add_cli_args_test_selection="]
+              "    -x", "    -n", "    0", "pytest_add_cli_args_test_selection="]
     lines += [f"    {t}" for t in tests]
     return "\n".join(lines) + "\n"
 
@@ -257,8 +257,8 @@ def check_mutants(work: Path, names: list[str], tests: list[str]) -> dict[str, s
     status: dict[str, str] = {}
     for name in names:
         env["MUTANT_UNDER_TEST"] = name
-        proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p",
-                               "no:cacheprovider", *tests], cwd=mutants, env=env,
+        proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-n", "0",
+                               "-p", "no:cacheprovider", *tests], cwd=mutants, env=env,
                               capture_output=True, text=True)
         status[name] = {0: "survived", 1: "killed"}.get(proc.returncode,
                                                         f"error (pytest exit {proc.returncode})")
@@ -306,7 +306,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         import mutmut  # noqa: F401
     except ImportError:
-        print("mutation: mutmut is not installed: pip install -e '.[mutation]'",
+        print("mutation: mutmut is not installed: pip install -e '.[test,mutation]'",
               file=sys.stderr)
         return 2
     unknown = [p for p in args.packages if p not in PACKAGES]
