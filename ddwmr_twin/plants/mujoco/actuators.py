@@ -452,7 +452,9 @@ class PluginDCMotor:
         an instability warning since the reset, 2 for a chassis tilted past ``cos_tip`` (the
         free joint's quaternion x, y at ``qpos[tilt_adr]``, ``qpos[tilt_adr + 1]``), else 4
         when a drive wheel slides at the new state (``MujocoPlant._sliding_now``; the wheel
-        sensors' addresses and the radii and squared speed limit as ctypes arrays)."""
+        sensors' addresses and the radii and squared speed limit as ctypes arrays). The
+        arguments as :func:`~ddwmr_twin.plants.mujoco.plugin.library.period_function` takes
+        them: ``nstep`` and ``tilt_adr`` ints, ``cos_tip`` a ``ctypes.c_double``."""
         return partial(period_function(), ctypes.c_void_p(self._model._address),
                        ctypes.c_void_p(self._data._address))
 

@@ -7,15 +7,16 @@ the data, so the warning is the only trace) and a chassis tipped over raise
 
 from __future__ import annotations
 
+import ctypes
 import math
 import threading
 
 import mujoco
 
-from ddwmr_twin.errors import SimulationError
+from ddwmr_twin.errors import PluginUnavailable, SimulationError
 
 __all__ = ["TIP_OVER_TILT_RAD", "COS_TIP", "INSTABILITY", "install_warning_handler",
-           "clear_last_warning", "raise_if_failed"]
+           "stage_timers_off", "clear_last_warning", "raise_if_failed"]
 
 TIP_OVER_TILT_RAD = 0.5
 """Tilt of the chassis (angle between its z axis and the vertical) beyond which the robot is
@@ -43,6 +44,41 @@ def install_warning_handler() -> None:
     """Keep MuJoCo's warning texts for the errors (unless someone installed a handler)."""
     if mujoco.get_mju_user_warning() is None:
         mujoco.set_mju_user_warning(_warning_handler)
+
+
+def stage_timers_off() -> None:
+    """Switch off MuJoCo's per-stage profiling timers (``data.timer``), unless someone
+    installed their own ``mjcb_time``.
+
+    The Python bindings install a default ``mjcb_time`` that reads the clock at every stage of
+    every step (some 40 reads per RK4 step of the robot): where a clock read costs 0.3 µs (this
+    project's VMs) that is about 14 % of a physics step. The twin never reads ``data.timer``,
+    and the simulation is the same bit for bit without it (timers are not part of the state).
+    The setting is MuJoCo's, process-wide: ``data.timer`` then stays zero, until
+    ``mujoco.set_mjcb_time`` installs a timer again. The bindings offer no way to clear their
+    default (``set_mjcb_time(None)`` restores it), so the pointer is cleared in libmujoco
+    through ctypes; where that library cannot be found the timers stay on."""
+    if mujoco.get_mjcb_time() is not None:      # a user's timer: theirs
+        return
+    pointer = _timer_pointer()
+    if pointer is not None and pointer.value:
+        pointer.value = None
+
+
+def _timer_pointer() -> ctypes.c_void_p | None:
+    """libmujoco's ``mjcb_time`` (the library this process loaded), or ``None``."""
+    if "pointer" not in _timer:
+        from ddwmr_twin.plants.mujoco.plugin.build import mujoco_files
+
+        try:
+            lib = ctypes.CDLL(str(mujoco_files()[1]))    # the one loaded: same handle
+            _timer["pointer"] = ctypes.c_void_p.in_dll(lib, "mjcb_time")
+        except (PluginUnavailable, OSError, ValueError):
+            _timer["pointer"] = None
+    return _timer["pointer"]
+
+
+_timer: dict[str, ctypes.c_void_p | None] = {}
 
 
 def clear_last_warning() -> None:

@@ -34,6 +34,7 @@ from ddwmr_twin.plants.mujoco.checks import (
     clear_last_warning,
     install_warning_handler,
     raise_if_failed,
+    stage_timers_off,
 )
 from ddwmr_twin.plants.mujoco.model import PAPER_NAMES, RobotHandles, build_spec, compile_spec
 from ddwmr_twin.plants.mujoco.readout import sensor_reader
@@ -85,6 +86,7 @@ class MujocoPlant:
                  integrator: str = DEFAULT_INTEGRATOR, actuator: str = "plugin",
                  spec_edits: Sequence[SpecEdit] = (), robot: object | None = None) -> None:
         install_warning_handler()
+        stage_timers_off()
         self.params = params
         self.robot = robot
         self.names = PAPER_NAMES
@@ -124,6 +126,7 @@ class MujocoPlant:
         radii = (params.right.wheel_radius_m, params.left.wheel_radius_m)
         self._slide = (radii[0], radii[1], SLIDE_SPEED_M_S ** 2)
         self._c_slide = ((ctypes.c_int * 4)(*self._wheel_adr), (ctypes.c_double * 3)(*self._slide))
+        self._c_cos_tip = ctypes.c_double(COS_TIP)
         self._sliding = False
         self._dt_now = self.timestep_s
         self.fine_periods = 0
@@ -225,7 +228,7 @@ class MujocoPlant:
         n, dt = fine_plan(duration_s, self.timestep_s) if sliding else \
             whole_plan(duration_s, self.timestep_s)
         call = None if self._period is None else partial(
-            self._period, n, self._tilt_adr, COS_TIP, *self._c_slide)
+            self._period, n, self._tilt_adr, self._c_cos_tip, *self._c_slide)
         return n, dt, call
 
     def _sliding_now(self) -> bool:

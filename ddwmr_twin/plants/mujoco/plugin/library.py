@@ -144,16 +144,18 @@ def period_function():
     """The library's ``ddwmr_period(model, data, nstep, tilt_adr, cos_tip, wheel_adr, slide)
     -> int`` (a control period of the MuJoCo plant in one call, ``dcmotor.c``) as a ctypes
     function: arguments ``ctypes.c_void_p`` of ``MjModel._address`` and ``MjData._address``,
-    two ints, a float, ``(ctypes.c_int * 4)`` and ``(ctypes.c_double * 3)`` arrays; it
-    releases the GIL while it runs. Loads the plugin first (ensure_plugin)."""
+    two Python ints, a ``ctypes.c_double``, ``(ctypes.c_int * 4)`` and ``(ctypes.c_double * 3)``
+    arrays; it releases the GIL while it runs. Loads the plugin first (ensure_plugin).
+
+    The function has no ``argtypes``: the per-tick call then passes its ctypes objects as they
+    are (1.0 µs a call against 2.4 µs through ``argtypes`` converters), so the arguments must
+    be of exactly those types (a Python float for ``cos_tip`` raises ``ctypes.ArgumentError``).
+    """
     fn = _state.get("period")
     if fn is None:
         ensure_plugin()
-        fn = _state["handle"].ddwmr_period  # type: ignore[attr-defined]
+        fn = _state["handle"]["ddwmr_period"]  # type: ignore[index]  # its own, uncached
         fn.restype = ctypes.c_int
-        fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_int,
-                       ctypes.c_double, ctypes.POINTER(ctypes.c_int),
-                       ctypes.POINTER(ctypes.c_double)]
         _state["period"] = fn
     return fn
 
