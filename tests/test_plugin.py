@@ -354,3 +354,28 @@ def test_mujoco_rollout_sees_the_motors() -> None:
     ps0 = mujoco.mj_stateSize(m, spec) - m.npluginstate
     np.testing.assert_array_equal(states[0, per - 1::per, [ps0 + adr[0], ps0 + adr[1]]].T,
                                   res.current_a[1:])
+
+
+def test_the_plant_switches_the_bindings_stage_timers_off_but_leaves_a_users_timer() -> None:
+    """MuJoCo's default per-stage timers read the clock ~40 times per RK4 step (issue 23):
+    a plant switches them off, so a step leaves ``data.timer`` at zero; a timer the user
+    installed stays in place and keeps being called."""
+    mujoco.set_mjcb_time(None)               # the bindings' default timer
+    plant = MujocoPlant(PAPER_PARAMS)
+    plant.advance(0.002)
+    step = plant.data.timer[mujoco.mjtTimer.mjTIMER_STEP]
+    assert step.number == 1 and step.duration == 0.0
+    calls = []
+
+    def users_timer() -> float:
+        calls.append(1)
+        return float(len(calls))
+
+    mujoco.set_mjcb_time(users_timer)
+    try:
+        other = MujocoPlant(PAPER_PARAMS)
+        other.advance(0.002)
+        assert mujoco.get_mjcb_time() is users_timer
+        assert calls and other.data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration > 0.0
+    finally:
+        mujoco.set_mjcb_time(None)
