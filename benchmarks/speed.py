@@ -30,7 +30,10 @@ Measured in one run, interleaved, each as the minimum and the median of --repeat
   same controller, same rate; its trajectory is printed against the analytic plant's.
 
 The ratios use the minima (the least disturbed repetition on a shared machine); the medians
-are printed beside them. ``--profile`` instead prints where one twin run spends its time
+are printed beside them. Beside the wall times, the CPU time (``time.process_time``) of the
+twin's and the previous default's simulation loops (the same span as ``wall_time_s``): on a
+loaded machine the wall time counts other jobs' turns, the CPU time only this process's.
+``--profile`` instead prints where one twin run spends its time
 (cProfile, the functions by their own time).
 
 Usage: python benchmarks/speed.py [--repeat N] [--baseline DIR] [--json PATH] [--profile]
@@ -106,6 +109,24 @@ def _baseline_wall(tree: str) -> float:
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, check=True, cwd=tree)
     return float(out.stdout.split()[-1])
+
+
+class _LoopCpu:
+    """The CPU time [s] of each simulation loop that runs (``ddwmr_twin.sim.loop._loop``,
+    the span ``result.wall_time_s`` measures), appended to ``self.times``."""
+
+    def __init__(self) -> None:
+        from ddwmr_twin.sim import loop
+
+        self.times: list[float] = []
+        inner = loop._loop
+
+        def timed(*args, **kwargs) -> None:
+            c0 = time.process_time()
+            inner(*args, **kwargs)
+            self.times.append(time.process_time() - c0)
+
+        loop._loop = timed
 
 
 def _profile(sc) -> None:
@@ -193,13 +214,17 @@ def main() -> None:
     n_steps = round(sc.duration_s / sc.plant.timestep_s)
     ticks = round(sc.duration_s / sc.controller.period_s)
     twin, pyl, floor, replay, analytic, peer, prev, base = [], [], [], [], [], [], [], []
+    twin_cpu, prev_cpu = [], []
     replay_dev = math.nan
+    cpu = _LoopCpu()
     for _ in range(args.repeat):
         result = run(sc)
         if result.info.get("actuator") != "plugin":
             raise SystemExit("the twin did not run on the plugin: nothing to measure")
         twin.append(result.wall_time_s)
+        twin_cpu.append(cpu.times[-1])
         prev.append(run(previous).wall_time_s)
+        prev_cpu.append(cpu.times[-1])
         if args.baseline:
             base.append(_baseline_wall(args.baseline))
         pyl.append(run(python_layer).wall_time_s)
@@ -232,6 +257,10 @@ def main() -> None:
         "python_per_tick_s": (min(twin) - min(replay)) / ticks,
         "previous_default_setting_s": {"min": min(prev), "median": med(prev)},
         "twin_over_previous_default_setting": min(twin) / min(prev),
+        "twin_plugin_cpu_s": {"min": min(twin_cpu), "median": med(twin_cpu)},
+        "previous_default_setting_cpu_s": {"min": min(prev_cpu), "median": med(prev_cpu)},
+        "real_time_factor_cpu": sc.duration_s / min(twin_cpu),
+        "twin_over_previous_default_setting_cpu": min(twin_cpu) / min(prev_cpu),
         "load_average": list(os.getloadavg()),
     }
     if base:
@@ -253,6 +282,11 @@ def main() -> None:
               "previous_default_setting_s")
           + f"   default / previous = {fig['twin_over_previous_default_setting']:.3f} "
           "(target <= 0.5)")
+    print(row("twin, CPU time of the loop", "twin_plugin_cpu_s")
+          + f"   {fig['real_time_factor_cpu']:.0f}x real time per CPU-second")
+    print(row("the previous default setting, CPU time of the loop",
+              "previous_default_setting_cpu_s")
+          + f"   default / previous = {fig['twin_over_previous_default_setting_cpu']:.3f}")
     if base:
         print(row(f"{args.baseline} at its own default (subprocess)", "baseline_s")
               + f"   default / baseline = {fig['twin_over_baseline']:.3f} (target <= 0.5)")
