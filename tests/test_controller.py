@@ -296,3 +296,24 @@ def test_latency_must_be_a_whole_number():
         InnerLoop(ControllerConfig(), PAPER_PARAMS, latency_periods=-1)
     with pytest.raises(ParameterError, match="latency_periods"):
         InnerLoop(ControllerConfig(), dataclasses.replace(PAPER_PARAMS), latency_periods=1.5)
+
+
+def test_a_design_is_shared_for_equal_arguments_only_and_read_only() -> None:
+    """inner_design computes a design once per process for the same config and nominal
+    model (issue 23: a study's runs all design on one nominal model), never for a model one
+    bit away, and its arrays cannot be changed by one of the controllers sharing it."""
+    from ddwmr_twin.controllers import design as design_mod
+    from ddwmr_twin.controllers.config import ControllerConfig
+
+    cfg = ControllerConfig()
+    first = design_mod.inner_design(cfg, PAPER_PARAMS)
+    assert design_mod.inner_design(cfg, PAPER_PARAMS) is first
+    r = PAPER_PARAMS.right.resistance_ohm
+    nudged = dataclasses.replace(PAPER_PARAMS, right=dataclasses.replace(
+        PAPER_PARAMS.right, resistance_ohm=math.nextafter(r, math.inf)))
+    other = design_mod.inner_design(cfg, nudged)
+    assert other is not first
+    fresh = design_mod._inner_design(cfg, PAPER_PARAMS)       # computed again: equal
+    assert np.array_equal(fresh.k1, first.k1) and np.array_equal(fresh.k2, first.k2)
+    with pytest.raises(ValueError):
+        first.k1[0, 0] = 0.0

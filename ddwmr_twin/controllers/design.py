@@ -128,8 +128,20 @@ def _b_aug(b: np.ndarray) -> np.ndarray:
     return ba
 
 
+_DESIGNS: dict[tuple[str, str], InnerDesign] = {}
+"""inner_design's results by the exact text (``repr``) of its arguments."""
+
+_DESIGNS_KEPT = 256
+"""Designs kept in :data:`_DESIGNS` (all dropped when it is full)."""
+
+
 def inner_design(config: ControllerConfig, params: RobotParams) -> InnerDesign:
     """[K1 K2] of the sampled eq. (21)–(23) for the design model ``params``.
+
+    A design is computed once per process for the same ``config`` and ``params`` (keyed by
+    their ``repr``, exact to the last bit of every float) and shared: a study's or a tuner's
+    runs all design on the same nominal model (the design is ~40 ms, a 30 s run ~0.2 s). Its
+    arrays are read-only.
 
     Raises:
         ParameterError: the poles cannot be placed, or (``lqr``) the continuous LQR design's
@@ -137,6 +149,20 @@ def inner_design(config: ControllerConfig, params: RobotParams) -> InnerDesign:
             (:func:`~ddwmr_twin.controllers.config.check_rate`; for ``place`` the settings
             check it themselves).
     """
+    key = (repr(config), repr(params))
+    design = _DESIGNS.get(key)
+    if design is None:
+        design = _inner_design(config, params)
+        for v in (design.k1, design.k2, design.phi, design.gamma, design.poles_z,
+                  design.poles_s):
+            v.setflags(write=False)
+        if len(_DESIGNS) >= _DESIGNS_KEPT:
+            _DESIGNS.clear()
+        _DESIGNS[key] = design
+    return design
+
+
+def _inner_design(config: ControllerConfig, params: RobotParams) -> InnerDesign:
     import control  # lazy: python-control (and matplotlib) when a design runs
 
     ts = config.period_s
