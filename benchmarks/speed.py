@@ -101,14 +101,20 @@ def _c_replay(scenario, result) -> tuple[float, float]:
     return wall, float(max(abs(q[0] - result.x_m[-1]), abs(q[1] - result.y_m[-1])))
 
 
-def _baseline_wall(tree: str) -> float:
-    """The circle's loop wall time [s] of the code in ``tree`` at its own defaults."""
-    code = ("import ddwmr_twin as dt; r = dt.run(dt.load_scenario('circle')); "
-            "print(r.wall_time_s)")
+def _baseline_wall(tree: str) -> tuple[float, float]:
+    """The circle's loop (wall time, CPU time) [s] of the code in ``tree`` at its own
+    defaults (its ``ddwmr_twin.sim.loop._loop`` timed as :class:`_LoopCpu` does)."""
+    code = ("import time; import ddwmr_twin as dt; from ddwmr_twin.sim import loop; "
+            "inner = loop._loop; cpu = []\n"
+            "def timed(*a, **k):\n"
+            "    c0 = time.process_time(); inner(*a, **k); cpu.append(time.process_time() - c0)\n"
+            "loop._loop = timed; r = dt.run(dt.load_scenario('circle')); "
+            "print(r.wall_time_s, cpu[-1])")
     env = dict(os.environ, PYTHONPATH=str(Path(tree).resolve()))
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, check=True, cwd=tree)
-    return float(out.stdout.split()[-1])
+    wall, cpu = out.stdout.split()[-2:]
+    return float(wall), float(cpu)
 
 
 class _LoopCpu:
@@ -214,7 +220,7 @@ def main() -> None:
     n_steps = round(sc.duration_s / sc.plant.timestep_s)
     ticks = round(sc.duration_s / sc.controller.period_s)
     twin, pyl, floor, replay, analytic, peer, prev, base = [], [], [], [], [], [], [], []
-    twin_cpu, prev_cpu = [], []
+    twin_cpu, prev_cpu, base_cpu = [], [], []
     replay_dev = math.nan
     cpu = _LoopCpu()
     for _ in range(args.repeat):
@@ -226,7 +232,9 @@ def main() -> None:
         prev.append(run(previous).wall_time_s)
         prev_cpu.append(cpu.times[-1])
         if args.baseline:
-            base.append(_baseline_wall(args.baseline))
+            w, c = _baseline_wall(args.baseline)
+            base.append(w)
+            base_cpu.append(c)
         pyl.append(run(python_layer).wall_time_s)
         floor.append(_c_floor(sc, n_steps))
         w, replay_dev = _c_replay(sc, result)
@@ -266,6 +274,8 @@ def main() -> None:
     if base:
         fig["baseline_s"] = {"min": min(base), "median": med(base)}
         fig["twin_over_baseline"] = min(twin) / min(base)
+        fig["baseline_cpu_s"] = {"min": min(base_cpu), "median": med(base_cpu)}
+        fig["twin_over_baseline_cpu"] = min(twin_cpu) / min(base_cpu)
 
     def row(label: str, key: str) -> str:
         v = fig[key]
@@ -290,6 +300,8 @@ def main() -> None:
     if base:
         print(row(f"{args.baseline} at its own default (subprocess)", "baseline_s")
               + f"   default / baseline = {fig['twin_over_baseline']:.3f} (target <= 0.5)")
+        print(row(f"{args.baseline} at its own default, CPU time of the loop", "baseline_cpu_s")
+              + f"   default / baseline = {fig['twin_over_baseline_cpu']:.3f}")
     print(row("twin, Python motor layer", "twin_python_layer_s")
           + f"   Python layer / C floor = {fig['python_layer_over_c_floor']:.2f}")
     print(row(f"C floor: mj_step(nstep={n_steps}), same model, at rest",
