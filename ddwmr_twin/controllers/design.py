@@ -140,7 +140,8 @@ def inner_design(config: ControllerConfig, params: RobotParams) -> InnerDesign:
 
     A design is computed once per process for the same ``config`` and ``params`` (keyed by
     their ``repr``, exact to the last bit of every float) and shared: a study's or a tuner's
-    runs all design on the same nominal model (the design is ~40 ms, a 30 s run ~0.2 s). Its
+    runs all design on the same nominal model (a design ~0.1 CPU-s at load 12, a third of the
+    30 s circle's `run`). Its
     arrays are read-only.
 
     Raises:
