@@ -141,8 +141,7 @@ def inner_design(config: ControllerConfig, params: RobotParams) -> InnerDesign:
     A design is computed once per process for the same ``config`` and ``params`` (keyed by
     their ``repr``, exact to the last bit of every float) and shared: a study's or a tuner's
     runs all design on the same nominal model (a design ~0.1 CPU-s at load 12, a third of the
-    30 s circle's `run`). Its
-    arrays are read-only.
+    30 s circle's ``run``). Its arrays are read-only.
 
     Raises:
         ParameterError: the poles cannot be placed, or (``lqr``) the continuous LQR design's
