@@ -361,6 +361,11 @@ def test_the_plant_switches_the_bindings_stage_timers_off_but_leaves_a_users_tim
     a plant switches them off, so a step leaves ``data.timer`` at zero; a timer the user
     installed stays in place and keeps being called."""
     mujoco.set_mjcb_time(None)               # the bindings' default timer
+    bare = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body><freejoint/><geom size="0.1"/></body></worldbody></mujoco>')
+    bare_data = mujoco.MjData(bare)
+    mujoco.mj_step(bare, bare_data)
+    assert bare_data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration > 0.0   # it is on
     plant = MujocoPlant(PAPER_PARAMS)
     plant.advance(0.002)
     step = plant.data.timer[mujoco.mjtTimer.mjTIMER_STEP]
