@@ -298,21 +298,22 @@ def test_latency_must_be_a_whole_number():
         InnerLoop(ControllerConfig(), dataclasses.replace(PAPER_PARAMS), latency_periods=1.5)
 
 
-def test_a_gain_placed_again_is_the_fresh_placement_and_the_callers_own_copy():
-    """design.place returns the gain it placed before for the same (a, b, poles) (a study or
-    a fuzz run designs the same inner loop again and again): bit for bit the fresh
-    placement's, and a copy the caller may change without changing the next one."""
-    from ddwmr_twin.controllers import design
+def test_a_design_is_shared_for_equal_arguments_only_and_read_only() -> None:
+    """inner_design computes a design once per process for the same config and nominal
+    model (issue 23: a study's runs all design on one nominal model), never for a model one
+    bit away, and its arrays cannot be changed by one of the controllers sharing it."""
+    from ddwmr_twin.controllers import design as design_mod
+    from ddwmr_twin.controllers.config import ControllerConfig
 
-    config = ControllerConfig()
-    inner = design.inner_design(config, PAPER_PARAMS)
-    poles = [math.exp(p * config.period_s) for p in config.inner_poles]
-    first = design.place(inner.phi, inner.gamma, poles)
-    first[:] = 0.0
-    again = design.place(inner.phi, inner.gamma, poles)
-    np.testing.assert_array_equal(again, design._place(inner.phi, inner.gamma, poles))
-    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(inner.phi - inner.gamma @ again)),
-                               np.sort_complex(np.asarray(poles, dtype=complex)), atol=1e-9)
-    ad, _bd = design._zoh(*state_matrices(PAPER_PARAMS), config.period_s)
-    ad[:] = 0.0
-    np.testing.assert_array_equal(design.inner_design(config, PAPER_PARAMS).k2, inner.k2)
+    cfg = ControllerConfig()
+    first = design_mod.inner_design(cfg, PAPER_PARAMS)
+    assert design_mod.inner_design(cfg, PAPER_PARAMS) is first
+    r = PAPER_PARAMS.right.resistance_ohm
+    nudged = dataclasses.replace(PAPER_PARAMS, right=dataclasses.replace(
+        PAPER_PARAMS.right, resistance_ohm=math.nextafter(r, math.inf)))
+    other = design_mod.inner_design(cfg, nudged)
+    assert other is not first
+    fresh = design_mod._inner_design(cfg, PAPER_PARAMS)       # computed again: equal
+    assert np.array_equal(fresh.k1, first.k1) and np.array_equal(fresh.k2, first.k2)
+    with pytest.raises(ValueError):
+        first.k1[0, 0] = 0.0
