@@ -72,6 +72,15 @@ def one_robot(k: int, seconds: float) -> dict:
     return out
 
 
+def progress(k: int, r: dict) -> dict:
+    """Robot k's result, its line printed at once (a long run shows how far it got)."""
+    worst = ", ".join(f"{key} {1e3 * e:.2f} ms" if key == "input_delay_s" else
+                      f"{key} {100 * e:.2f} %" for key, e, _ in r["rows"]
+                      if key in (*MOTOR, "coulomb_friction_nm", "input_delay_s"))
+    print(f"robot {k}: fit {r['time_s']:.1f} s; {worst}", flush=True)
+    return r
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--robots", type=int, default=20)
@@ -84,10 +93,10 @@ def main() -> None:
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(max_workers=args.workers) as pool:
-            results = list(pool.map(one_robot, range(args.robots),
-                                    [args.seconds] * args.robots))
+            results = [progress(k, r) for k, r in enumerate(
+                pool.map(one_robot, range(args.robots), [args.seconds] * args.robots))]
     else:
-        results = [one_robot(k, args.seconds) for k in range(args.robots)]
+        results = [progress(k, one_robot(k, args.seconds)) for k in range(args.robots)]
     errors: dict[str, list[float]] = {}
     covered: dict[str, list[bool]] = {}
     no_interval = 0

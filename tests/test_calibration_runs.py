@@ -116,14 +116,13 @@ def test_real_log_forward_training_backward_held_out_not_worse_than_baseline(nam
     """Train on the forward runs of a real drivetrain, predict its backward runs: the twin's
     held-out wheel-speed RMS (both runs pooled) is not above the kS/kV/kA baseline's fitted
     to the same forward runs (the figures per run in docs/calibration.md)."""
-    # measured: frc5409 0.46; miamibeachbots 1.0018. That log (speeds only, no currents, no
-    # pose, velocities updated every 20 ms, the same voltage on both sides, no delay, an
-    # electrical time constant below its 5 ms sample) determines only each side's
-    # first-order response: the twin reduces to the baseline's three numbers per side there
-    # (K_e and B_m enter only as their sum, L is unresolved) and the two predictions agree
-    # to 0.2 %; what is left is the twin's sides coupled through one chassis (the baseline's
-    # are independent) and its per-signal weights. The issue's "20 % below, never above" is
-    # not reached on that log; held here: within 0.6 % (3× the measured 0.18 %) of it.
+    # measured: frc5409 0.459; miamibeachbots 0.9995. That log (speeds only, no currents, no
+    # pose, an electrical time constant below its 5 ms sample) determines only each side's
+    # first-order response: the twin reduces to the baseline's three numbers per side there.
+    # Its fit runs the inductance to its bound; held at L = R·h/10 (before) its lag alone put
+    # the twin 0.18 % above the baseline, at R·h/1000 0.05 % below. The 20 % aim is out of
+    # reach of the twin's model on that log: fitted to the backward runs themselves it is
+    # 0.927 of the baseline (docs/calibration.md). Held: never above; frc5409 20 % below.
     path = LOGS[name]
     train = read_logs(f"{path}:slow-forward,fast-forward")
     held = read_logs(f"{path}:slow-backward,fast-backward").logs
@@ -140,7 +139,7 @@ def test_real_log_forward_training_backward_held_out_not_worse_than_baseline(nam
     base = np.sqrt(np.mean([row["baseline"][s]["rms"] ** 2 * row["samples"] for row in rows
                             for s in ("wheel_speed_right_rad_s", "wheel_speed_left_rad_s")])
                    / np.mean([row["samples"] for row in rows]))
-    assert twin <= (0.80 if name == "frc5409" else 1.006) * base, (twin, base)
+    assert twin <= (0.80 if name == "frc5409" else 1.0) * base, (twin, base)
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:

@@ -12,8 +12,8 @@ from ddwmr_twin.calibration.intervals import Z95, sandwich_covariance
 from ddwmr_twin.calibration.parameters import ABSENT_ZERO, NATURAL_ZERO, value_of
 from ddwmr_twin.calibration.problem import Problem
 
-__all__ = ["UNDETERMINED_REL", "PREHOLD_REL", "AT_ZERO", "bound_state", "undetermined",
-           "prehold", "Columns"]
+__all__ = ["UNDETERMINED_REL", "PREHOLD_REL", "AT_ZERO", "UNRESOLVED_TAU_SAMPLES",
+           "bound_state", "undetermined", "prehold", "Columns"]
 
 UNDETERMINED_REL = 1.0
 """A parameter whose 95 % half-width exceeds this fraction of its value is not determined by
@@ -23,6 +23,15 @@ AT_ZERO = 1e-5
 """A parameter within this fraction of its scale of its lower bound is at it (a friction or
 delay that small is 0: it is reported as 0, at its bound)."""
 
+
+UNRESOLVED_TAU_SAMPLES = 1e-3
+"""An inductance the log cannot resolve (its fit ran to the lower bound: the log wants an
+electrical time constant below what a sample shows) is held at L = R·h·this, an electrical
+time constant of a thousandth of a sample h: the current then lags the voltage by 1e-3 of a
+sample, below any log's resolution. (It was h/10 before: on a 5 ms real drivetrain log, whose
+fit ran to L's bound, that lag alone raised the twin's wheel-speed RMS by 0.2 %, above the
+kS/kV/kA baseline's, docs/calibration.md; every motor model integrates the current exactly
+over a step, so a small time constant costs no stability.)"""
 
 PREHOLD_REL = 10.0
 """Before the fit, a parameter whose 95 % interval at the start (the start's residual as the
@@ -94,8 +103,8 @@ def undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
     while it is wider than ±:data:`UNDETERMINED_REL` (its covariance recomputed without the
     ones already taken: of a degenerate pair, one is held and the other then determined; a
     friction or delay at its lower bound 0 is left out of it, as out of the fit's final one).
-    Held at their start, but an inductance the log cannot resolve at L = R·h/10 (an electrical
-    time constant of a tenth of a sample: any such gives the same signals). With ``zeros`` (the
+    Held at their start, but an inductance the log cannot resolve at L = R·h·
+    :data:`UNRESOLVED_TAU_SAMPLES` (an electrical time constant far below a sample). With ``zeros`` (the
     converged fit), also a dry friction or delay whose 95 % interval reaches 0, at 0 (an
     effect that may be absent, :data:`~ddwmr_twin.calibration.parameters.ABSENT_ZERO`; a
     viscous friction, always there, is judged by the width like the rest)."""
@@ -107,9 +116,10 @@ def undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
     def hold(n: str, why: str) -> None:
         if n.endswith(".inductance_h"):
             r = value_of(prob.unpack(theta)[0], n.replace("inductance_h", "resistance_ohm"))
+            lo = r * h * UNRESOLVED_TAU_SAMPLES
             out[n] = (f"{why}: the electrical time constant is below what the log resolves "
-                      f"(a sample is {1e3 * h:.3g} ms); held at L = R·h/10 = {r * h / 10:.4g} H",
-                      r * h / 10.0)
+                      f"(a sample is {1e3 * h:.3g} ms); held at L = R·h/"
+                      f"{1 / UNRESOLVED_TAU_SAMPLES:.0f} = {lo:.4g} H", lo)
         else:
             out[n] = (f"{why}; held at its start", start_values[n])
 
