@@ -99,15 +99,15 @@ def undetermined(prob: Problem, theta: np.ndarray, res: Any, factor: np.ndarray,
                   threshold: float = UNDETERMINED_REL, bounds_too: bool = True,
                   natural_zero_too: bool = True) -> dict[str, tuple[str, float]]:
     """Free names the log does not determine → (why, the value to hold them at): those at an
-    artificial bound, then, one at a time, the one with the widest relative 95 % interval
-    while it is wider than ±:data:`UNDETERMINED_REL` (its covariance recomputed without the
-    ones already taken: of a degenerate pair, one is held and the other then determined; a
-    friction or delay at its lower bound 0 is left out of it, as out of the fit's final one).
-    Held at their start, but an inductance the log cannot resolve at L = R·h·
-    :data:`UNRESOLVED_TAU_SAMPLES` (an electrical time constant far below a sample). With ``zeros`` (the
-    converged fit), also a dry friction or delay whose 95 % interval reaches 0, at 0 (an
-    effect that may be absent, :data:`~ddwmr_twin.calibration.parameters.ABSENT_ZERO`; a
-    viscous friction, always there, is judged by the width like the rest)."""
+    artificial bound, then, one at a time, the one with the widest relative 95 % interval while it
+    is wider than ±:data:`UNDETERMINED_REL` (its covariance recomputed without the ones already
+    taken: of a degenerate pair, one is held and the other then determined; a friction or delay at
+    its lower bound 0 is left out of it, as out of the fit's final one). Held at their start, but an
+    inductance the log cannot resolve at L = R·h· :data:`UNRESOLVED_TAU_SAMPLES` (an electrical time
+    constant far below a sample). With ``zeros`` (the converged fit), also a dry friction or delay
+    whose 95 % interval reaches 0, at 0 (an effect that may be absent,
+    :data:`~ddwmr_twin.calibration.parameters.ABSENT_ZERO`; a viscous friction, always there, is
+    judged by the width like the rest)."""
     out: dict[str, tuple[str, float]] = {}
     bounds = bound_state(prob, theta)
     nf = len(prob.free)

@@ -1,17 +1,20 @@
 """Replay a log against the twin: drive it with the logged voltages from the logged initial
 pose, with the nominal and (optionally) the fitted parameters, and compare signal by signal.
 
-The twin runs open loop (:class:`~ddwmr_twin.sim.voltage.VoltageSeries`, zero-order hold) at
-the log's sample rate: the control period is the median sample interval and the MuJoCo timestep
-the largest one not above the plant's default (2 ms) that divides it. The twin starts from the
-log's first row (:func:`initial_motion`): at the logged pose (the origin without a pose), the
-wheels at the logged speeds with the chassis rolling without slip, the armature currents at the
-logged ones (without currents, at the quasi-steady current (u⁻ − K_e i_G ω)/R_a with that run's
-parameters, u⁻ the voltage before the log: 0 V for a log that starts at rest, the first voltage
-for one that starts moving; a drive with an input delay acts on u⁻ until the first logged
-voltage arrives, :mod:`ddwmr_twin.sim.input_delay`). The comparison interpolates the twin's
-true signals to the log's times; for each signal the RMS and the largest |twin − log|, and for
-the wheel speeds also the RMS as a percentage of the log's peak |speed|.
+The twin runs open loop (:class:`~ddwmr_twin.sim.voltage.VoltageSeries`, zero-order hold) at the
+log's sample rate: the control period is the median sample interval and the MuJoCo timestep the
+largest one not above the plant's default (2 ms) that divides it. The twin starts from the log's
+first row (:func:`initial_motion`): at the logged pose (the origin without a pose), the wheels at
+the logged speeds, the chassis at the velocity the logged pose shows at the first row when the pose
+shows one that differs from rolling without slip by more than its noise
+(:func:`logged_chassis_velocity`: the wheels then start slipping as logged), else rolling without
+slip with them, the armature currents at the logged ones (without currents, at the quasi-steady
+current (u⁻ − K_e i_G ω)/R_a with that run's parameters, u⁻ the voltage before the log: 0 V for a
+log that starts at rest, the first voltage for one that starts moving; a drive with an input delay
+acts on u⁻ until the first logged voltage arrives, :mod:`ddwmr_twin.sim.input_delay`). The
+comparison interpolates the twin's true signals to the log's times; for each signal the RMS and the
+largest |twin − log|, and for the wheel speeds also the RMS as a percentage of the log's peak
+|speed|.
 """
 
 from __future__ import annotations
@@ -26,16 +29,25 @@ from ddwmr_twin.calibration.logs import REST_SPEED_RAD_S, check_supply, voltage_
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.names import DEFAULT_TIMESTEP_S
 from ddwmr_twin.model.params import RobotParams
-from ddwmr_twin.plants.base import Motion, Pose
+from ddwmr_twin.plants.base import Motion, Pose, rolling_velocity
 from ddwmr_twin.sim.loop import run
 from ddwmr_twin.sim.result import SimulationResult
 from ddwmr_twin.sim.scenario import PlantConfig, Scenario
 from ddwmr_twin.sim.voltage import VoltageSeries
 
 __all__ = ["ReplayResult", "replay_scenario", "replay_log", "replay_json", "differences",
-           "initial_motion", "REST_SPEED_RAD_S"]
+           "initial_motion", "logged_chassis_velocity", "REST_SPEED_RAD_S", "VELOCITY_FIXES",
+           "SLIP_SIGNIFICANCE"]
 
 _MAX_TIMESTEP_S = DEFAULT_TIMESTEP_S
+VELOCITY_FIXES = 7
+"""The chassis velocity at a log's first row is the slope of a quadratic fitted to the pose of
+its first this many pose fixes (within 0.5 s): few, so that the motion's jerk does not bias it
+(a slipping wheel's chassis jerks), and enough to leave the fit four degrees of freedom."""
+SLIP_SIGNIFICANCE = 3.0
+"""The logged chassis velocity is taken when it differs from rolling without slip by more
+than this many of its standard errors in a component (else the log shows no slip beyond its
+pose noise, and the chassis starts rolling with the wheels)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +82,36 @@ def _timing(log: RobotLog) -> tuple[float, float, int]:
     return period, period / steps, ticks
 
 
+def logged_chassis_velocity(log: RobotLog) -> tuple[np.ndarray, np.ndarray] | None:
+    """The chassis velocity the logged pose shows at the first row, in the chassis frame
+    (forward [m/s], leftward [m/s], yaw rate [rad/s]), and its standard errors, both (3,);
+    ``None`` without a pose or with too few fixes. A quadratic in time fitted by least
+    squares to x, y and the unwrapped heading at the first :data:`VELOCITY_FIXES` pose fixes
+    (rows whose pose changed), its slope at the first row; the standard errors from the pose
+    noise σ of each component, estimated over the whole log from the fixes' third
+    differences (1.4826·median|Δ³|/√20: robust, and blind to the motion up to its jerk)."""
+    from ddwmr_twin.calibration.model import pose_fresh_rows
+
+    if log.pose is None:
+        return None
+    t = log.time_s - log.time_s[0]
+    fixes = np.flatnonzero(pose_fresh_rows(log))
+    rows = fixes[:VELOCITY_FIXES]
+    if fixes.size < VELOCITY_FIXES + 3 or t[rows[-1]] > 0.5:
+        return None
+    pose = np.column_stack([log.pose[:, 0], log.pose[:, 1], np.unwrap(log.pose[:, 2])])
+    sigma = 1.4826 * np.median(np.abs(np.diff(pose[fixes], 3, axis=0)), axis=0) / math.sqrt(20)
+    tau = t[rows]
+    design = np.column_stack([np.ones_like(tau), tau, tau * tau])
+    coef, *_ = np.linalg.lstsq(design, pose[rows], rcond=None)
+    se = sigma * math.sqrt(np.linalg.inv(design.T @ design)[1, 1])
+    c, s = math.cos(coef[0, 2]), math.sin(coef[0, 2])
+    vx, vy, om = coef[1]
+    body = np.array([c * vx + s * vy, -s * vx + c * vy, om])
+    se_xy = math.hypot(se[0], se[1])            # either world component onto either axis
+    return body, np.array([se_xy, se_xy, se[2]])
+
+
 def initial_motion(log: RobotLog, params: RobotParams) -> Motion | None:
     """The moving start of a replay of ``log`` with ``params`` (module docstring); ``None``
     when every value is zero (the twin's ordinary start at rest)."""
@@ -81,7 +123,19 @@ def initial_motion(log: RobotLog, params: RobotParams) -> Motion | None:
         i = tuple((float(u[k]) - d.ke_vs * d.gear_ratio * float(w[k])) / d.resistance_ohm
                   for k, d in enumerate((params.right, params.left)))
     motion = Motion(float(w[0]), float(w[1]), i[0], i[1])
-    return None if not any(motion) else motion
+    shown = logged_chassis_velocity(log)
+    if shown is not None:
+        nu, om = rolling_velocity(motion, radius_m=(params.right.wheel_radius_m,
+                                                    params.left.wheel_radius_m),
+                                  half_track_m=params.half_track_m)
+        body, se = shown
+        slip = np.abs(body - np.array([nu, 0.0, om]))
+        if np.any(slip > SLIP_SIGNIFICANCE * se):          # the log shows a slip
+            motion = motion._replace(chassis_velocity=tuple(float(v) for v in body))
+    if not any(motion[:4]) and (motion.chassis_velocity is None
+                                or not any(motion.chassis_velocity)):
+        return None
+    return motion
 
 
 def replay_scenario(log: RobotLog, params: RobotParams, *, plant: str = "mujoco",

@@ -137,7 +137,8 @@ class AnalyticPlant:
 
     def set_motion(self, motion: Motion) -> None:
         """Currents and motor speeds (wheel speed × gear ratio) set; pose and wheel angles
-        kept (the chassis velocity follows from the motor speeds: rolling without slip)."""
+        kept (the chassis velocity follows from the motor speeds: this plant rolls without
+        slip, so a ``chassis_velocity`` of ``motion`` plays no part)."""
         z = self._z
         z[0] = float(motion.current_right_a)
         z[1] = float(motion.wheel_speed_right_rad_s) * self._ratio[0]

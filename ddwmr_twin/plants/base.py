@@ -24,12 +24,16 @@ class Pose(NamedTuple):
 
 class Motion(NamedTuple):
     """A moving start: wheel (not motor) speeds [rad/s] and armature currents [A]. The
-    chassis moves as the wheels roll without slip (:func:`rolling_velocity`)."""
+    chassis moves as the wheels roll without slip (:func:`rolling_velocity`), or, given
+    ``chassis_velocity``, at that velocity of the axle midpoint in the chassis frame
+    (forward [m/s], leftward [m/s], yaw rate [rad/s]): the wheels then start slipping by the
+    difference (a plant that rolls without slip, the analytic one, ignores it)."""
 
     wheel_speed_right_rad_s: float
     wheel_speed_left_rad_s: float
     current_right_a: float
     current_left_a: float
+    chassis_velocity: tuple[float, float, float] | None = None
 
 
 def rolling_velocity(motion: Motion, *, radius_m: tuple[float, float],

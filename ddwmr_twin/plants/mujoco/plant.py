@@ -158,21 +158,27 @@ class MujocoPlant:
         self.time_s = 0.0
 
     def set_motion(self, motion: Motion) -> None:
-        """After :meth:`reset`: the wheel hinges at ``motion``'s speeds, the chassis at the
-        velocity of rolling without slip (:func:`~ddwmr_twin.plants.base.rolling_velocity`
-        with this robot's radii and half-track: ``qvel`` of the free joint, linear in the
-        world frame, angular in the chassis frame), the armature currents set in the motor
-        layer; then ``mj_forward``. The contacts start at their rest penetration (the
-        chassis height and tilt :meth:`reset` gave it)."""
+        """After :meth:`reset`: the wheel hinges at ``motion``'s speeds, the chassis at
+        ``motion.chassis_velocity`` or, without one, at the velocity of rolling without slip
+        (:func:`~ddwmr_twin.plants.base.rolling_velocity` with this robot's radii and
+        half-track): ``qvel`` of the free joint, linear in the world frame, angular in the
+        chassis frame; the armature currents set in the motor layer; then ``mj_forward``.
+        The contacts start at their rest penetration (the chassis height and tilt
+        :meth:`reset` gave it)."""
         m, d, h = self.model, self.data, self.handles
         p = self.params
-        nu, om = rolling_velocity(motion, radius_m=self._wheel_radii,
-                                  half_track_m=p.half_track_m)
+        if motion.chassis_velocity is not None:
+            nu, lat, om = (float(v) for v in motion.chassis_velocity)
+        else:
+            nu, om = rolling_velocity(motion, radius_m=self._wheel_radii,
+                                      half_track_m=p.half_track_m)
+            lat = 0.0
         q = h.free_qpos
         w, _, _, z = d.qpos[q + 3:q + 7]
         yaw = 2.0 * math.atan2(z, w)           # exact for yaw · (the rest tilt)
         v = h.free_dof
-        d.qvel[v:v + 6] = (nu * math.cos(yaw), nu * math.sin(yaw), 0.0,
+        c, s = math.cos(yaw), math.sin(yaw)
+        d.qvel[v:v + 6] = (nu * c - lat * s, nu * s + lat * c, 0.0,
                            *vertical_rate(d.qpos[q + 3:q + 7], om))
         jr, jl = h.wheel_dof
         d.qvel[jr] = float(motion.wheel_speed_right_rad_s)
