@@ -93,7 +93,9 @@ def sandwich_covariance(jac: np.ndarray, resid: np.ndarray, rows: np.ndarray,
     dn[unseen] = 1.0
     jn = d / dn
     jn[:, unseen] = 0.0
-    _, sv, vt = np.linalg.svd(jn, full_matrices=False)
+    # the singular values and right vectors of jn are those of its QR factor R (p × p): the
+    # same numbers (LAPACK's SVD of a tall matrix starts with that QR), without the M × p U
+    _, sv, vt = np.linalg.svd(np.linalg.qr(jn, mode="r"))
     # the inverse of the column-equilibrated JᵀJ: a pseudo-inverse of JᵀJ itself would cut a
     # parameter whose column is small in the fit's units (a tiny scale) as if it were a null
     # direction, giving it a variance of 0 instead of its own (the columns' scales are the

@@ -20,6 +20,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ddwmr_twin.calibration.dry_sim import (
@@ -158,30 +160,49 @@ def _segment_mean(t: np.ndarray, angle: np.ndarray, speed: np.ndarray, j: np.nda
     return speed[j] + sigma * (e2 * s + e3 * s * s)
 
 
-def _window_mean(t: np.ndarray, angle: np.ndarray, speed: np.ndarray,
-                 window_s: float) -> np.ndarray:
-    """Mean of ``speed`` over [t_k − w, t_k] (w < 0: over [t_k, t_k + |w|]), from the cubic
-    Hermite interpolant of the angle on the interval holding t_k − w; outside the log the
-    speed is taken as constant."""
-    if window_s == 0.0:
-        return speed
+def _window_nodes(t: np.ndarray, window_s: float) -> tuple[np.ndarray, ...]:
+    """What of :func:`_window_mean` depends on the times and the window only: j, the sample
+    that bounds each window's far end, s, its distance to the far end (t_j − t_k + w, exact
+    for j = k), the rows whose window reaches outside the log, and their reach beyond its
+    end."""
     n = t.size
     target = t - window_s
     w = abs(window_s)
-    # with j the sample that bounds the window's far end, s its distance to the far end
-    # (t_j − t_k + w, exact for j = k), the mean is ((φ_k − φ_j) ± s · segment mean) / w
     if window_s > 0.0:
         j = np.clip(np.searchsorted(t, target, side="left"), 1, n - 1)
-        s = np.clip((t[j] - t) + w, 0.0, None)
+        return j, np.clip((t[j] - t) + w, 0.0, None), target < t[0], (t[0] - t) + w
+    j = np.clip(np.searchsorted(t, target, side="right") - 1, 0, n - 2)
+    return j, np.clip((t - t[j]) + w, 0.0, None), target > t[-1], (t - t[-1]) + w
+
+
+@functools.lru_cache(maxsize=16)
+def _log_window_nodes(log: RobotLog, window_s: float) -> tuple[np.ndarray, ...]:
+    """:func:`_window_nodes` of ``log``'s times, read-only, remembered: a fit's Jacobian
+    evaluates the model at one window for all but one of its columns (a log is hashed by
+    identity)."""
+    nodes = _window_nodes(log.time_s, window_s)
+    for a in nodes:
+        a.setflags(write=False)
+    return nodes
+
+
+def _window_mean(t: np.ndarray, angle: np.ndarray, speed: np.ndarray, window_s: float, *,
+                 nodes: tuple[np.ndarray, ...] | None = None) -> np.ndarray:
+    """Mean of ``speed`` over [t_k − w, t_k] (w < 0: over [t_k, t_k + |w|]), from the cubic
+    Hermite interpolant of the angle on the interval holding t_k − w; outside the log the
+    speed is taken as constant. ``nodes``: :func:`_window_nodes` of ``t`` and the window, if
+    known."""
+    if window_s == 0.0:
+        return speed
+    w = abs(window_s)
+    # the mean is ((φ_k − φ_j) ± s · segment mean) / w
+    j, s, outside, reach = _window_nodes(t, window_s) if nodes is None else nodes
+    if window_s > 0.0:
         mean = ((angle - angle[j]) + s * _segment_mean(t, angle, speed, j, s, -1.0)) / w
-        outside = target < t[0]
-        edge = ((angle - angle[0]) + speed[0] * ((t[0] - t) + w)) / w
+        edge = ((angle - angle[0]) + speed[0] * reach) / w
     else:
-        j = np.clip(np.searchsorted(t, target, side="right") - 1, 0, n - 2)
-        s = np.clip((t - t[j]) + w, 0.0, None)
         mean = ((angle[j] - angle) + s * _segment_mean(t, angle, speed, j, s, 1.0)) / w
-        outside = target > t[-1]
-        edge = ((angle[-1] - angle) + speed[-1] * ((t - t[-1]) + w)) / w
+        edge = ((angle[-1] - angle) + speed[-1] * reach) / w
     return np.where(outside, edge, mean)
 
 
@@ -205,7 +226,8 @@ def predict(params: RobotParams, log: RobotLog, *, window_s: float = 0.0,
     out: dict[str, np.ndarray] = {}
     for k, (name, ratio) in enumerate((("wheel_speed_right_rad_s", params.right.gear_ratio),
                                        ("wheel_speed_left_rad_s", params.left.gear_ratio))):
-        out[name] = _window_mean(t, x[:, 4 + k] / ratio, x[:, 1 + 2 * k] / ratio, window_s)
+        out[name] = _window_mean(t, x[:, 4 + k] / ratio, x[:, 1 + 2 * k] / ratio, window_s,
+                                 nodes=_log_window_nodes(log, window_s) if window_s else None)
     if log.current_a is not None:
         out["current_right_a"] = x[:, 0]
         out["current_left_a"] = x[:, 2]
@@ -213,8 +235,21 @@ def predict(params: RobotParams, log: RobotLog, *, window_s: float = 0.0,
         if pose0 is None:
             pose0 = (float(log.pose[0, 0]), float(log.pose[0, 1]),
                      float(np.unwrap(log.pose[:, 2])[0]))
-        out.update(odometry(log, radius_m=(params.right.wheel_radius_m,
-                                           params.left.wheel_radius_m),
-                            half_track_m=params.half_track_m, delay_s=0.5 * window_s,
-                            pose0=pose0))
+        out.update(_odometry_cached(log, (params.right.wheel_radius_m,
+                                          params.left.wheel_radius_m),
+                                    params.half_track_m, 0.5 * window_s, tuple(pose0)))
+    return out
+
+
+@functools.lru_cache(maxsize=16)
+def _odometry_cached(log: RobotLog, radius_m: tuple[float, float], half_track_m: float,
+                     delay_s: float, pose0: tuple[float, float, float]
+                     ) -> dict[str, np.ndarray]:
+    """:func:`odometry`, read-only, remembered: it sees only the geometry, the window and the
+    initial pose, so a fit's Jacobian columns of the motor parameters all share one (a log
+    is hashed by identity)."""
+    out = odometry(log, radius_m=radius_m, half_track_m=half_track_m, delay_s=delay_s,
+                   pose0=pose0)
+    for a in out.values():
+        a.setflags(write=False)
     return out

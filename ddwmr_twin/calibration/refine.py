@@ -146,10 +146,13 @@ def refine_on_twin(fit: FitResult, *, plant: str = "mujoco", steps: int = TWIN_S
     converged = False
     hold = tuple(fit.fixed) + tuple(n for n in fit.held if n not in fit.fixed)
     try:
-        _, analytic_rms = _replays(judged, _params(fit, theta), plant, robot)
+        analytic_twins, analytic_rms = _replays(judged, _params(fit, theta), plant, robot)
         for k in range(max(1, steps)):
             params = _params(fit, theta)
-            twins = [twin_log(log, params, plant=plant, robot=robot) for log in logs]
+            if k == 0 and judged is logs:   # the first step's twin logs are those replays
+                twins = analytic_twins
+            else:
+                twins = [twin_log(log, params, plant=plant, robot=robot) for log in logs]
             # started at the log's estimate (the same held values as the log's fit): the same
             # criterion's minimum, found in fewer evaluations
             seen = fit_log(twins, start=fit.params, fix=hold, sigma=fit.sigma,
