@@ -218,6 +218,7 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
     first_start: dict[str, float] | None = None
     pre_done = False
     warm: dict[str, float] = {}
+    retried: set[str] = set()        # frictions tried once more from afar (once per fit)
     for _ in range(4):               # at most two refits after holding what is undetermined
         base = with_values(base0, held_values) if held_values else base0
         free = [n for n in FIT_NAMES if n not in fixed and n not in held]
@@ -250,7 +251,7 @@ def _fit(logs: tuple[RobotLog, ...], *, start: RobotParams, fix: tuple[str, ...]
         theta, res, nfev = _optimise(prob, start_values, 1, sigma, coarse=passes > 1)
         if start_from_log:
             theta, res, nfev = _retry_friction(prob, start_values, sigma, passes, theta, res,
-                                               nfev)
+                                               nfev, retried)
         factor = prob.design_factor()
         more = undetermined(prob, theta, res, factor, first_start, zeros=passes <= 1)
         if not more and passes > 1 and sigma is None:
@@ -324,14 +325,17 @@ def _optimise(prob: Problem, start_values: dict[str, float], passes: int,
 
 def _retry_friction(prob: Problem, start_values: dict[str, float],
                     sigma: dict[str, float] | None, passes: int, theta: np.ndarray, res: Any,
-                    nfev: int) -> tuple[np.ndarray, Any, int]:
+                    nfev: int, retried: set[str]) -> tuple[np.ndarray, Any, int]:
     """Stick-slip makes the criterion non-convex in the dry friction: a fit can end with a
     friction of 0 and the viscous friction holding its share. If a friction ended at 0, try
-    once more from five times its start (and the viscous friction halved); keep the better."""
+    once more from five times its start (and the viscous friction halved); keep the better.
+    Once per fit: a friction in ``retried`` (tried by an earlier pass of the same fit, before
+    it held what the log does not determine) is not tried again; those tried are added."""
     zero = [n for n, w in bound_state(prob, theta).items()
-            if w == "lower" and n.endswith("coulomb_friction_nm")]
+            if w == "lower" and n.endswith("coulomb_friction_nm") and n not in retried]
     if not zero:
         return theta, res, nfev
+    retried.update(zero)
     other = dict(start_values)
     for n in zero:
         other[n] = 5.0 * start_values[n]
