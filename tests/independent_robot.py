@@ -32,6 +32,10 @@ from scipy.integrate import solve_ivp
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.params import RobotParams
 
+STALL_S = 1e-6
+"""How long a shaft that stalls the event loop (a Zeno point of stick-slip) is held stuck
+[s]: its holding torque exceeds τ_c there by a hair, for a microsecond."""
+
 
 @dataclass(frozen=True)
 class Extras:
@@ -181,13 +185,25 @@ def simulate(truth: RobotParams, time_s: np.ndarray, u_logged: np.ndarray, *,
             nxt = switch[k_in + 1] if k_in + 1 < n else math.inf
             seg_end = min(t_end, nxt)
             u = applied[k_in] if k_in >= 0 else np.zeros(2)
+            stalls = 0
             while t < seg_end - 1e-15:
                 if mode is None:
                     mode = rob.mode_at(y, u, {})
+                if stalls >= 2:
+                    # a shaft at rest on the verge of breaking away, whose acceleration
+                    # reverses at once: slip ends where it begins (no progress, a Zeno
+                    # point); held stuck over STALL_S, then its mode is chosen afresh
+                    mode = tuple(0 if y[2 + j] == 0.0 else mode[j] for j in range(2))
+                    sol = solve_ivp(rob.rhs(mode, u), (t, min(seg_end, t + STALL_S)), y,
+                                    method="DOP853", rtol=1e-10, atol=1e-12)
+                    y, t, mode, stalls = sol.y[:, -1].copy(), float(sol.t[-1]), None, 0
+                    continue
+                t_was = t
                 sol = solve_ivp(rob.rhs(mode, u), (t, seg_end), y, method="DOP853",
                                 rtol=1e-10, atol=1e-12, events=rob.events(mode, u))
                 y = sol.y[:, -1].copy()
                 t = float(sol.t[-1])
+                stalls = stalls + 1 if sol.status == 1 and t - t_was <= 1e-12 else 0
                 if sol.status == 1:           # an event: which one
                     forced = {j: mode[j] for j in range(2) if mode[j] != 0}
                     for j, te in enumerate(sol.t_events):
