@@ -25,7 +25,12 @@ from typing import Any
 
 import numpy as np
 
-from ddwmr_twin.calibration.logs import REST_SPEED_RAD_S, check_supply, voltage_before
+from ddwmr_twin.calibration.logs import (
+    REST_SPEED_RAD_S,
+    check_supply,
+    starts_at_rest,
+    voltage_before,
+)
 from ddwmr_twin.io.robot_log import RobotLog
 from ddwmr_twin.model.names import DEFAULT_TIMESTEP_S
 from ddwmr_twin.model.params import RobotParams
@@ -44,7 +49,7 @@ VELOCITY_FIXES = 7
 """The chassis velocity at a log's first row is the slope of a quadratic fitted to the pose of
 its first this many pose fixes (within 0.5 s): few, so that the motion's jerk does not bias it
 (a slipping wheel's chassis jerks), and enough to leave the fit four degrees of freedom."""
-SLIP_SIGNIFICANCE = 3.0
+SLIP_SIGNIFICANCE = 5.0
 """The logged chassis velocity is taken when it differs from rolling without slip by more
 than this many of its standard errors in a component (else the log shows no slip beyond its
 pose noise, and the chassis starts rolling with the wheels)."""
@@ -88,8 +93,10 @@ def logged_chassis_velocity(log: RobotLog) -> tuple[np.ndarray, np.ndarray] | No
     ``None`` without a pose or with too few fixes. A quadratic in time fitted by least
     squares to x, y and the unwrapped heading at the first :data:`VELOCITY_FIXES` pose fixes
     (rows whose pose changed), its slope at the first row; the standard errors from the pose
-    noise σ of each component, estimated over the whole log from the fixes' third
-    differences (1.4826·median|Δ³|/√20: robust, and blind to the motion up to its jerk)."""
+    noise σ of each component: the larger of its estimate over the whole log from the fixes'
+    third differences (1.4826·median|Δ³|/√20: robust, and blind to the motion up to its
+    jerk) and the fit's own residual scale (noise that is not white, which the differences
+    understate)."""
     from ddwmr_twin.calibration.model import pose_fresh_rows
 
     if log.pose is None:
@@ -104,7 +111,8 @@ def logged_chassis_velocity(log: RobotLog) -> tuple[np.ndarray, np.ndarray] | No
     tau = t[rows]
     design = np.column_stack([np.ones_like(tau), tau, tau * tau])
     coef, *_ = np.linalg.lstsq(design, pose[rows], rcond=None)
-    se = sigma * math.sqrt(np.linalg.inv(design.T @ design)[1, 1])
+    local = np.sqrt(np.sum((pose[rows] - design @ coef) ** 2, axis=0) / (rows.size - 3))
+    se = np.maximum(sigma, local) * math.sqrt(np.linalg.inv(design.T @ design)[1, 1])
     c, s = math.cos(coef[0, 2]), math.sin(coef[0, 2])
     vx, vy, om = coef[1]
     body = np.array([c * vx + s * vy, -s * vx + c * vy, om])
@@ -123,7 +131,8 @@ def initial_motion(log: RobotLog, params: RobotParams) -> Motion | None:
         i = tuple((float(u[k]) - d.ke_vs * d.gear_ratio * float(w[k])) / d.resistance_ohm
                   for k, d in enumerate((params.right, params.left)))
     motion = Motion(float(w[0]), float(w[1]), i[0], i[1])
-    shown = logged_chassis_velocity(log)
+    # a log that starts at rest starts the chassis at rest (its pose's velocity is noise)
+    shown = None if starts_at_rest(log) else logged_chassis_velocity(log)
     if shown is not None:
         nu, om = rolling_velocity(motion, radius_m=(params.right.wheel_radius_m,
                                                     params.left.wheel_radius_m),

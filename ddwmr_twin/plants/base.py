@@ -11,7 +11,7 @@ from typing import NamedTuple, Protocol
 
 from ddwmr_twin.model.reading import Reading
 
-__all__ = ["Pose", "Motion", "Reading", "Plant", "rolling_velocity"]
+__all__ = ["Pose", "Motion", "Reading", "Plant", "rolling_velocity", "start_velocity"]
 
 
 class Pose(NamedTuple):
@@ -44,6 +44,18 @@ def rolling_velocity(motion: Motion, *, radius_m: tuple[float, float],
     vr = radius_m[0] * motion.wheel_speed_right_rad_s
     vl = radius_m[1] * motion.wheel_speed_left_rad_s
     return 0.5 * (vr + vl), (vr - vl) / (2.0 * half_track_m)
+
+
+def start_velocity(motion: Motion, *, radius_m: tuple[float, float],
+                   half_track_m: float) -> tuple[float, float, float]:
+    """The chassis velocity a moving start gives the axle midpoint in the chassis frame:
+    (forward [m/s], leftward [m/s], yaw rate [rad/s]), ``motion.chassis_velocity`` or, without
+    one, rolling without slip (:func:`rolling_velocity`, no sideways speed)."""
+    if motion.chassis_velocity is not None:
+        nu, lat, om = motion.chassis_velocity
+        return float(nu), float(lat), float(om)
+    nu, om = rolling_velocity(motion, radius_m=radius_m, half_track_m=half_track_m)
+    return nu, 0.0, om
 
 
 class Plant(Protocol):

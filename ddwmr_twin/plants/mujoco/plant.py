@@ -25,7 +25,7 @@ import numpy as np
 from ddwmr_twin.errors import ParameterError
 from ddwmr_twin.model.names import DEFAULT_INTEGRATOR, DEFAULT_TIMESTEP_S
 from ddwmr_twin.model.params import RobotParams
-from ddwmr_twin.plants.base import Motion, Pose, Reading, rolling_velocity
+from ddwmr_twin.plants.base import Motion, Pose, Reading, start_velocity
 from ddwmr_twin.plants.mujoco.actuators import make_actuator
 from ddwmr_twin.plants.mujoco.checks import (
     COS_TIP,
@@ -158,21 +158,15 @@ class MujocoPlant:
         self.time_s = 0.0
 
     def set_motion(self, motion: Motion) -> None:
-        """After :meth:`reset`: the wheel hinges at ``motion``'s speeds, the chassis at
-        ``motion.chassis_velocity`` or, without one, at the velocity of rolling without slip
-        (:func:`~ddwmr_twin.plants.base.rolling_velocity` with this robot's radii and
-        half-track): ``qvel`` of the free joint, linear in the world frame, angular in the
-        chassis frame; the armature currents set in the motor layer; then ``mj_forward``.
-        The contacts start at their rest penetration (the chassis height and tilt
-        :meth:`reset` gave it)."""
+        """After :meth:`reset`: the wheel hinges at ``motion``'s speeds, the chassis at its
+        velocity (:func:`~ddwmr_twin.plants.base.start_velocity`: ``chassis_velocity`` or
+        rolling without slip with this robot's radii and half-track; ``qvel`` of the free
+        joint, linear in the world frame, angular in the chassis frame), the armature
+        currents set in the motor layer; then ``mj_forward``. The contacts start at their
+        rest penetration (the chassis height and tilt :meth:`reset` gave it)."""
         m, d, h = self.model, self.data, self.handles
-        p = self.params
-        if motion.chassis_velocity is not None:
-            nu, lat, om = (float(v) for v in motion.chassis_velocity)
-        else:
-            nu, om = rolling_velocity(motion, radius_m=self._wheel_radii,
-                                      half_track_m=p.half_track_m)
-            lat = 0.0
+        nu, lat, om = start_velocity(motion, radius_m=self._wheel_radii,
+                                     half_track_m=self.params.half_track_m)
         q = h.free_qpos
         w, _, _, z = d.qpos[q + 3:q + 7]
         yaw = 2.0 * math.atan2(z, w)           # exact for yaw · (the rest tilt)
