@@ -16,8 +16,11 @@ extra: ``pip install -e '.[test,mutation]'`` (the tests' own dependencies too). 
     python benchmarks/mutation.py calibration --files parameters.py --max-children 2
     python benchmarks/mutation.py controllers --survivors  # also list the survivors' diffs
     python benchmarks/mutation.py plants --sample 50 --seed 22   # a random sample of 50
-    python benchmarks/mutation.py --check /tmp/mutation-plants-XXXX --mutants NAME... \
+    python benchmarks/mutation.py --check WORKDIR --mutants NAME... \
         --tests tests/test_faults.py        # re-check mutants of a run against other tests
+
+(WORKDIR: the scratch copy a run printed, ``mutation-<package>-<random>`` in the temporary
+directory; NAME: a mutant's name as ``mutmut results`` lists it there.)
 
 It prints, per package, the mutants by status and the score killed / (total − skipped), and
 the wall time; ``--json PATH`` writes the same figures.

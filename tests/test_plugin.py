@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import subprocess
 import sys
 import threading
@@ -20,6 +19,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from plugin_env import child_env, run_python
 
 from ddwmr_twin.errors import ModelError
 from ddwmr_twin.io.resources import model_path
@@ -28,7 +28,7 @@ from ddwmr_twin.plants.mujoco.model import build_model, build_spec, compile_spec
 from ddwmr_twin.plants.mujoco.plant import MujocoPlant
 from ddwmr_twin.plants.mujoco.plugin import build as plugin_build
 from ddwmr_twin.plants.mujoco.plugin.config import ATTRIBUTES, PLUGIN_NAME, motor_config
-from ddwmr_twin.plants.mujoco.plugin.library import FALLBACK_ENV, ensure_plugin
+from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin
 from ddwmr_twin.sim.loop import run
 from ddwmr_twin.sim.scenario import load_scenario, scenario_from_dict
 
@@ -53,16 +53,6 @@ def _assert_same(a, b) -> None:
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 
-def _env(**extra: str) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if k != FALLBACK_ENV}
-    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    env.update(extra)
-    return env
-
-
-def _python(code: str, **env: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          cwd=REPO, env=_env(**env), timeout=300)
 
 
 def test_plugin_is_the_default_and_the_xml_is_self_contained() -> None:
@@ -215,7 +205,7 @@ def test_without_a_compiler_the_twin_falls_back_with_one_line(tmp_path: Path) ->
         proc = subprocess.run(
             [sys.executable, "-m", "ddwmr_twin", "step", "--duration", "0.5", "--quiet",
              "--json", str(out)], capture_output=True, text=True, cwd=REPO, timeout=300,
-            env=_env(DDWMR_TWIN_CACHE_DIR=str(tmp_path / "cache"), **env))
+            env=child_env(DDWMR_TWIN_CACHE_DIR=str(tmp_path / "cache"), **env))
         assert proc.returncode == 0, proc.stderr
         lines = proc.stderr.splitlines()
         assert len(lines) == 1, proc.stderr
@@ -229,13 +219,13 @@ def test_without_a_compiler_the_twin_falls_back_with_one_line(tmp_path: Path) ->
 def test_plugin_command_fails_cleanly_without_a_compiler(tmp_path: Path) -> None:
     proc = subprocess.run([sys.executable, "-m", "ddwmr_twin", "plugin"], capture_output=True,
                           text=True, cwd=REPO, timeout=300,
-                          env=_env(DDWMR_TWIN_CACHE_DIR=str(tmp_path), CC="/nonexistent/cc"))
+                          env=child_env(DDWMR_TWIN_CACHE_DIR=str(tmp_path), CC="/nonexistent/cc"))
     assert proc.returncode == 1
     assert proc.stderr.count("\n") == 1 and "CC='/nonexistent/cc'" in proc.stderr
 
 
 def test_plugin_command_prints_the_library(tmp_path: Path) -> None:
-    env = _env(DDWMR_TWIN_CACHE_DIR=str(tmp_path))
+    env = child_env(DDWMR_TWIN_CACHE_DIR=str(tmp_path))
     proc = subprocess.run([sys.executable, "-m", "ddwmr_twin", "plugin", "--path"],
                           capture_output=True, text=True, cwd=REPO, timeout=300, env=env)
     assert proc.returncode == 0, proc.stderr
@@ -268,7 +258,7 @@ def test_library_built_for_another_mujoco_is_refused_before_loading_and_refuses_
     for how in ("loader", "direct"):
         proc = subprocess.run([sys.executable, "-c", code, how], capture_output=True,
                               text=True, cwd=REPO, timeout=300,
-                              env=_env(DDWMR_TWIN_CACHE_DIR=str(tmp_path / "cache")))
+                              env=child_env(DDWMR_TWIN_CACHE_DIR=str(tmp_path / "cache")))
         assert proc.returncode == 0, proc.stderr
         assert f"REFUSED plugin library {lib} was built for MuJoCo 4.0.1 but this is MuJoCo " \
                f"{v}: refused" in proc.stdout
@@ -289,7 +279,7 @@ def test_manifest_of_another_mujoco_is_refused_before_loading(tmp_path: Path) ->
                                 source_sha256=plugin_build.source_sha256(), compiler=("cc",),
                                 flags=(), platform="linux-x86_64")
     lib.with_suffix(".json").write_text(man.to_json())
-    proc = _python(
+    proc = run_python(
         "from ddwmr_twin.plants.mujoco.plugin.library import load_library\n"
         f"load_library({str(lib)!r})\n", DDWMR_TWIN_CACHE_DIR=str(tmp_path / "cache"))
     assert proc.returncode != 0
@@ -304,14 +294,14 @@ def test_stale_cache_entry_is_rebuilt_not_loaded(tmp_path: Path) -> None:
     env = {"DDWMR_TWIN_CACHE_DIR": str(tmp_path)}
     code = ("from ddwmr_twin.plants.mujoco.plugin.build import entry_paths, find_compiler\n"
             "print(*entry_paths(find_compiler()), sep='\\n')\n")
-    proc = _python(code, **env)
+    proc = run_python(code, **env)
     lib, man = (Path(p) for p in proc.stdout.split())
     lib.parent.mkdir(parents=True)
     lib.write_bytes(b"garbage")
     man.write_text(json.dumps({"format": 1, "mujoco_version": "4.0.1", "mj_version": 4000001,
                                "libmujoco": "x", "source_sha256": "x", "compiler": ["cc"],
                                "flags": [], "platform": "x"}))
-    proc = _python("import ddwmr_twin as dt\n"
+    proc = run_python("import ddwmr_twin as dt\n"
                    "r = dt.run(dt.load_scenario('circle'), duration_s=0.2)\n"
                    "print(r.info['actuator'])\n", **env)
     assert proc.returncode == 0, proc.stderr
@@ -325,13 +315,13 @@ def test_mujoco_entry_point_loads_a_built_library_and_never_builds(tmp_path: Pat
             "load_for_mujoco()\n"
             "from ddwmr_twin.plants.mujoco.plugin.library import loaded_library\n"
             "print(loaded_library())\n")
-    proc = _python(code, DDWMR_TWIN_CACHE_DIR=str(tmp_path))       # empty cache
+    proc = run_python(code, DDWMR_TWIN_CACHE_DIR=str(tmp_path))       # empty cache
     assert proc.returncode == 0 and proc.stdout.strip() == "None" and proc.stderr == ""
     assert not any(tmp_path.rglob("*.so"))
-    ensure = _python("from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin\n"
+    ensure = run_python("from ddwmr_twin.plants.mujoco.plugin.library import ensure_plugin\n"
                      "print(ensure_plugin())\n", DDWMR_TWIN_CACHE_DIR=str(tmp_path))
     built = ensure.stdout.strip()
-    proc = _python(code + "import mujoco\n"
+    proc = run_python(code + "import mujoco\n"
                    "from ddwmr_twin.io.resources import model_path\n"
                    "print(mujoco.MjModel.from_xml_path(str(model_path())).nplugin)\n",
                    DDWMR_TWIN_CACHE_DIR=str(tmp_path))

@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import shutil
-import subprocess
 import sys
 import warnings
 from pathlib import Path
@@ -21,6 +19,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from plugin_env import run_python
 
 from ddwmr_twin.errors import ModelError, PluginUnavailable, PluginWarning
 from ddwmr_twin.model.params import PAPER_PARAMS
@@ -48,16 +47,6 @@ SIGNALS = ("x_m", "y_m", "theta_rad", "wheel_speed_rad_s", "current_a", "voltage
            "nu_m_s", "omega_rad_s")
 
 
-def _env(**extra: str) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if k not in (FALLBACK_ENV, LIBRARY_ENV)}
-    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    env.update(extra)
-    return env
-
-
-def _python(code: str, **env: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          cwd=REPO, env=_env(**env), timeout=300)
 
 
 _LOAD = ("import warnings\nwarnings.simplefilter('always')\n"
@@ -89,7 +78,7 @@ def test_without_a_compiler_a_library_built_earlier_in_the_cache_is_used(
     if not any((Path(bindir) / c).exists() for c in ("cc", "gcc", "clang")):
         hide.append(({"CC": "", "PATH": bindir}, "NO no C compiler found"))   # none on PATH
     for env, says in hide:
-        hidden = _python(code, DDWMR_TWIN_CACHE_DIR=str(cache), **env)
+        hidden = run_python(code, DDWMR_TWIN_CACHE_DIR=str(cache), **env)
         assert hidden.returncode == 0, hidden.stderr
         assert hidden.stdout.splitlines()[0] == str(lib) and hidden.stderr == ""
         assert hidden.stdout.splitlines()[1].startswith(says)
@@ -100,7 +89,7 @@ def test_without_a_compiler_the_library_named_by_the_environment_is_used(tmp_pat
     lib = tmp_path / "shipped" / "libddwmr_dcmotor.so"
     lib.parent.mkdir()
     shutil.copyfile(ensure_plugin(), lib)                          # no manifest beside it
-    proc = _python(_LOAD, DDWMR_TWIN_CACHE_DIR=str(tmp_path / "empty"), CC=NO_CC,
+    proc = run_python(_LOAD, DDWMR_TWIN_CACHE_DIR=str(tmp_path / "empty"), CC=NO_CC,
                    **{LIBRARY_ENV: str(lib)})
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == str(lib) and proc.stderr == ""
@@ -153,7 +142,7 @@ def test_a_refused_named_library_without_a_compiler_falls_back_with_one_warning(
             "    a = make_actuator('plugin', PAPER_PARAMS)\n"
             "print(a.name)\n"
             "for w in seen:\n    print(w.category.__name__, '|', w.message)\n")
-    proc = _python(code, DDWMR_TWIN_CACHE_DIR=str(tmp_path), CC=NO_CC,
+    proc = run_python(code, DDWMR_TWIN_CACHE_DIR=str(tmp_path), CC=NO_CC,
                    **{LIBRARY_ENV: str(version_99)})
     assert proc.returncode == 0, proc.stderr
     name, *seen = proc.stdout.splitlines()

@@ -124,7 +124,7 @@ def raise_if_failed(model: mujoco.MjModel, data: mujoco.MjData, *, t_start: floa
     actuator and the period [t_start, t_end] [s]) or a chassis tilted beyond
     :data:`TIP_OVER_TILT_RAD` (the quaternion x, y at ``qpos[tilt_adr]``; at ``data.time``)."""
     count = data.warning.number
-    for kind in INSTABILITY if unstable(count) else ():
+    for kind in INSTABILITY:          # the first counted one names the error
         if count[int(kind)]:
             info = int(data.warning[kind].lastinfo)
             what = {mujoco.mjtWarning.mjWARN_BADCTRL: "actuator"}.get(kind, "DOF")
